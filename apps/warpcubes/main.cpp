@@ -1,0 +1,346 @@
+// warpcubes: the command-line tool, a thin layer over the library.
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "warpcubes/error.hpp"
+#include "warpcubes/extract.hpp"
+#include "warpcubes/fields.hpp"
+#include "warpcubes/pipeline.hpp"
+#include "warpcubes/quality.hpp"
+#include "warpcubes/read_mesh.hpp"
+#include "warpcubes/read_volume.hpp"
+#include "warpcubes/write_mesh.hpp"
+
+using namespace warpcubes;
+
+namespace {
+
+const char* const usage_text = R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
+
+usage:
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy, or raw)
+  warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
+  warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off)
+  warpcubes fields                                 list the built-in fields
+  warpcubes --help | --version
+
+extract options:
+  -o, --output FILE        write the mesh; format from the extension: .ply .obj .stl .off
+  --iso V                  iso value; inside is value >= V (default: the field's own value,
+                           or the midpoint of the data range for files)
+  --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
+                           grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
+  --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
+  --normals                write per-vertex normals from the field gradient
+  --flip                   orient toward increasing values (default: toward decreasing values)
+  --ascii                  ASCII PLY instead of binary little-endian
+  --threads N              worker threads (default: all); the mesh does not depend on it
+  --stats FILE.json        write vertices, triangles, timings and quality as JSON
+  --quiet                  print nothing on success
+raw input (any other extension):
+  --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
+  [--endian little|big] [--header-bytes N]
+
+exit status: 0 success, 2 bad input (file, header, data or option), 1 any other failure.
+)";
+
+[[noreturn]] void bad_option(const std::string& message) { throw InputError(message); }
+
+double parse_double(const std::string& option, const std::string& text) {
+    double value = 0;
+    const char* end = text.data() + text.size();
+    const auto r = std::from_chars(text.data(), end, value);
+    if (r.ec != std::errc() || r.ptr != end || !std::isfinite(value))
+        bad_option(option + ": expected a finite number, got '" + text + "'");
+    return value;
+}
+
+std::size_t parse_size(const std::string& option, const std::string& text) {
+    std::size_t value = 0;
+    const char* end = text.data() + text.size();
+    const auto r = std::from_chars(text.data(), end, value);
+    if (r.ec != std::errc() || r.ptr != end) bad_option(option + ": expected a non-negative integer, got '" + text + "'");
+    return value;
+}
+
+std::vector<std::string> split_commas(const std::string& text) {
+    std::vector<std::string> parts;
+    std::string part;
+    std::istringstream in(text);
+    while (std::getline(in, part, ',')) parts.push_back(part);
+    return parts;
+}
+
+std::array<double, 3> parse_triple(const std::string& option, const std::string& text) {
+    const auto parts = split_commas(text);
+    if (parts.size() != 3) bad_option(option + ": expected X,Y,Z, got '" + text + "'");
+    return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
+}
+
+std::string json_escape(const std::string& s) {
+    std::string out;
+    for (char c : s) {
+        if (c == '"' || c == '\\') {
+            out += '\\';
+            out += c;
+        } else if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\u%04x", c);
+            out += buf;
+        } else {
+            out += c;
+        }
+    }
+    return out;
+}
+
+std::string json_number(double v) {
+    if (!std::isfinite(v)) return "null";
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return buf;
+}
+
+void write_text_file(const std::string& path, const std::string& text) {
+    const std::string tmp = path + ".tmp";
+    {
+        std::ofstream out(tmp, std::ios::binary);
+        out << text;
+        out.close();
+        if (!out) {
+            std::remove(tmp.c_str());
+            throw RuntimeError(path + ": cannot write");
+        }
+    }
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+        std::remove(tmp.c_str());
+        throw RuntimeError(path + ": cannot write: " + std::strerror(errno));
+    }
+}
+
+/// Smallest and largest finite sample, for the default iso value.
+std::pair<double, double> data_range(const Volume& volume) {
+    return visit_samples(volume, [&](const auto* s) {
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (std::size_t n = 0, count = volume.sample_count(); n < count; ++n) {
+            const double v = static_cast<double>(s[n]);
+            if (!std::isfinite(v)) continue;
+            lo = std::min(lo, v);
+            hi = std::max(hi, v);
+        }
+        return std::make_pair(lo, hi);
+    });
+}
+
+struct ExtractArgs {
+    std::string input, field, output, stats;
+    std::optional<double> iso;
+    Topology topology = Topology::classic;
+    bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
+    unsigned threads = 0;
+    bool raw = false;
+    RawVolumeOptions raw_options;
+};
+
+ExtractArgs parse_extract(const std::vector<std::string>& args) {
+    ExtractArgs a;
+    for (std::size_t n = 0; n < args.size(); ++n) {
+        const std::string& arg = args[n];
+        auto value = [&]() -> const std::string& {
+            if (n + 1 >= args.size()) bad_option(arg + ": missing value");
+            return args[++n];
+        };
+        if (arg == "-o" || arg == "--output") a.output = value();
+        else if (arg == "--field") a.field = value();
+        else if (arg == "--iso") a.iso = parse_double(arg, value());
+        else if (arg == "--topology") {
+            const std::string& t = value();
+            if (t == "classic") a.topology = Topology::classic;
+            else if (t == "mc33") a.topology = Topology::mc33;
+            else bad_option("--topology: expected classic or mc33, got '" + t + "'");
+        } else if (arg == "--no-warp") a.warp = false;
+        else if (arg == "--normals") a.normals = true;
+        else if (arg == "--flip") a.flip = true;
+        else if (arg == "--ascii") a.ascii = true;
+        else if (arg == "--quiet" || arg == "-q") a.quiet = true;
+        else if (arg == "--threads") {
+            const std::size_t t = parse_size(arg, value());
+            if (t < 1 || t > 1024) bad_option("--threads: expected 1 to 1024");
+            a.threads = static_cast<unsigned>(t);
+        } else if (arg == "--stats") a.stats = value();
+        else if (arg == "--dims") {
+            const auto parts = split_commas(value());
+            if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
+            for (int i = 0; i < 3; ++i) a.raw_options.dims[i] = parse_size("--dims", parts[i]);
+            a.raw = true;
+        } else if (arg == "--type") {
+            const std::string& t = value();
+            if (!parse_scalar_type(t, a.raw_options.type)) bad_option("--type: unknown sample type '" + t + "'");
+            a.raw = true;
+        } else if (arg == "--spacing") a.raw_options.spacing = parse_triple(arg, value());
+        else if (arg == "--origin") a.raw_options.origin = parse_triple(arg, value());
+        else if (arg == "--endian") {
+            const std::string& e = value();
+            if (e != "little" && e != "big") bad_option("--endian: expected little or big");
+            a.raw_options.big_endian = e == "big";
+        } else if (arg == "--header-bytes") a.raw_options.header_bytes = parse_size(arg, value());
+        else if (!arg.empty() && arg[0] == '-') bad_option("unknown option '" + arg + "' (see warpcubes --help)");
+        else if (a.input.empty()) a.input = arg;
+        else bad_option("unexpected argument '" + arg + "'");
+    }
+    if (a.input.empty() == a.field.empty()) bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
+    return a;
+}
+
+int run_extract(const std::vector<std::string>& args) {
+    const ExtractArgs a = parse_extract(args);
+    const double start = seconds_now();
+    Volume volume;
+    if (!a.field.empty()) {
+        volume = make_field_from_spec(a.field, a.threads);
+    } else if (a.raw) {
+        if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
+        volume = read_raw(a.input, a.raw_options);
+    } else {
+        volume = read_volume(a.input);
+    }
+    const double read_s = seconds_now() - start;
+
+    PipelineOptions options;
+    options.extract.topology = a.topology;
+    options.extract.normals_toward_increasing = a.flip;
+    options.extract.compute_normals = a.normals;
+    options.extract.threads = a.threads;
+    options.warp = a.warp;
+    if (a.iso) {
+        options.extract.iso = *a.iso;
+    } else if (!a.field.empty()) {
+        options.extract.iso = field_iso(a.field);
+    } else {
+        const auto [lo, hi] = data_range(volume);
+        options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
+    }
+    PipelineResult result = mesh_isosurface(volume, options);
+
+    double write_s = 0;
+    if (!a.output.empty()) {
+        const double t = seconds_now();
+        MeshWriteOptions write_options;
+        write_options.ascii = a.ascii;
+        write_mesh(a.output, result.mesh, write_options);
+        write_s = seconds_now() - t;
+    }
+    const double total_s = seconds_now() - start;
+
+    if (!a.stats.empty()) {
+        std::string j = "{\n";
+        j += "  \"input\": \"" + json_escape(a.field.empty() ? a.input : "field:" + a.field) + "\",\n";
+        j += "  \"description\": \"" + json_escape(volume.description) + "\",\n";
+        j += "  \"dims\": [" + std::to_string(volume.dims()[0]) + ", " + std::to_string(volume.dims()[1]) + ", " +
+             std::to_string(volume.dims()[2]) + "],\n";
+        j += "  \"spacing\": [" + json_number(volume.spacing[0]) + ", " + json_number(volume.spacing[1]) + ", " +
+             json_number(volume.spacing[2]) + "],\n";
+        j += "  \"origin\": [" + json_number(volume.origin[0]) + ", " + json_number(volume.origin[1]) + ", " +
+             json_number(volume.origin[2]) + "],\n";
+        j += "  \"iso\": " + json_number(options.extract.iso) + ",\n";
+        j += std::string("  \"topology\": \"") + (a.topology == Topology::mc33 ? "mc33" : "classic") + "\",\n";
+        j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
+        j += "  \"vertices\": " + std::to_string(result.mesh.vertex_count()) + ",\n";
+        j += "  \"triangles\": " + std::to_string(result.mesh.triangle_count()) + ",\n";
+        j += "  \"timings_s\": {\"read\": " + json_number(read_s);
+        for (const auto& [stage, s] : result.timings) j += ", \"" + stage + "\": " + json_number(s);
+        j += ", \"write\": " + json_number(write_s) + ", \"total\": " + json_number(total_s) + "},\n";
+        j += "  \"quality_units\": \"grid\",\n";
+        j += "  \"quality\": " + quality_to_json(result.quality) + "\n}\n";
+        write_text_file(a.stats, j);
+    }
+    if (!a.quiet) {
+        std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << volume.dims()[0] << "x"
+                  << volume.dims()[1] << "x" << volume.dims()[2] << " " << scalar_name(volume.type())
+                  << ", iso " << options.extract.iso << ", topology "
+                  << (a.topology == Topology::mc33 ? "mc33" : "classic") << "\n";
+        if (a.warp && !result.warped) std::cout << "note: warping is not available in this version; plain Marching Cubes mesh\n";
+        std::cout << "quality in grid units:\n";
+        print_quality_summary(std::cout, result.quality);
+        std::cout << "time: read " << read_s;
+        for (const auto& [stage, s] : result.timings) std::cout << ", " << stage << " " << s;
+        std::cout << ", write " << write_s << ", total " << total_s << " s\n";
+        if (!a.output.empty()) std::cout << "wrote " << a.output << "\n";
+    }
+    return 0;
+}
+
+int run_quality(const std::vector<std::string>& args) {
+    std::string path;
+    bool json = false;
+    for (const std::string& arg : args) {
+        if (arg == "--json") json = true;
+        else if (!arg.empty() && arg[0] == '-') bad_option("unknown option '" + arg + "' (see warpcubes --help)");
+        else if (path.empty()) path = arg;
+        else bad_option("unexpected argument '" + arg + "'");
+    }
+    if (path.empty()) bad_option("quality: missing MESH");
+    const Mesh mesh = read_mesh(path);
+    const QualityReport report = measure_quality(mesh);
+    if (json) std::cout << quality_to_json(report) << "\n";
+    else {
+        std::cout << path << ":\n";
+        print_quality_summary(std::cout, report);
+    }
+    return 0;
+}
+
+int run_fields() {
+    for (const FieldInfo& f : builtin_fields()) std::cout << f.name << "  (iso " << f.iso << ")  " << f.description << "\n";
+    return 0;
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    std::vector<std::string> args(argv + 1, argv + argc);
+    try {
+        if (args.empty()) {
+            std::cerr << usage_text;
+            return 2;
+        }
+        const std::string command = args[0];
+        const std::vector<std::string> rest(args.begin() + 1, args.end());
+        if (command == "--help" || command == "-h" || command == "help") {
+            std::cout << usage_text;
+            return 0;
+        }
+        if (command == "--version") {
+            std::cout << "warpcubes " WARPCUBES_VERSION "\n";
+            return 0;
+        }
+        for (const std::string& arg : rest) {
+            if (arg == "--help" || arg == "-h") {
+                std::cout << usage_text;
+                return 0;
+            }
+        }
+        if (command == "extract") return run_extract(rest);
+        if (command == "quality") return run_quality(rest);
+        if (command == "fields") return run_fields();
+        bad_option("unknown command '" + command + "' (see warpcubes --help)");
+    } catch (const InputError& e) {
+        std::cerr << "warpcubes: error: " << e.what() << "\n";
+        return 2;
+    } catch (const std::bad_alloc&) {
+        std::cerr << "warpcubes: error: out of memory\n";
+        return 1;
+    } catch (const std::exception& e) {
+        std::cerr << "warpcubes: error: " << e.what() << "\n";
+        return 1;
+    }
+}

@@ -1,0 +1,47 @@
+// Marching Cubes: volume in -> classify -> edge intersections -> triangulate -> indexed mesh.
+#pragma once
+
+#include "warpcubes/mesh.hpp"
+#include "warpcubes/volume.hpp"
+
+namespace warpcubes {
+
+enum class Topology {
+    /// A crack-free 256-case table: on an ambiguous face the inside corners are kept apart;
+    /// one vertex per intersected grid edge and no other vertex.
+    classic,
+    /// Chernyaev's Marching Cubes 33: face and interior ambiguities resolved as the trilinear
+    /// interpolant resolves them; some cases add a vertex inside the cube.
+    mc33,
+};
+
+struct ExtractOptions {
+    /// Samples with value >= iso are inside. NaN samples are outside.
+    double iso = 0.0;
+    Topology topology = Topology::classic;
+    /// false: normals point toward decreasing values (out of the region value >= iso).
+    /// true: toward increasing values (triangle winding reversed too).
+    bool normals_toward_increasing = false;
+    /// Compute per-vertex normals from the field's gradient (central differences, world space).
+    bool compute_normals = false;
+    /// Worker threads; 0 = all hardware threads. The mesh does not depend on this.
+    unsigned threads = 0;
+};
+
+/// Extracts the isosurface. Positions are in grid units (index space: sample (i, j, k) at (i, j, k));
+/// Mesh::vertex_grid_edge records each vertex's grid edge. Vertices are ordered by z layer, then by
+/// scan order within the layer; triangles by cube. Use to_world() for world coordinates.
+Mesh marching_cubes(const Volume& volume, const ExtractOptions& options);
+
+/// Maps index-space positions to world space: origin + position * spacing, per axis.
+void to_world(Mesh& mesh, const Volume& volume);
+
+/// Per-vertex unit normals from the trilinear gradient of the volume at each (index-space) vertex,
+/// scaled to world space; pointing toward decreasing values unless `toward_increasing`.
+std::vector<float> gradient_normals(const Volume& volume, const std::vector<float>& index_positions,
+                                    bool toward_increasing, unsigned threads);
+
+/// Number of grid edges whose two samples are on different sides of iso (value >= iso).
+std::size_t count_crossed_edges(const Volume& volume, double iso);
+
+} // namespace warpcubes

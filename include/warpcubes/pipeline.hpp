@@ -1,0 +1,38 @@
+// The whole job on a volume: extract -> (warp) -> world coordinates, timed per stage, quality measured.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "warpcubes/extract.hpp"
+#include "warpcubes/mesh.hpp"
+#include "warpcubes/quality.hpp"
+#include "warpcubes/volume.hpp"
+
+namespace warpcubes {
+
+struct PipelineOptions {
+    ExtractOptions extract;
+    /// Run the warping phase. Not available yet: the pipeline then records that it did not warp.
+    bool warp = true;
+    /// Measure the quality of the result (in grid units).
+    bool measure = true;
+};
+
+struct PipelineResult {
+    /// The mesh in world coordinates (normals too, when requested).
+    Mesh mesh;
+    /// Quality of the final mesh in grid units (index space), where the guarantee is stated.
+    QualityReport quality;
+    bool warped = false;
+    /// (stage, seconds) in execution order.
+    std::vector<std::pair<std::string, double>> timings;
+};
+
+PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options);
+
+/// Seconds since an arbitrary epoch, monotonic.
+double seconds_now();
+
+} // namespace warpcubes

@@ -1,0 +1,320 @@
+// Marching Cubes over z layers, in two passes:
+//   count    - per z layer: crossed grid edges it owns, triangles and interior vertices of its cubes;
+//   generate - per slab of layers: vertex ids in scan order from the counted offsets, positions by
+//              linear interpolation on each crossed edge, triangles from the per-cube triangulation.
+// Every output lands at an offset fixed by the counts, so the mesh does not depend on the threads.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "cube_geometry.hpp"
+#include "cube_tables.hpp"
+#include "mc33.hpp"
+#include "parallel.hpp"
+#include "warpcubes/error.hpp"
+#include "warpcubes/extract.hpp"
+
+namespace warpcubes {
+namespace {
+
+using cube::CubeTriangulation;
+
+/// Where a cube's local edge finds its vertex id: in the lower or upper z layer's x, y or z array,
+/// offset by (di, dj) from the cube's (i, j).
+struct EdgeSlot {
+    int upper_layer, axis, di, dj;
+};
+
+constexpr std::array<EdgeSlot, 12> make_edge_slots() {
+    std::array<EdgeSlot, 12> slots{};
+    for (int e = 0; e < 12; ++e) {
+        const int c = cube::edge_lower_corner(e);
+        slots[e] = {cube::corner_bit(c, 2), cube::edge_axis(e), cube::corner_bit(c, 0), cube::corner_bit(c, 1)};
+    }
+    return slots;
+}
+constexpr std::array<EdgeSlot, 12> edge_slots = make_edge_slots();
+
+/// Interpolation parameter along an edge from value a (at t = 0) to b (t = 1); robust to
+/// infinities and NaN (which is outside): the result is always in [0, 1].
+inline double crossing(double a, double b, double iso) {
+    const double t = (iso - a) / (b - a);
+    if (!(t >= 0.0)) return t < 0.0 ? 0.0 : 0.5;
+    return t > 1.0 ? 1.0 : t;
+}
+
+struct LayerCounts {
+    std::size_t edge_vertices = 0, interior_vertices = 0, triangles = 0;
+};
+
+template <class T>
+class Extractor {
+public:
+    Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
+        : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
+          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads) {
+        for (int c = 0; c < 8; ++c)
+            corner_offset_[c] = cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
+    }
+
+    Mesh run() {
+        Mesh mesh;
+        if (nx_ < 2 || ny_ < 2 || nz_ < 2) return mesh;
+        std::vector<LayerCounts> counts(nz_);
+        detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
+            for (std::size_t k = k0; k < k1; ++k) counts[k] = count_layer(k);
+        });
+        vertex_offset_.assign(nz_ + 1, 0);
+        triangle_offset_.assign(nz_ + 1, 0);
+        for (std::size_t k = 0; k < nz_; ++k) {
+            vertex_offset_[k + 1] = vertex_offset_[k] + counts[k].edge_vertices + counts[k].interior_vertices;
+            triangle_offset_[k + 1] = triangle_offset_[k] + counts[k].triangles;
+        }
+        edge_vertex_count_.resize(nz_);
+        for (std::size_t k = 0; k < nz_; ++k) edge_vertex_count_[k] = counts[k].edge_vertices;
+        const std::size_t vertices = vertex_offset_[nz_];
+        if (vertices >= std::numeric_limits<std::uint32_t>::max())
+            throw RuntimeError("mesh too large: more than 2^32 - 1 vertices");
+        mesh.positions.resize(3 * vertices);
+        mesh.vertex_grid_edge.resize(vertices);
+        mesh.triangles.resize(3 * triangle_offset_[nz_]);
+        mesh_ = &mesh;
+        detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) { generate(k0, k1); });
+        return mesh;
+    }
+
+private:
+    bool inside(std::size_t index) const { return static_cast<double>(s_[index]) >= iso_; }
+
+    unsigned cube_mask(std::size_t base) const {
+        unsigned mask = 0;
+        for (int c = 0; c < 8; ++c) mask |= unsigned(inside(base + corner_offset_[c])) << c;
+        return mask;
+    }
+
+    const CubeTriangulation* cube_triangulation(std::size_t base, unsigned mask) const {
+        if (mask == 0 || mask == 255) return nullptr;
+        if (topology_ == Topology::classic) return &cube::classic_triangulation(mask);
+        double values[8];
+        for (int c = 0; c < 8; ++c) values[c] = static_cast<double>(s_[base + corner_offset_[c]]);
+        return &cube::mc33_triangulation(values, iso_, mask);
+    }
+
+    LayerCounts count_layer(std::size_t k) const {
+        LayerCounts counts;
+        const std::size_t slice = nx_ * ny_;
+        for (std::size_t j = 0; j < ny_; ++j) {
+            for (std::size_t i = 0; i < nx_; ++i) {
+                const std::size_t idx = i + nx_ * (j + ny_ * k);
+                const bool in = inside(idx);
+                if (i + 1 < nx_) counts.edge_vertices += in != inside(idx + 1);
+                if (j + 1 < ny_) counts.edge_vertices += in != inside(idx + nx_);
+                if (k + 1 < nz_) counts.edge_vertices += in != inside(idx + slice);
+            }
+        }
+        if (k + 1 >= nz_) return counts;
+        for (std::size_t j = 0; j + 1 < ny_; ++j) {
+            for (std::size_t i = 0; i + 1 < nx_; ++i) {
+                const std::size_t base = i + nx_ * (j + ny_ * k);
+                const CubeTriangulation* t = cube_triangulation(base, cube_mask(base));
+                if (!t) continue;
+                counts.triangles += t->triangle_count;
+                counts.interior_vertices += t->uses_interior_vertex;
+            }
+        }
+        return counts;
+    }
+
+    /// Vertex ids of one z layer's crossed edges, per axis, at index i + nx * j.
+    struct LayerIds {
+        std::vector<std::uint32_t> ids[3];
+    };
+
+    /// Numbers layer k's crossed edges in scan order; writes their vertices when `write`.
+    void emit_layer(std::size_t k, bool write, LayerIds& layer) const {
+        const std::size_t slice = nx_ * ny_;
+        for (auto& a : layer.ids) a.assign(slice, 0);
+        std::size_t id = vertex_offset_[k];
+        const std::size_t step[3] = {1, nx_, slice};
+        for (std::size_t j = 0; j < ny_; ++j) {
+            for (std::size_t i = 0; i < nx_; ++i) {
+                const std::size_t idx = i + nx_ * (j + ny_ * k);
+                const bool in = inside(idx);
+                const bool has[3] = {i + 1 < nx_, j + 1 < ny_, k + 1 < nz_};
+                for (int axis = 0; axis < 3; ++axis) {
+                    if (!has[axis] || in == inside(idx + step[axis])) continue;
+                    layer.ids[axis][i + nx_ * j] = static_cast<std::uint32_t>(id);
+                    if (write) {
+                        const double t =
+                            crossing(static_cast<double>(s_[idx]), static_cast<double>(s_[idx + step[axis]]), iso_);
+                        float* p = &mesh_->positions[3 * id];
+                        p[0] = static_cast<float>(double(i) + (axis == 0 ? t : 0.0));
+                        p[1] = static_cast<float>(double(j) + (axis == 1 ? t : 0.0));
+                        p[2] = static_cast<float>(double(k) + (axis == 2 ? t : 0.0));
+                        mesh_->vertex_grid_edge[id] = grid_edge_key(i, j, k, axis, nx_, ny_);
+                    }
+                    ++id;
+                }
+            }
+        }
+    }
+
+    void generate(std::size_t k0, std::size_t k1) {
+        LayerIds lower, upper;
+        emit_layer(k0, true, lower);
+        for (std::size_t k = k0; k < k1 && k + 1 < nz_; ++k) {
+            emit_layer(k + 1, k + 1 < k1, upper);
+            triangulate_layer(k, lower, upper);
+            std::swap(lower, upper);
+        }
+    }
+
+    void triangulate_layer(std::size_t k, const LayerIds& lower, const LayerIds& upper) {
+        std::size_t tri = triangle_offset_[k];
+        std::size_t interior_id = vertex_offset_[k] + edge_vertex_count_[k];
+        const LayerIds* layers[2] = {&lower, &upper};
+        for (std::size_t j = 0; j + 1 < ny_; ++j) {
+            for (std::size_t i = 0; i + 1 < nx_; ++i) {
+                const std::size_t base = i + nx_ * (j + ny_ * k);
+                const CubeTriangulation* t = cube_triangulation(base, cube_mask(base));
+                if (!t) continue;
+                std::uint32_t local[13];
+                for (int e = 0; e < 12; ++e) {
+                    const EdgeSlot& slot = edge_slots[e];
+                    local[e] = layers[slot.upper_layer]->ids[slot.axis][(i + slot.di) + nx_ * (j + slot.dj)];
+                }
+                if (t->uses_interior_vertex) {
+                    local[cube::interior_vertex] = static_cast<std::uint32_t>(interior_id);
+                    write_interior_vertex(*t, base, i, j, k, interior_id++);
+                }
+                std::uint32_t* out = &mesh_->triangles[3 * tri];
+                for (int n = 0; n < t->triangle_count; ++n) {
+                    const std::int8_t* v = &t->vertices[3 * n];
+                    out[3 * n] = local[v[0]];
+                    out[3 * n + 1] = local[flip_ ? v[2] : v[1]];
+                    out[3 * n + 2] = local[flip_ ? v[1] : v[2]];
+                }
+                tri += t->triangle_count;
+            }
+        }
+    }
+
+    void write_interior_vertex(const CubeTriangulation& t, std::size_t base, std::size_t i, std::size_t j,
+                               std::size_t k, std::size_t id) {
+        std::array<std::array<double, 3>, 12> points{};
+        for (int e = 0; e < 12; ++e) {
+            const int a = cube::edge_lower_corner(e), b = cube::edge_upper_corner(e);
+            const double va = static_cast<double>(s_[base + corner_offset_[a]]);
+            const double vb = static_cast<double>(s_[base + corner_offset_[b]]);
+            points[e] = cube::corner_position(a);
+            if ((va >= iso_) != (vb >= iso_)) points[e][cube::edge_axis(e)] += crossing(va, vb, iso_);
+        }
+        const std::array<double, 3> p = cube::mc33_interior_vertex(t, points);
+        float* out = &mesh_->positions[3 * id];
+        out[0] = static_cast<float>(double(i) + p[0]);
+        out[1] = static_cast<float>(double(j) + p[1]);
+        out[2] = static_cast<float>(double(k) + p[2]);
+        mesh_->vertex_grid_edge[id] = no_grid_edge;
+    }
+
+    const T* s_;
+    std::size_t nx_, ny_, nz_;
+    double iso_;
+    Topology topology_;
+    bool flip_;
+    unsigned threads_;
+    std::size_t corner_offset_[8];
+    std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
+    Mesh* mesh_ = nullptr;
+};
+
+} // namespace
+
+Mesh marching_cubes(const Volume& volume, const ExtractOptions& options) {
+    Mesh mesh = visit_samples(volume, [&](const auto* samples) {
+        using T = std::remove_cv_t<std::remove_pointer_t<decltype(samples)>>;
+        return Extractor<T>(samples, volume, options).run();
+    });
+    if (options.compute_normals)
+        mesh.normals = gradient_normals(volume, mesh.positions, options.normals_toward_increasing, options.threads);
+    return mesh;
+}
+
+void to_world(Mesh& mesh, const Volume& volume) {
+    const std::size_t n = mesh.vertex_count();
+    for (std::size_t v = 0; v < n; ++v)
+        for (int a = 0; a < 3; ++a)
+            mesh.positions[3 * v + a] =
+                static_cast<float>(volume.origin[a] + double(mesh.positions[3 * v + a]) * volume.spacing[a]);
+}
+
+std::size_t count_crossed_edges(const Volume& volume, double iso) {
+    const auto& d = volume.dims();
+    return visit_samples(volume, [&](const auto* s) {
+        std::size_t crossed = 0;
+        for (std::size_t k = 0; k < d[2]; ++k)
+            for (std::size_t j = 0; j < d[1]; ++j)
+                for (std::size_t i = 0; i < d[0]; ++i) {
+                    const std::size_t idx = i + d[0] * (j + d[1] * k);
+                    const bool in = double(s[idx]) >= iso;
+                    if (i + 1 < d[0]) crossed += in != (double(s[idx + 1]) >= iso);
+                    if (j + 1 < d[1]) crossed += in != (double(s[idx + d[0]]) >= iso);
+                    if (k + 1 < d[2]) crossed += in != (double(s[idx + d[0] * d[1]]) >= iso);
+                }
+        return crossed;
+    });
+}
+
+std::vector<float> gradient_normals(const Volume& volume, const std::vector<float>& index_positions,
+                                    bool toward_increasing, unsigned threads) {
+    const auto& d = volume.dims();
+    const std::size_t n = index_positions.size() / 3;
+    std::vector<float> normals(3 * n, 0.0f);
+    if (d[0] < 2 || d[1] < 2 || d[2] < 2) return normals;
+    visit_samples(volume, [&](const auto* s) {
+        auto sample = [&](std::size_t i, std::size_t j, std::size_t k) {
+            return static_cast<double>(s[i + d[0] * (j + d[1] * k)]);
+        };
+        // Central-difference gradient at a sample, one-sided at the border, in world units.
+        auto corner_gradient = [&](std::size_t i, std::size_t j, std::size_t k, int axis) {
+            std::size_t idx[3] = {i, j, k};
+            const std::size_t lo = idx[axis] > 0 ? idx[axis] - 1 : 0;
+            const std::size_t hi = idx[axis] + 1 < d[axis] ? idx[axis] + 1 : d[axis] - 1;
+            std::size_t a[3] = {i, j, k}, b[3] = {i, j, k};
+            a[axis] = lo;
+            b[axis] = hi;
+            const double diff = sample(b[0], b[1], b[2]) - sample(a[0], a[1], a[2]);
+            return diff / (double(hi - lo) * volume.spacing[axis]);
+        };
+        detail::parallel_for(n, threads, [&](std::size_t v0, std::size_t v1) {
+            for (std::size_t v = v0; v < v1; ++v) {
+                std::size_t cell[3];
+                double frac[3];
+                for (int a = 0; a < 3; ++a) {
+                    const double p = std::clamp<double>(index_positions[3 * v + a], 0.0, double(d[a] - 1));
+                    cell[a] = std::min<std::size_t>(static_cast<std::size_t>(p), d[a] - 2);
+                    frac[a] = p - double(cell[a]);
+                }
+                double g[3] = {0, 0, 0};
+                for (int c = 0; c < 8; ++c) {
+                    double w = 1.0;
+                    for (int a = 0; a < 3; ++a) w *= cube::corner_bit(c, a) ? frac[a] : 1.0 - frac[a];
+                    if (w == 0.0) continue;
+                    for (int a = 0; a < 3; ++a)
+                        g[a] += w * corner_gradient(cell[0] + cube::corner_bit(c, 0), cell[1] + cube::corner_bit(c, 1),
+                                                    cell[2] + cube::corner_bit(c, 2), a);
+                }
+                const double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+                if (!(len > 0.0) || !std::isfinite(len)) continue;
+                const double sign = toward_increasing ? 1.0 : -1.0;
+                for (int a = 0; a < 3; ++a) normals[3 * v + a] = static_cast<float>(sign * g[a] / len);
+            }
+        });
+    });
+    return normals;
+}
+
+} // namespace warpcubes

@@ -1,0 +1,35 @@
+#include "warpcubes/pipeline.hpp"
+
+#include <chrono>
+
+namespace warpcubes {
+
+double seconds_now() {
+    using clock = std::chrono::steady_clock;
+    return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
+}
+
+PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options) {
+    PipelineResult result;
+    ExtractOptions extract = options.extract;
+    extract.compute_normals = false;
+    double t0 = seconds_now();
+    result.mesh = marching_cubes(volume, extract);
+    double t1 = seconds_now();
+    result.timings.emplace_back("extract", t1 - t0);
+    if (options.measure) {
+        result.quality = measure_quality(result.mesh, extract.threads);
+        t0 = seconds_now();
+        result.timings.emplace_back("quality", t0 - t1);
+        t1 = t0;
+    }
+    if (options.extract.compute_normals) {
+        result.mesh.normals = gradient_normals(volume, result.mesh.positions,
+                                               options.extract.normals_toward_increasing, extract.threads);
+    }
+    to_world(result.mesh, volume);
+    result.timings.emplace_back("finish", seconds_now() - t1);
+    return result;
+}
+
+} // namespace warpcubes
