@@ -17,6 +17,19 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     result.mesh = marching_cubes(volume, extract);
     double t1 = seconds_now();
     result.timings.emplace_back("extract", t1 - t0);
+    if (options.warp) {
+        if (options.measure) {
+            result.quality_before_warp = measure_quality(result.mesh, extract.threads);
+            t1 = seconds_now();
+        }
+        WarpOptions warp = options.warp_options;
+        if (warp.threads == 0) warp.threads = extract.threads;
+        warp_mesh(result.mesh, warp, &result.warp);
+        result.warped = true;
+        t0 = seconds_now();
+        result.timings.emplace_back("warp", t0 - t1);
+        t1 = t0;
+    }
     if (options.measure) {
         result.quality = measure_quality(result.mesh, extract.threads);
         t0 = seconds_now();

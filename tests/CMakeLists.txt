@@ -11,3 +11,15 @@ target_compile_definitions(warpcubes_tests PRIVATE
   WARPCUBES_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_dependencies(warpcubes_tests warpcubes_cli)
 gtest_discover_tests(warpcubes_tests DISCOVERY_TIMEOUT 60)
+
+find_program(DEBIAN_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(DEBIAN_PYTHON3)
+  add_test(NAME VtkFlyingEdgesCrossCheck
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/vtk_crosscheck.py $<TARGET_FILE:warpcubes_cli>)
+  set_tests_properties(VtkFlyingEdgesCrossCheck PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+
+add_test(NAME InstalledPackageConsumer
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/scripts/install_consumer.cmake)
+set_tests_properties(InstalledPackageConsumer PROPERTIES TIMEOUT 300)

@@ -9,13 +9,15 @@
 #include "warpcubes/mesh.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/volume.hpp"
+#include "warpcubes/warp.hpp"
 
 namespace warpcubes {
 
 struct PipelineOptions {
     ExtractOptions extract;
-    /// Run the warping phase. Not available yet: the pipeline then records that it did not warp.
+    /// Run the warping phase.
     bool warp = true;
+    WarpOptions warp_options;
     /// Measure the quality of the result (in grid units).
     bool measure = true;
 };
@@ -25,7 +27,10 @@ struct PipelineResult {
     Mesh mesh;
     /// Quality of the final mesh in grid units (index space), where the guarantee is stated.
     QualityReport quality;
+    /// Quality of the plain Marching Cubes mesh (grid units), when warping ran.
+    QualityReport quality_before_warp;
     bool warped = false;
+    WarpStats warp;
     /// (stage, seconds) in execution order.
     std::vector<std::pair<std::string, double>> timings;
 };

@@ -1,0 +1,68 @@
+// The warping phase: collapse short edges at grid corners, flatten short-altitude triangles onto
+// their longest edge, collapse the short edges that leaves, then repair what is still over the bound.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "warpcubes/mesh.hpp"
+
+namespace warpcubes {
+
+struct WarpOptions {
+    /// Shortest acceptable edge, grid units.
+    double epsilon = 0.4;
+    /// Smallest acceptable altitude onto the longest edge, grid units.
+    double eta = 0.35;
+    /// Worker threads for the per-corner pass; 0 = all. The mesh does not depend on it.
+    unsigned threads = 0;
+};
+
+/// Kinds of short-edge clusters at one grid corner (paper section 2.1), by the shape of the
+/// cluster's short edges.
+enum class ClusterKind : std::uint8_t {
+    one_edge,      ///< one short edge: collapsed to its midpoint
+    two_edges,     ///< two sharing a vertex: collapsed into the shared vertex
+    triangle,      ///< three forming a triangle: collapsed to its incenter
+    two_triangles, ///< five edges, two triangles on a common edge: collapsed to that edge's midpoint
+    pyramid,       ///< eight edges around a peak: collapsed into the peak
+    octahedron,    ///< twelve edges: collapsed to the centroid
+    other,         ///< any other connected cluster: collapsed to its graph centre
+    count
+};
+
+struct WarpStats {
+    // Pass 1: short edges at grid corners.
+    std::array<std::uint64_t, static_cast<int>(ClusterKind::count)> clusters{};
+    /// Clusters whose collapse was refused (it would change topology or fold a triangle); their
+    /// vertices were moved along their grid edges to distance epsilon from the corner instead.
+    std::uint64_t clusters_refused = 0;
+    /// Vertices moved away from their corner in those refusals.
+    std::uint64_t vertices_pushed = 0;
+    /// Closed sub-voxel bubbles (a whole component inside one cluster): dropped.
+    std::uint64_t bubbles_dropped = 0;
+    // Pass 2: short altitudes.
+    std::uint64_t altitude_collapses = 0;
+    std::uint64_t altitude_refused = 0;
+    // Pass 3: short edges left by pass 2.
+    std::uint64_t final_collapses = 0;
+    std::uint64_t final_refused = 0;
+    // Pass 4: repair of triangles still over the bound.
+    std::uint64_t repair_flips = 0;
+    std::uint64_t repair_collapses = 0;
+    std::uint64_t repair_flattens = 0;
+    /// Seconds per pass.
+    double short_edges_s = 0, altitudes_s = 0, final_short_edges_s = 0, repair_s = 0;
+    /// Largest distance any vertex moved from where Marching Cubes put it, grid units.
+    double max_displacement = 0;
+};
+
+/// Warps an index-space Marching Cubes mesh (positions in grid units, Mesh::vertex_grid_edge
+/// filled) in place. Keeps a closed 2-manifold closed and manifold, keeps orientation and the
+/// Euler characteristic (less 2 per dropped bubble). Drops normals; vertex_grid_edge is kept for
+/// vertices still on their grid edge (no_grid_edge for the others).
+void warp_mesh(Mesh& mesh, const WarpOptions& options, WarpStats* stats = nullptr);
+
+const char* cluster_kind_name(ClusterKind kind);
+
+} // namespace warpcubes

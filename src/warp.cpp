@@ -1,0 +1,369 @@
+// The warping phase, as four named passes over a WarpMesh:
+//   short_edges        - per grid corner, collapse the cluster of edges shorter than epsilon (paper 2.1);
+//                        corners of one parity class are at least two cells apart, so each class runs in
+//                        parallel and the result is the same as a serial sweep in class order;
+//   altitudes          - flatten triangles whose altitude to the longest edge is below eta (paper 2.2);
+//   final_short_edges  - collapse the short edges the altitude pass left, shortest first (paper 2.3);
+//   repair             - flip edges of triangles still over the bound B > 1.5 where that helps.
+#include "warpcubes/warp.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "parallel.hpp"
+#include "warp_mesh.hpp"
+#include "warpcubes/pipeline.hpp"
+
+namespace warpcubes {
+
+using detail::Vec3;
+using detail::WarpMesh;
+using detail::WarpScratch;
+
+const char* cluster_kind_name(ClusterKind kind) {
+    switch (kind) {
+    case ClusterKind::one_edge: return "one_edge";
+    case ClusterKind::two_edges: return "two_edges";
+    case ClusterKind::triangle: return "triangle";
+    case ClusterKind::two_triangles: return "two_triangles";
+    case ClusterKind::pyramid: return "pyramid";
+    case ClusterKind::octahedron: return "octahedron";
+    default: return "other";
+    }
+}
+
+namespace {
+
+using namespace detail;
+
+constexpr double bound_b = 1.5;
+
+struct CornerVertex {
+    std::uint64_t corner;
+    std::uint32_t vertex;
+    bool operator<(const CornerVertex& o) const { return corner != o.corner ? corner < o.corner : vertex < o.vertex; }
+};
+
+ClusterKind classify(int vertices, int edges) {
+    if (vertices == 2 && edges == 1) return ClusterKind::one_edge;
+    if (vertices == 3 && edges == 2) return ClusterKind::two_edges;
+    if (vertices == 3 && edges == 3) return ClusterKind::triangle;
+    if (vertices == 4 && edges == 5) return ClusterKind::two_triangles;
+    if (vertices == 5 && edges == 8) return ClusterKind::pyramid;
+    if (vertices == 6 && edges == 12) return ClusterKind::octahedron;
+    return ClusterKind::other;
+}
+
+Vec3 incenter(const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double la = detail::norm(b - c), lb = detail::norm(c - a), lc = detail::norm(a - b);
+    const double sum = la + lb + lc;
+    if (!(sum > 0)) return a;
+    return (1.0 / sum) * (la * a + lb * b + lc * c);
+}
+
+/// The collapse point of a cluster: its graph centre (the vertices of least eccentricity over the
+/// short edges): one vertex -> that vertex, two -> their midpoint, three -> incenter, more -> centroid.
+Vec3 cluster_target(const WarpMesh& m, const std::uint32_t* k, int n, const bool short_edge[6][6]) {
+    int ecc[6];
+    for (int s = 0; s < n; ++s) {
+        int dist[6];
+        std::fill(dist, dist + n, -1);
+        dist[s] = 0;
+        int queue[6], head = 0, tail = 0;
+        queue[tail++] = s;
+        while (head < tail) {
+            const int u = queue[head++];
+            for (int w = 0; w < n; ++w)
+                if (short_edge[u][w] && dist[w] < 0) dist[w] = dist[u] + 1, queue[tail++] = w;
+        }
+        ecc[s] = *std::max_element(dist, dist + n);
+    }
+    const int best = *std::min_element(ecc, ecc + n);
+    int centre[6], c = 0;
+    for (int s = 0; s < n; ++s)
+        if (ecc[s] == best) centre[c++] = s;
+    if (c == 1) return m.pos(k[centre[0]]);
+    if (c == 3) return incenter(m.pos(k[centre[0]]), m.pos(k[centre[1]]), m.pos(k[centre[2]]));
+    Vec3 sum{0, 0, 0};
+    for (int i = 0; i < c; ++i) sum = sum + m.pos(k[centre[i]]);
+    return (1.0 / c) * sum;
+}
+
+struct CornerResult {
+    std::array<std::uint64_t, static_cast<int>(ClusterKind::count)> clusters{};
+    std::uint64_t refused = 0, pushed = 0, bubbles = 0;
+    void add(const CornerResult& o) {
+        for (std::size_t i = 0; i < clusters.size(); ++i) clusters[i] += o.clusters[i];
+        refused += o.refused;
+        pushed += o.pushed;
+        bubbles += o.bubbles;
+    }
+};
+
+/// Collapses the short-edge clusters around one grid corner. `verts` are the vertices within
+/// epsilon of it (at most six); `corner` its position.
+void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& corner, double epsilon,
+                     WarpScratch& s, CornerResult& out) {
+    while (verts.size() >= 2) {
+        const int n = static_cast<int>(verts.size());
+        bool short_edge[6][6] = {};
+        for (int i = 0; i < n; ++i)
+            for (int j = i + 1; j < n; ++j)
+                if (detail::norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon && m.adjacent(verts[i], verts[j], s.tmp))
+                    short_edge[i][j] = short_edge[j][i] = true;
+        // The first component (in vertex order) with a short edge.
+        int comp[6], size = 0, edges = 0;
+        for (int seed = 0; seed < n && size == 0; ++seed) {
+            bool any = false;
+            for (int j = 0; j < n; ++j) any |= short_edge[seed][j];
+            if (!any) continue;
+            bool in[6] = {};
+            in[seed] = true;
+            comp[size++] = seed;
+            for (int head = 0; head < size; ++head)
+                for (int j = 0; j < n; ++j)
+                    if (short_edge[comp[head]][j] && !in[j]) in[j] = true, comp[size++] = j;
+        }
+        if (size == 0) return;
+        std::sort(comp, comp + size);
+        bool sub[6][6] = {};
+        std::uint32_t k[6];
+        for (int a = 0; a < size; ++a) {
+            k[a] = verts[comp[a]];
+            for (int b = 0; b < size; ++b) {
+                sub[a][b] = short_edge[comp[a]][comp[b]];
+                edges += a < b && sub[a][b];
+            }
+        }
+        const Vec3 target = cluster_target(m, k, size, sub);
+        auto check = m.check_collapse(k, size, target, s);
+        Vec3 chosen = target;
+        // Another point of the cluster when the preferred one folds a triangle or leaves the border.
+        for (int a = 0; a < size && (check == WarpMesh::CollapseCheck::fold ||
+                                     check == WarpMesh::CollapseCheck::boundary);
+             ++a) {
+            chosen = m.pos(k[a]);
+            check = m.check_collapse(k, size, chosen, s);
+        }
+        if (check == WarpMesh::CollapseCheck::ok || check == WarpMesh::CollapseCheck::bubble) {
+            const std::uint32_t kept = m.apply_collapse(k, size, chosen, s);
+            if (kept == detail::no_vertex) ++out.bubbles;
+            else ++out.clusters[static_cast<int>(classify(size, edges))];
+            std::vector<std::uint32_t> rest;
+            for (int i = 0; i < n; ++i)
+                if (std::find(comp, comp + size, i) == comp + size) rest.push_back(verts[i]);
+            if (kept != detail::no_vertex) rest.push_back(kept);
+            std::sort(rest.begin(), rest.end());
+            verts = std::move(rest);
+            continue;
+        }
+        // Refused: move the corner's vertices along their grid edges to distance epsilon, as if the
+        // corner's sample were further from iso. Every edge among them is then at least epsilon long.
+        ++out.refused;
+        for (std::uint32_t v : verts) {
+            if (!m.on_grid_edge(v)) continue;
+            const int axis = static_cast<int>(m.grid_edge(v) % 3);
+            Vec3 p = m.pos(v);
+            const double d = p[axis] - corner[axis];
+            if (std::abs(d) >= epsilon) continue;
+            p[axis] = corner[axis] + (d < 0 ? -epsilon : epsilon);
+            m.set_pos(v, p);
+            ++out.pushed;
+        }
+        return;
+    }
+}
+
+CornerResult short_edge_pass(WarpMesh& m, double epsilon, unsigned threads) {
+    std::vector<CornerVertex> near;
+    for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+        if (!m.on_grid_edge(v)) continue;
+        const Vec3& p = m.pos(v);
+        const int axis = static_cast<int>(m.grid_edge(v) % 3);
+        const double c = std::round(p[axis]);
+        if (!(std::abs(p[axis] - c) < epsilon)) continue;
+        std::uint64_t key = 0;
+        for (int a = 0; a < 3; ++a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
+        near.push_back({key, v});
+    }
+    std::sort(near.begin(), near.end());
+    // Groups of at least two vertices, by colour (coordinate parities).
+    std::vector<std::pair<std::size_t, std::size_t>> groups[8];
+    for (std::size_t i = 0; i < near.size();) {
+        std::size_t j = i;
+        while (j < near.size() && near[j].corner == near[i].corner) ++j;
+        if (j - i >= 2) {
+            const std::uint64_t key = near[i].corner;
+            const int colour = int((key >> 42) & 1) | int((key >> 21) & 1) << 1 | int(key & 1) << 2;
+            groups[colour].push_back({i, j});
+        }
+        i = j;
+    }
+    const unsigned workers = detail::resolve_threads(threads);
+    std::vector<CornerResult> results(workers);
+    std::vector<WarpScratch> scratch(workers);
+    for (const auto& list : groups) {
+        const std::size_t chunks = std::min<std::size_t>(workers, list.size());
+        detail::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t c0, std::size_t c1) {
+            for (std::size_t c = c0; c < c1; ++c) {
+                for (std::size_t g = list.size() * c / chunks; g < list.size() * (c + 1) / chunks; ++g) {
+                    const auto [i, j] = list[g];
+                    std::vector<std::uint32_t> verts;
+                    for (std::size_t n = i; n < j; ++n) verts.push_back(near[n].vertex);
+                    const std::uint64_t key = near[i].corner;
+                    const Vec3 corner{double(key >> 42), double((key >> 21) & 0x1FFFFF), double(key & 0x1FFFFF)};
+                    collapse_corner(m, std::move(verts), corner, epsilon, scratch[c], results[c]);
+                }
+            }
+        });
+    }
+    CornerResult total;
+    for (const CornerResult& r : results) total.add(r);
+    return total;
+}
+
+/// Index of the longest edge's opposite vertex (the apex), the altitude onto that edge, and its foot.
+struct Altitude {
+    int apex;
+    double height;
+    Vec3 foot;
+};
+
+Altitude altitude(const WarpMesh& m, std::uint32_t t) {
+    const auto& tv = m.tri(t);
+    Altitude best{0, std::numeric_limits<double>::infinity(), {}};
+    double longest = -1;
+    for (int s = 0; s < 3; ++s) {
+        const Vec3& a = m.pos(tv[(s + 1) % 3]);
+        const Vec3& b = m.pos(tv[(s + 2) % 3]);
+        const double len = detail::norm(b - a);
+        if (len <= longest) continue;
+        longest = len;
+        const Vec3& v = m.pos(tv[s]);
+        const Vec3 ab = b - a;
+        const double u = len > 0 ? std::clamp(detail::dot(v - a, ab) / (len * len), 0.0, 1.0) : 0.0;
+        const Vec3 foot = a + u * ab;
+        best = {s, detail::norm(v - foot), foot};
+    }
+    return best;
+}
+
+void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
+    WarpScratch s;
+    const std::size_t limit = 2 * m.triangle_count() + 16;
+    for (std::uint32_t t = 0; t < m.triangle_count() && t < limit; ++t) {
+        if (!m.alive(t)) continue;
+        const Altitude alt = altitude(m, t);
+        if (!(alt.height < eta)) continue;
+        if (m.try_flatten(t, alt.apex, alt.foot, s)) ++st.altitude_collapses;
+        else ++st.altitude_refused;
+    }
+}
+
+struct ShortEdge {
+    double length;
+    std::uint32_t a, b;
+    bool operator<(const ShortEdge& o) const {
+        return length != o.length ? length < o.length : a != o.a ? a < o.a : b < o.b;
+    }
+};
+
+/// Collapses edges shorter than epsilon, shortest first; returns (collapsed, refused).
+std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon) {
+    WarpScratch s;
+    std::uint64_t collapsed = 0, refused = 0;
+    for (int round = 0; round < 4; ++round) {
+        std::vector<ShortEdge> edges;
+        for (std::uint32_t t = 0; t < m.triangle_count(); ++t) {
+            if (!m.alive(t)) continue;
+            const auto& tv = m.tri(t);
+            for (int e = 0; e < 3; ++e) {
+                const std::uint32_t a = tv[e], b = tv[(e + 1) % 3];
+                const double len = detail::norm(m.pos(a) - m.pos(b));
+                if (len < epsilon) edges.push_back({len, std::min(a, b), std::max(a, b)});
+            }
+        }
+        std::sort(edges.begin(), edges.end());
+        edges.erase(std::unique(edges.begin(), edges.end(),
+                                [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
+                    edges.end());
+        std::uint64_t done = 0;
+        refused = 0;
+        for (const ShortEdge& e : edges) {
+            if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b, s.tmp)) continue;
+            const std::uint32_t k[2] = {e.a, e.b};
+            const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
+            bool ok = false;
+            for (const Vec3& target : candidates) {
+                if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
+                m.apply_collapse(k, 2, target, s);
+                ok = true;
+                break;
+            }
+            if (ok) ++done;
+            else ++refused;
+        }
+        collapsed += done;
+        if (done == 0) break;
+    }
+    return {collapsed, refused};
+}
+
+void repair_pass(WarpMesh& m, WarpStats& st) {
+    WarpScratch s;
+    const double coplanar = std::cos(40.0 * 3.14159265358979 / 180.0);
+    for (int round = 0; round < 6; ++round) {
+        std::uint64_t flips = 0;
+        const std::uint32_t count = static_cast<std::uint32_t>(m.triangle_count());
+        for (std::uint32_t t = 0; t < count; ++t) {
+            if (!m.alive(t)) continue;
+            const auto& tv = m.tri(t);
+            if (!(detail::triangle_b(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2])) > bound_b)) continue;
+            const Altitude alt = altitude(m, t);
+            // The longest edge runs from slot apex + 1 to apex + 2.
+            if (m.try_flip(t, (alt.apex + 1) % 3, coplanar, s)) ++flips;
+        }
+        st.repair_flips += flips;
+        if (flips == 0) break;
+    }
+}
+
+} // namespace
+
+void warp_mesh(Mesh& mesh, const WarpOptions& options, WarpStats* stats) {
+    WarpStats local;
+    WarpStats& st = stats ? *stats : local;
+    WarpMesh m(mesh);
+
+    double t0 = seconds_now();
+    const CornerResult corners = short_edge_pass(m, options.epsilon, options.threads);
+    st.clusters = corners.clusters;
+    st.clusters_refused = corners.refused;
+    st.vertices_pushed = corners.pushed;
+    st.bubbles_dropped = corners.bubbles;
+    double t1 = seconds_now();
+    st.short_edges_s = t1 - t0;
+
+    altitude_pass(m, options.eta, st);
+    t0 = seconds_now();
+    st.altitudes_s = t0 - t1;
+
+    const auto [collapsed, refused] = general_short_edge_pass(m, options.epsilon);
+    st.final_collapses = collapsed;
+    st.final_refused = refused;
+    t1 = seconds_now();
+    st.final_short_edges_s = t1 - t0;
+
+    repair_pass(m, st);
+    st.repair_s = seconds_now() - t1;
+
+    m.write(mesh);
+    using namespace detail;
+    double moved = 0;
+    for (std::uint32_t v = 0; v < m.vertex_count(); ++v) moved = std::max(moved, detail::norm(m.pos(v) - m.original_pos(v)));
+    st.max_displacement = moved;
+}
+
+} // namespace warpcubes

@@ -1,0 +1,352 @@
+#include "warp_mesh.hpp"
+
+#include <algorithm>
+#include <limits>
+
+namespace warpcubes::detail {
+namespace {
+
+Vec3 normal_of(const Vec3& a, const Vec3& b, const Vec3& c) { return cross(b - a, c - a); }
+
+// Whether a triangle's normal after a move is degenerate or turned against the normal before it.
+bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+    const double longest2 = std::max({dot(p1 - p0, p1 - p0), dot(p2 - p1, p2 - p1), dot(p0 - p2, p0 - p2)});
+    const double area2 = norm(after);
+    if (!(area2 > 1e-9 * longest2)) return true;
+    return dot(before, after) <= 0.0;
+}
+
+} // namespace
+
+double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double la = norm(b - c), lb = norm(c - a), lc = norm(a - b);
+    const double area = 0.5 * norm(cross(b - a, c - a));
+    const double shortest = std::min({la, lb, lc});
+    if (!(area > 0.0) || !(shortest > 0.0)) return std::numeric_limits<double>::infinity();
+    return la * lb * lc / (4.0 * area) / shortest;
+}
+
+WarpMesh::WarpMesh(const Mesh& mesh) {
+    const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
+    pos_.resize(nv);
+    for (std::size_t v = 0; v < nv; ++v)
+        pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
+    original_ = pos_;
+    grid_edge_ = mesh.vertex_grid_edge;
+    grid_edge_.resize(nv, no_grid_edge);
+    tri_.resize(nt);
+    alive_.assign(nt, 1);
+    csr_start_.assign(nv + 1, 0);
+    for (std::size_t t = 0; t < nt; ++t) {
+        tri_[t] = {mesh.triangles[3 * t], mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]};
+        for (std::uint32_t v : tri_[t]) ++csr_start_[v + 1];
+    }
+    for (std::size_t v = 0; v < nv; ++v) csr_start_[v + 1] += csr_start_[v];
+    csr_tri_.resize(csr_start_[nv]);
+    std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
+    for (std::size_t t = 0; t < nt; ++t)
+        for (std::uint32_t v : tri_[t]) csr_tri_[fill[v]++] = static_cast<std::uint32_t>(t);
+    extra_head_.assign(nv, no_vertex);
+    ring_next_.resize(nv);
+    for (std::size_t v = 0; v < nv; ++v) ring_next_[v] = static_cast<std::uint32_t>(v);
+}
+
+template <class F>
+void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
+    std::uint32_t m = v;
+    do {
+        for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
+            const std::uint32_t t = csr_tri_[n];
+            const auto& tv = tri_[t];
+            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
+        }
+        for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
+            const std::uint32_t t = pool_tri_[n];
+            const auto& tv = tri_[t];
+            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
+        }
+        m = ring_next_[m];
+    } while (m != v);
+}
+
+void WarpMesh::star(std::uint32_t v, std::vector<std::uint32_t>& out) const {
+    out.clear();
+    for_each_incident(v, [&](std::uint32_t t) { out.push_back(t); });
+}
+
+void WarpMesh::cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const {
+    out.clear();
+    for (int i = 0; i < count; ++i) for_each_incident(k[i], [&](std::uint32_t t) { out.push_back(t); });
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const {
+    // Each neighbour x of an interior vertex is reached once as "next" and once as "previous".
+    scratch.clear();
+    for_each_incident(v, [&](std::uint32_t t) {
+        const auto& tv = tri_[t];
+        const int s = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+        scratch.push_back(tv[(s + 1) % 3] << 1);
+        scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
+    });
+    std::sort(scratch.begin(), scratch.end());
+    for (std::size_t i = 0; i < scratch.size(); i += 2)
+        if (i + 1 >= scratch.size() || (scratch[i] >> 1) != (scratch[i + 1] >> 1) || scratch[i] == scratch[i + 1])
+            return true;
+    return false;
+}
+
+std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const {
+    star(a, scratch);
+    for (std::uint32_t t : scratch) {
+        const auto& tv = tri_[t];
+        for (int s = 0; s < 3; ++s)
+            if (tv[s] == a && tv[(s + 1) % 3] == b) return t;
+    }
+    return no_vertex;
+}
+
+bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const {
+    star(a, scratch);
+    for (std::uint32_t t : scratch) {
+        const auto& tv = tri_[t];
+        if (tv[0] == b || tv[1] == b || tv[2] == b) return true;
+    }
+    return false;
+}
+
+WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& target,
+                                                 WarpScratch& s) const {
+    auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
+    cluster_star(k, count, s.tris);
+    // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
+    s.verts.clear();
+    s.link.clear();
+    std::vector<std::uint64_t>& edges = s.edges;
+    edges.clear();
+    std::size_t remaining = 0;
+    bool whole = true;
+    for (std::uint32_t t : s.tris) {
+        const auto& tv = tri_[t];
+        int inside = 0, slot = 0;
+        for (int i = 0; i < 3; ++i)
+            if (in_k(tv[i])) ++inside, slot = i;
+        whole &= inside == 3;
+        for (int i = 0; i < 3; ++i) {
+            const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
+            if (in_k(a) || in_k(b)) edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+        }
+        if (inside == 1) {
+            ++remaining;
+            s.link.push_back({tv[(slot + 1) % 3], tv[(slot + 2) % 3]});
+        }
+    }
+    if (remaining == 0) return whole ? CollapseCheck::bubble : CollapseCheck::topology;
+    std::sort(edges.begin(), edges.end());
+    bool was_boundary = false;
+    std::size_t unique_edges = 0;
+    s.tmp.clear(); // boundary vertices of the cluster
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i;
+        while (j < edges.size() && edges[j] == edges[i]) ++j;
+        ++unique_edges;
+        if (j - i == 1) {
+            was_boundary = true;
+            const std::uint32_t a = std::uint32_t(edges[i] >> 32), b = std::uint32_t(edges[i]);
+            if (in_k(a)) s.tmp.push_back(a);
+            if (in_k(b)) s.tmp.push_back(b);
+        }
+        if (j - i > 2) return CollapseCheck::topology;
+        i = j;
+    }
+    // The link of the merged vertex: a simple cycle (interior) or a simple path (boundary).
+    auto& link = s.link;
+    std::sort(link.begin(), link.end());
+    for (std::size_t i = 0; i + 1 < link.size(); ++i)
+        if (link[i][0] == link[i + 1][0]) return CollapseCheck::topology;
+    s.verts.clear();
+    for (const auto& e : link) s.verts.push_back(e[1]);
+    std::sort(s.verts.begin(), s.verts.end());
+    for (std::size_t i = 0; i + 1 < s.verts.size(); ++i)
+        if (s.verts[i] == s.verts[i + 1]) return CollapseCheck::topology;
+    std::uint32_t start = link[0][0];
+    bool path = false;
+    for (const auto& e : link) {
+        if (!std::binary_search(s.verts.begin(), s.verts.end(), e[0])) {
+            start = e[0];
+            path = true;
+            break;
+        }
+    }
+    if (path != was_boundary) return CollapseCheck::topology;
+    if (!path && link.size() < 3) return CollapseCheck::topology;
+    std::size_t walked = 0;
+    std::uint32_t at = start;
+    while (walked <= link.size()) {
+        auto it = std::lower_bound(link.begin(), link.end(), std::array<std::uint32_t, 2>{at, 0});
+        if (it == link.end() || (*it)[0] != at) break;
+        at = (*it)[1];
+        ++walked;
+        if (at == start) break;
+    }
+    if (walked != link.size()) return CollapseCheck::topology;
+    // Link vertices: those of the cycle, plus the path's last vertex.
+    const std::size_t link_vertices = link.size() + (path ? 1 : 0);
+    using ll = long long;
+    const ll delta_chi = (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
+    if (delta_chi != 0) return CollapseCheck::topology;
+    // A boundary cluster stays on the volume's border: its boundary vertices share a border plane.
+    if (was_boundary) {
+        bool kept = false;
+        for (int axis = 0; axis < 3 && !kept; ++axis) {
+            bool same = true;
+            for (std::uint32_t b : s.tmp) same &= pos_[b][axis] == pos_[s.tmp[0]][axis];
+            kept = same && target[axis] == pos_[s.tmp[0]][axis];
+        }
+        if (!kept) return CollapseCheck::boundary;
+    }
+    // No remaining triangle folds over or degenerates.
+    for (std::uint32_t t : s.tris) {
+        const auto& tv = tri_[t];
+        int inside = 0, slot = 0;
+        for (int i = 0; i < 3; ++i)
+            if (in_k(tv[i])) ++inside, slot = i;
+        if (inside != 1) continue;
+        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        const Vec3 before = normal_of(p[0], p[1], p[2]);
+        p[slot] = target;
+        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;
+    }
+    return CollapseCheck::ok;
+}
+
+std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s) {
+    auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
+    cluster_star(k, count, s.tris);
+    const std::uint32_t keep = *std::min_element(k, k + count);
+    bool any_left = false;
+    for (std::uint32_t t : s.tris) {
+        auto& tv = tri_[t];
+        int inside = 0;
+        for (int i = 0; i < 3; ++i) inside += in_k(tv[i]);
+        if (inside >= 2) {
+            alive_[t] = 0;
+            continue;
+        }
+        any_left = true;
+        for (auto& v : tv)
+            if (in_k(v)) v = keep;
+    }
+    if (!any_left) return no_vertex;
+    for (int i = 0; i < count; ++i)
+        if (k[i] != keep) std::swap(ring_next_[keep], ring_next_[k[i]]);
+    if (pos_[keep] != target) grid_edge_[keep] = no_grid_edge;
+    pos_[keep] = target;
+    return keep;
+}
+
+bool WarpMesh::folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const {
+    star(moved, scratch);
+    for (std::uint32_t t : scratch) {
+        if (t == skip) continue;
+        const auto& tv = tri_[t];
+        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        const Vec3 before = normal_of(p[0], p[1], p[2]);
+        for (int i = 0; i < 3; ++i)
+            if (tv[i] == moved) p[i] = to;
+        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
+    }
+    return false;
+}
+
+void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    const auto t = static_cast<std::uint32_t>(tri_.size());
+    tri_.push_back({a, b, c});
+    alive_.push_back(1);
+    for (std::uint32_t v : {a, b, c}) {
+        pool_tri_.push_back(t);
+        pool_next_.push_back(extra_head_[v]);
+        extra_head_[v] = static_cast<std::uint32_t>(pool_tri_.size() - 1);
+    }
+}
+
+bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s) {
+    const auto tv = tri_[t];
+    const std::uint32_t v = tv[apex_slot], a = tv[(apex_slot + 1) % 3], b = tv[(apex_slot + 2) % 3];
+    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    if (across == no_vertex) {
+        // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
+        if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s.tris)) return false;
+        alive_[t] = 0;
+        pos_[v] = foot;
+        grid_edge_[v] = no_grid_edge;
+        return true;
+    }
+    const auto ov = tri_[across];
+    const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
+    if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s.tris)) return false;
+    // The triangle across (b, a, o) becomes (b, v, o) and (v, a, o).
+    const Vec3 before = normal_of(pos_[b], pos_[a], pos_[o]);
+    if (turned(before, normal_of(pos_[b], foot, pos_[o]), pos_[b], foot, pos_[o]) ||
+        turned(before, normal_of(foot, pos_[a], pos_[o]), foot, pos_[a], pos_[o]))
+        return false;
+    alive_[t] = 0;
+    alive_[across] = 0;
+    pos_[v] = foot;
+    grid_edge_[v] = no_grid_edge;
+    add_triangle(b, v, o);
+    add_triangle(v, a, o);
+    return true;
+}
+
+bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s) {
+    const auto tv = tri_[t];
+    const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
+    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    if (across == no_vertex) return false;
+    const auto ov = tri_[across];
+    const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
+    if (o == v || adjacent(v, o, s.tmp)) return false;
+    const Vec3 n1 = normal_of(pos_[a], pos_[b], pos_[v]), n2 = normal_of(pos_[b], pos_[a], pos_[o]);
+    const double l1 = norm(n1), l2 = norm(n2);
+    if (!(l1 > 0) || !(l2 > 0) || dot(n1, n2) < min_normal_cos * l1 * l2) return false;
+    const Vec3 m1 = normal_of(pos_[v], pos_[a], pos_[o]), m2 = normal_of(pos_[v], pos_[o], pos_[b]);
+    const Vec3 avg = (1.0 / l1) * n1 + (1.0 / l2) * n2;
+    if (dot(m1, avg) <= 0 || dot(m2, avg) <= 0) return false;
+    const double old_b = std::max(triangle_b(pos_[a], pos_[b], pos_[v]), triangle_b(pos_[b], pos_[a], pos_[o]));
+    const double new_b = std::max(triangle_b(pos_[v], pos_[a], pos_[o]), triangle_b(pos_[v], pos_[o], pos_[b]));
+    if (!(new_b < old_b)) return false;
+    alive_[t] = 0;
+    alive_[across] = 0;
+    add_triangle(v, a, o);
+    add_triangle(v, o, b);
+    return true;
+}
+
+void WarpMesh::write(Mesh& mesh) const {
+    std::vector<std::uint32_t> remap(pos_.size(), no_vertex);
+    std::size_t live = 0;
+    for (std::size_t t = 0; t < tri_.size(); ++t) {
+        if (!alive_[t]) continue;
+        ++live;
+        for (std::uint32_t v : tri_[t]) remap[v] = 0;
+    }
+    std::uint32_t next = 0;
+    mesh.positions.clear();
+    mesh.vertex_grid_edge.clear();
+    mesh.normals.clear();
+    for (std::size_t v = 0; v < pos_.size(); ++v) {
+        if (remap[v] == no_vertex) continue;
+        remap[v] = next++;
+        for (int a = 0; a < 3; ++a) mesh.positions.push_back(static_cast<float>(pos_[v][a]));
+        mesh.vertex_grid_edge.push_back(grid_edge_[v]);
+    }
+    mesh.triangles.clear();
+    mesh.triangles.reserve(3 * live);
+    for (std::size_t t = 0; t < tri_.size(); ++t)
+        if (alive_[t])
+            for (std::uint32_t v : tri_[t]) mesh.triangles.push_back(remap[v]);
+}
+
+} // namespace warpcubes::detail

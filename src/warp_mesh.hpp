@@ -1,0 +1,102 @@
+// A triangle mesh that the warping passes edit in place: vertices merge, triangles die, split and
+// flip. Flat arrays throughout: the initial vertex->triangle incidence is CSR, triangles created
+// later are chained from a per-vertex head into one pool, and merged vertices form rings.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "warpcubes/mesh.hpp"
+
+namespace warpcubes::detail {
+
+using Vec3 = std::array<double, 3>;
+
+inline Vec3 operator-(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+inline Vec3 operator+(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
+inline Vec3 operator*(double s, const Vec3& a) { return {s * a[0], s * a[1], s * a[2]}; }
+inline double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline Vec3 cross(const Vec3& a, const Vec3& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+
+/// B = circumradius / shortest edge of a triangle (infinity when degenerate).
+double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
+
+inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
+
+/// Per-thread scratch space for the checks below.
+struct WarpScratch {
+    std::vector<std::uint32_t> tris, tmp, verts;
+    std::vector<std::uint64_t> edges;
+    std::vector<std::array<std::uint32_t, 2>> link;
+};
+
+class WarpMesh {
+public:
+    explicit WarpMesh(const Mesh& mesh);
+
+    std::size_t vertex_count() const { return pos_.size(); }
+    std::size_t triangle_count() const { return tri_.size(); }
+    const Vec3& pos(std::uint32_t v) const { return pos_[v]; }
+    const Vec3& original_pos(std::uint32_t v) const { return original_[v]; }
+    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = p; }
+    const std::array<std::uint32_t, 3>& tri(std::uint32_t t) const { return tri_[t]; }
+    bool alive(std::uint32_t t) const { return alive_[t] != 0; }
+    /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
+    bool on_grid_edge(std::uint32_t v) const { return grid_edge_[v] != no_grid_edge; }
+    std::uint64_t grid_edge(std::uint32_t v) const { return grid_edge_[v]; }
+    void leave_grid_edge(std::uint32_t v) { grid_edge_[v] = no_grid_edge; }
+
+    /// Appends the live triangles around v to `out` (cleared first).
+    void star(std::uint32_t v, std::vector<std::uint32_t>& out) const;
+    /// The live triangles around any vertex of k, each once (sorted).
+    void cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const;
+    /// True when some edge at v is used by one triangle only.
+    bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
+    /// The live triangle holding the directed edge a->b, or no_vertex.
+    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const;
+    /// True when a and b share a live triangle.
+    bool adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const;
+
+    enum class CollapseCheck { ok, bubble, topology, fold, boundary };
+    /// Checks merging the vertices `k` (connected through mesh edges) into one at `target`: the
+    /// result must be a manifold vertex (its link one simple cycle, or one path when the cluster was
+    /// on the boundary) with the Euler characteristic unchanged, and no remaining triangle may fold
+    /// over or degenerate. A closed component lying wholly in `k` is reported as a bubble.
+    CollapseCheck check_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s) const;
+    /// Merges `k` into its smallest vertex at `target` (after check_collapse said ok), or deletes the
+    /// component (after it said bubble). Returns the surviving vertex (no_vertex for a bubble).
+    std::uint32_t apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s);
+
+    /// Flattens triangle t (apex v over its longest edge a-b) by moving v to `foot` on a-b and
+    /// splitting the triangle across a-b. Returns false (and changes nothing) when that would
+    /// break the manifold or fold a triangle.
+    bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
+    /// Flips the edge a-b of triangle t (slot = position of a) when both new triangles are better
+    /// than the worse old one and the two triangles are nearly coplanar. Returns whether it did.
+    bool try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s);
+
+    /// Writes the live triangles and the vertices they use back, in the original vertex order.
+    void write(Mesh& mesh) const;
+
+private:
+    void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
+    template <class F>
+    void for_each_incident(std::uint32_t v, F&& f) const;
+    /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
+    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const;
+
+    std::vector<Vec3> pos_, original_;
+    std::vector<std::uint64_t> grid_edge_;
+    std::vector<std::array<std::uint32_t, 3>> tri_;
+    std::vector<std::uint8_t> alive_;
+    std::vector<std::uint32_t> csr_start_, csr_tri_;
+    std::vector<std::uint32_t> extra_head_, pool_next_, pool_tri_;
+    std::vector<std::uint32_t> ring_next_;
+};
+
+} // namespace warpcubes::detail

@@ -1,0 +1,99 @@
+#!/usr/bin/python3
+"""Cross-check: warpcubes --topology classic --no-warp against VTK's vtkFlyingEdges3D.
+
+On seeded random float fields with no sample exactly at iso, both must give the same vertex count
+and the same vertex positions. Exit 77 (skipped) when VTK or numpy is not installed.
+"""
+import os
+import subprocess
+import sys
+import tempfile
+
+try:
+    import numpy as np
+    import vtk
+    from vtk.util import numpy_support
+except ImportError as e:
+    print(f"skipped: {e}")
+    sys.exit(77)
+
+
+def smooth_field(rng, shape, blobs):
+    grid = np.meshgrid(*[np.arange(n, dtype=np.float64) for n in shape], indexing="ij")
+    f = np.full(shape, -0.3)
+    for _ in range(blobs):
+        c = [rng.uniform(0, n - 1) for n in shape]
+        s = rng.uniform(1.0, 0.2 * shape[0])
+        w = rng.choice([-0.7, 1.0]) * rng.uniform(0.5, 1.5)
+        f += w * np.exp(-sum((g - ci) ** 2 for g, ci in zip(grid, c)) / (2 * s * s))
+    return f.astype(np.float32)
+
+
+def read_obj_vertices(path):
+    verts = []
+    with open(path) as f:
+        for line in f:
+            if line.startswith("v "):
+                verts.append([float(x) for x in line.split()[1:4]])
+    return np.array(verts, dtype=np.float64).reshape(-1, 3)
+
+
+def flying_edges(field, iso, spacing, origin):
+    image = vtk.vtkImageData()
+    image.SetDimensions(*field.shape)
+    image.SetSpacing(*spacing)
+    image.SetOrigin(*origin)
+    # numpy axis k is coordinate k; VTK stores x fastest, i.e. Fortran order.
+    image.GetPointData().SetScalars(numpy_support.numpy_to_vtk(field.ravel(order="F"), deep=True))
+    fe = vtk.vtkFlyingEdges3D()
+    fe.SetInputData(image)
+    fe.SetValue(0, iso)
+    fe.ComputeNormalsOff()
+    fe.ComputeGradientsOff()
+    fe.ComputeScalarsOff()
+    fe.Update()
+    out = fe.GetOutput()
+    return numpy_support.vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64), out.GetNumberOfCells()
+
+
+def main():
+    cli = sys.argv[1]
+    rng = np.random.default_rng(12345)
+    failures = 0
+    cases = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for trial in range(12):
+            shape = tuple(int(n) for n in rng.integers(8, 30, size=3))
+            field = smooth_field(rng, shape, int(rng.integers(2, 8)))
+            if trial % 3 == 2:
+                field = rng.uniform(-1, 1, size=shape).astype(np.float32)  # white noise
+            iso = float(rng.uniform(-0.2, 0.2))
+            field[field == np.float32(iso)] += np.float32(1e-3)
+            order = "F" if trial % 2 else "C"
+            path = os.path.join(tmp, f"f{trial}.npy")
+            np.save(path, np.asarray(field, order=order))
+            out = os.path.join(tmp, f"m{trial}.obj")
+            subprocess.run([cli, "extract", path, "--iso", repr(iso), "--topology", "classic", "--no-warp",
+                            "-o", out, "--quiet"], check=True)
+            ours = read_obj_vertices(out)
+            theirs, theirs_tris = flying_edges(field, iso, (1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
+            cases += 1
+            if len(ours) != len(theirs):
+                print(f"trial {trial} {shape}: vertex count {len(ours)} vs vtkFlyingEdges3D {len(theirs)}")
+                failures += 1
+                continue
+            a = ours[np.lexsort(ours.T[::-1])]
+            b = theirs[np.lexsort(theirs.T[::-1])]
+            err = np.abs(a - b).max() if len(a) else 0.0
+            if err > 1e-5:
+                print(f"trial {trial} {shape}: max position difference {err}")
+                failures += 1
+            else:
+                print(f"trial {trial} {shape} {order}-order: {len(ours)} vertices match "
+                      f"(max diff {err:.2e}; VTK triangles {theirs_tris})")
+    print(f"{cases - failures} passed, {failures} failed")
+    sys.exit(1 if failures else 0)
+
+
+if __name__ == "__main__":
+    main()
