@@ -311,22 +311,138 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
     return {collapsed, refused};
 }
 
-void repair_pass(WarpMesh& m, WarpStats& st) {
+/// Moves a border vertex along the border: toward the midpoint of its two border neighbours, keeping
+/// the coordinate of the volume face it lies on. False when it has no such face.
+bool border_midpoint(const WarpMesh& m, std::uint32_t v, double step, Vec3& out, WarpScratch& s) {
+    m.star(v, s.verts);
+    // Border neighbours: reached only as "next" or only as "previous" around v.
+    std::vector<std::uint32_t>& ends = s.tmp;
+    ends.clear();
+    for (std::uint32_t t : s.verts) {
+        const auto& tv = m.tri(t);
+        const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+        ends.push_back(tv[(i + 1) % 3] << 1);
+        ends.push_back(tv[(i + 2) % 3] << 1 | 1);
+    }
+    std::sort(ends.begin(), ends.end());
+    std::uint32_t border[2];
+    int found = 0;
+    for (std::size_t i = 0; i < ends.size();) {
+        std::size_t j = i;
+        while (j < ends.size() && (ends[j] >> 1) == (ends[i] >> 1)) ++j;
+        if (j - i == 1) {
+            if (found == 2) return false;
+            border[found++] = ends[i] >> 1;
+        }
+        i = j;
+    }
+    if (found != 2) return false;
+    const Vec3 &p = m.pos(v), &a = m.pos(border[0]), &b = m.pos(border[1]);
+    const unsigned faces = m.border_axes(p);
+    out = p + step * (0.5 * (a + b) - p);
+    // Stay on every volume face the vertex is on: along one face, or on the line where two meet.
+    for (int axis = 0; axis < 3; ++axis)
+        if ((faces >> axis) & 1) out[axis] = p[axis];
+    return faces != 0;
+}
+
+/// Moves v toward the centroid of its neighbours within its tangent plane (along the border for a
+/// border vertex).
+bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& out, WarpScratch& s) {
+    if (m.is_boundary_vertex(v, s.tmp)) return border_midpoint(m, v, step, out, s);
+    m.star(v, s.verts);
+    if (s.verts.empty()) return false;
+    Vec3 centroid{0, 0, 0}, normal{0, 0, 0};
+    double weight = 0;
+    for (std::uint32_t t : s.verts) {
+        const auto& tv = m.tri(t);
+        normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
+        for (std::uint32_t w : tv)
+            if (w != v) centroid = centroid + m.pos(w), weight += 1;
+    }
+    const double len = norm(normal);
+    if (!(len > 0)) return false;
+    normal = (1.0 / len) * normal;
+    Vec3 d = (1.0 / weight) * centroid - m.pos(v);
+    d = d - dot(d, normal) * normal;
+    out = m.pos(v) + step * d;
+    return true;
+}
+
+/// Improves triangles over the bound with the best of: flipping one of their edges, collapsing one
+/// of their edges, or moving one of their vertices within its tangent plane. A change is made only
+/// when it lowers the worst badness of the triangles it touches, so the sorted list of badness
+/// values falls at every step and the pass cannot cycle.
+void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
     WarpScratch s;
-    const double coplanar = std::cos(40.0 * 3.14159265358979 / 180.0);
-    for (int round = 0; round < 6; ++round) {
-        std::uint64_t flips = 0;
-        const std::uint32_t count = static_cast<std::uint32_t>(m.triangle_count());
+    const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
+    for (int round = 0; round < 8; ++round) {
+        std::uint64_t changes = 0;
+        const auto count = static_cast<std::uint32_t>(m.triangle_count());
         for (std::uint32_t t = 0; t < count; ++t) {
             if (!m.alive(t)) continue;
-            const auto& tv = m.tri(t);
-            if (!(detail::triangle_b(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2])) > bound_b)) continue;
-            const Altitude alt = altitude(m, t);
-            // The longest edge runs from slot apex + 1 to apex + 2.
-            if (m.try_flip(t, (alt.apex + 1) % 3, coplanar, s)) ++flips;
+            const auto tv = m.tri(t);
+            if (!(triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b)) continue;
+            enum class Op { none, flip, collapse, move } op = Op::none;
+            double best_gain = 0, best_after = 0;
+            int best_slot = 0;
+            Vec3 best_target{};
+            auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
+                if (!(after < before)) return;
+                // Prefer the lowest result; break ties by the larger improvement.
+                if (op == Op::none || after < best_after || (after == best_after && before - after > best_gain)) {
+                    op = o;
+                    best_after = after;
+                    best_gain = before - after;
+                    best_slot = slot;
+                    best_target = target;
+                }
+            };
+            for (int slot = 0; slot < 3; ++slot) {
+                double before = 0, after = 0;
+                if (m.flip_candidate(t, slot, coplanar, epsilon, s, before, after))
+                    consider(Op::flip, before, after, slot, {});
+            }
+            for (int slot = 0; slot < 3; ++slot) {
+                const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
+                const double before = m.cluster_badness(k, 2, nullptr, epsilon, s);
+                const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
+                for (const Vec3& target : targets) {
+                    if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
+                    consider(Op::collapse, before, m.cluster_badness(k, 2, &target, epsilon, s), slot, target);
+                }
+            }
+            for (int slot = 0; slot < 3; ++slot) {
+                const std::uint32_t v = tv[slot];
+                const double before = m.star_badness(v, m.pos(v), epsilon, s);
+                for (double step : {1.0, 0.5}) {
+                    Vec3 target;
+                    if (!tangential_centroid(m, v, step, target, s)) break;
+                    if (m.folds(v, target, detail::no_vertex, s.tris)) continue;
+                    consider(Op::move, before, m.star_badness(v, target, epsilon, s), slot, target);
+                }
+            }
+            switch (op) {
+            case Op::none: continue;
+            case Op::flip:
+                m.apply_flip(t, best_slot, s);
+                ++st.repair_flips;
+                break;
+            case Op::collapse: {
+                const std::uint32_t k[2] = {tv[best_slot], tv[(best_slot + 1) % 3]};
+                m.apply_collapse(k, 2, best_target, s);
+                ++st.repair_collapses;
+                break;
+            }
+            case Op::move:
+                m.set_pos(tv[best_slot], best_target);
+                m.leave_grid_edge(tv[best_slot]);
+                ++st.repair_moves;
+                break;
+            }
+            ++changes;
         }
-        st.repair_flips += flips;
-        if (flips == 0) break;
+        if (changes == 0) break;
     }
 }
 
@@ -356,7 +472,7 @@ void warp_mesh(Mesh& mesh, const WarpOptions& options, WarpStats* stats) {
     t1 = seconds_now();
     st.final_short_edges_s = t1 - t0;
 
-    repair_pass(m, st);
+    repair_pass(m, options.epsilon, st);
     st.repair_s = seconds_now() - t1;
 
     m.write(mesh);

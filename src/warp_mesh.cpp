@@ -26,12 +26,23 @@ double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
     return la * lb * lc / (4.0 * area) / shortest;
 }
 
+double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon) {
+    const double shortest = std::min({norm(b - c), norm(c - a), norm(a - b)});
+    const double edge_term = shortest > 0 ? 1.5 * epsilon / shortest : std::numeric_limits<double>::infinity();
+    return std::max(triangle_b(a, b, c), edge_term);
+}
+
 WarpMesh::WarpMesh(const Mesh& mesh) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
     pos_.resize(nv);
     for (std::size_t v = 0; v < nv; ++v)
         pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
     original_ = pos_;
+    if (nv > 0) {
+        lo_ = hi_ = pos_[0];
+        for (const Vec3& p : pos_)
+            for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], p[a]), hi_[a] = std::max(hi_[a], p[a]);
+    }
     grid_edge_ = mesh.vertex_grid_edge;
     grid_edge_.resize(nv, no_grid_edge);
     tri_.resize(nt);
@@ -196,15 +207,19 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     using ll = long long;
     const ll delta_chi = (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
     if (delta_chi != 0) return CollapseCheck::topology;
-    // A boundary cluster stays on the volume's border: its boundary vertices share a border plane.
+    // A boundary cluster stays on the volume's border: on every face that all its boundary vertices
+    // share, and there must be one.
     if (was_boundary) {
-        bool kept = false;
-        for (int axis = 0; axis < 3 && !kept; ++axis) {
-            bool same = true;
-            for (std::uint32_t b : s.tmp) same &= pos_[b][axis] == pos_[s.tmp[0]][axis];
-            kept = same && target[axis] == pos_[s.tmp[0]][axis];
+        unsigned shared = 7;
+        for (std::uint32_t b : s.tmp) shared &= border_axes(pos_[b]);
+        if (shared == 0) return CollapseCheck::boundary;
+        for (int axis = 0; axis < 3; ++axis) {
+            if (!((shared >> axis) & 1)) continue;
+            const double plane = pos_[s.tmp[0]][axis];
+            for (std::uint32_t b : s.tmp)
+                if (pos_[b][axis] != plane) return CollapseCheck::boundary;
+            if (target[axis] != plane) return CollapseCheck::boundary;
         }
-        if (!kept) return CollapseCheck::boundary;
     }
     // No remaining triangle folds over or degenerates.
     for (std::uint32_t t : s.tris) {
@@ -286,6 +301,12 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, War
     const auto ov = tri_[across];
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s.tris)) return false;
+    // A border vertex stays on the volume faces it is on.
+    if (is_boundary_vertex(v, s.tmp)) {
+        const unsigned faces = border_axes(pos_[v]);
+        for (int axis = 0; axis < 3; ++axis)
+            if (((faces >> axis) & 1) && foot[axis] != pos_[v][axis]) return false;
+    }
     // The triangle across (b, a, o) becomes (b, v, o) and (v, a, o).
     const Vec3 before = normal_of(pos_[b], pos_[a], pos_[o]);
     if (turned(before, normal_of(pos_[b], foot, pos_[o]), pos_[b], foot, pos_[o]) ||
@@ -300,7 +321,8 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, War
     return true;
 }
 
-bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s) {
+bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
+                              double& before, double& after) const {
     const auto tv = tri_[t];
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
@@ -314,14 +336,61 @@ bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpSc
     const Vec3 m1 = normal_of(pos_[v], pos_[a], pos_[o]), m2 = normal_of(pos_[v], pos_[o], pos_[b]);
     const Vec3 avg = (1.0 / l1) * n1 + (1.0 / l2) * n2;
     if (dot(m1, avg) <= 0 || dot(m2, avg) <= 0) return false;
-    const double old_b = std::max(triangle_b(pos_[a], pos_[b], pos_[v]), triangle_b(pos_[b], pos_[a], pos_[o]));
-    const double new_b = std::max(triangle_b(pos_[v], pos_[a], pos_[o]), triangle_b(pos_[v], pos_[o], pos_[b]));
-    if (!(new_b < old_b)) return false;
+    before = std::max(triangle_badness(pos_[a], pos_[b], pos_[v], epsilon),
+                      triangle_badness(pos_[b], pos_[a], pos_[o], epsilon));
+    after = std::max(triangle_badness(pos_[v], pos_[a], pos_[o], epsilon),
+                     triangle_badness(pos_[v], pos_[o], pos_[b], epsilon));
+    return true;
+}
+
+void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
+    const auto tv = tri_[t];
+    const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
+    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    const auto ov = tri_[across];
+    const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     alive_[t] = 0;
     alive_[across] = 0;
     add_triangle(v, a, o);
     add_triangle(v, o, b);
+}
+
+bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s) {
+    double before = 0, after = 0;
+    if (!flip_candidate(t, slot, min_normal_cos, 0.0, s, before, after) || !(after < before)) return false;
+    apply_flip(t, slot, s);
     return true;
+}
+
+double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* target, double epsilon,
+                                 WarpScratch& s) const {
+    cluster_star(k, count, s.tris);
+    double worst = 0;
+    for (std::uint32_t t : s.tris) {
+        const auto& tv = tri_[t];
+        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        if (target) {
+            int inside = 0;
+            for (int i = 0; i < 3; ++i)
+                if (std::find(k, k + count, tv[i]) != k + count) ++inside, p[i] = *target;
+            if (inside != 1) continue;
+        }
+        worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
+    }
+    return worst;
+}
+
+double WarpMesh::star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const {
+    star(v, s.tris);
+    double worst = 0;
+    for (std::uint32_t t : s.tris) {
+        const auto& tv = tri_[t];
+        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        for (int i = 0; i < 3; ++i)
+            if (tv[i] == v) p[i] = at;
+        worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
+    }
+    return worst;
 }
 
 void WarpMesh::write(Mesh& mesh) const {

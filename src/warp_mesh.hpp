@@ -25,6 +25,9 @@ inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
 
 /// B = circumradius / shortest edge of a triangle (infinity when degenerate).
 double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
+/// How far a triangle is from the bound: max(B, 1.5 * epsilon / shortest edge). Above 1.5 exactly
+/// when B > 1.5 or an edge is shorter than epsilon.
+double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon);
 
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
@@ -50,6 +53,13 @@ public:
     bool on_grid_edge(std::uint32_t v) const { return grid_edge_[v] != no_grid_edge; }
     std::uint64_t grid_edge(std::uint32_t v) const { return grid_edge_[v]; }
     void leave_grid_edge(std::uint32_t v) { grid_edge_[v] = no_grid_edge; }
+    /// Bit a set when p lies on a face of the volume across axis a. The faces are the planes of the
+    /// input mesh's bounding box: Marching Cubes puts the border of an open surface on them.
+    unsigned border_axes(const Vec3& p) const {
+        unsigned axes = 0;
+        for (int a = 0; a < 3; ++a) axes |= unsigned(p[a] == lo_[a] || p[a] == hi_[a]) << a;
+        return axes;
+    }
 
     /// Appends the live triangles around v to `out` (cleared first).
     void star(std::uint32_t v, std::vector<std::uint32_t>& out) const;
@@ -79,6 +89,19 @@ public:
     /// Flips the edge a-b of triangle t (slot = position of a) when both new triangles are better
     /// than the worse old one and the two triangles are nearly coplanar. Returns whether it did.
     bool try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s);
+    /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
+    /// triangles within the normal cosine, no fold); gives the worst badness before and after.
+    bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
+                        double& before, double& after) const;
+    void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
+    /// Worst badness of the triangles around the cluster `k` now, and of those left after merging it
+    /// at `target` (call after check_collapse said ok).
+    double cluster_badness(const std::uint32_t* k, int count, const Vec3* target, double epsilon,
+                           WarpScratch& s) const;
+    /// Worst badness of the triangles around v, with v at `at`.
+    double star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const;
+    /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
+    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const;
 
     /// Writes the live triangles and the vertices they use back, in the original vertex order.
     void write(Mesh& mesh) const;
@@ -87,10 +110,9 @@ private:
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
     template <class F>
     void for_each_incident(std::uint32_t v, F&& f) const;
-    /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
-    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const;
 
     std::vector<Vec3> pos_, original_;
+    Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
     std::vector<std::uint64_t> grid_edge_;
     std::vector<std::array<std::uint32_t, 3>> tri_;
     std::vector<std::uint8_t> alive_;

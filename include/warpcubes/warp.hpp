@@ -50,7 +50,7 @@ struct WarpStats {
     // Pass 4: repair of triangles still over the bound.
     std::uint64_t repair_flips = 0;
     std::uint64_t repair_collapses = 0;
-    std::uint64_t repair_flattens = 0;
+    std::uint64_t repair_moves = 0;
     /// Seconds per pass.
     double short_edges_s = 0, altitudes_s = 0, final_short_edges_s = 0, repair_s = 0;
     /// Largest distance any vertex moved from where Marching Cubes put it, grid units.

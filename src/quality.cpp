@@ -1,0 +1,665 @@
+// Quality: triangle-shape statistics and topology checks of a Mesh.
+//
+// Passes (each parallel over fixed-size chunks, so results do not depend on the thread count):
+// 1. per triangle: geometry, B stored for the percentiles, vertex degrees counted, and a concurrent
+//    union-find over vertices for the components;
+// 2. a CSR vertex -> triangle adjacency (filled atomically when several threads run; the order inside
+//    a vertex's list varies but nothing computed from it depends on that order);
+// 3. per vertex v: the edges (v, w) with w > v, their uses and directions, and the fans around v,
+//    all from v's triangle list.
+#include "warpcubes/quality.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <numbers>
+#include <ostream>
+#include <thread>
+#include <type_traits>
+
+#include "warpcubes/error.hpp"
+
+namespace warpcubes {
+
+namespace {
+
+constexpr std::size_t triangle_chunk = 16384;
+constexpr std::size_t vertex_chunk = 16384;
+constexpr double zero_area_ratio = 1e-12;
+constexpr double infinity = std::numeric_limits<double>::infinity();
+constexpr double rad_to_deg = 180.0 / std::numbers::pi;
+
+/// Runs f(chunk) for chunk in [0, n_chunks) on up to `threads` threads; rethrows the first exception.
+template <class F> void for_each_chunk(std::size_t n_chunks, unsigned threads, F&& f) {
+    std::size_t workers = std::min<std::size_t>(threads, n_chunks);
+    if (workers <= 1) {
+        for (std::size_t c = 0; c < n_chunks; ++c) f(c);
+        return;
+    }
+    std::atomic<std::size_t> next{0};
+    std::exception_ptr error;
+    std::mutex error_mutex;
+    auto work = [&] {
+        try {
+            for (std::size_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1)) f(c);
+        } catch (...) {
+            std::lock_guard<std::mutex> lock(error_mutex);
+            if (!error) error = std::current_exception();
+            next.store(n_chunks);
+        }
+    };
+    std::vector<std::thread> pool;
+    pool.reserve(workers - 1);
+    for (std::size_t i = 1; i < workers; ++i) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
+}
+
+/// Adds 1 to `counter` and returns the old value; atomically when `concurrent`.
+template <class T> inline T increment(T& counter, bool concurrent) {
+    if (!concurrent) return counter++;
+    return std::atomic_ref<T>(counter).fetch_add(1, std::memory_order_relaxed);
+}
+
+/// Union-find over vertex indices, safe for concurrent unite() calls when built `concurrent` (plain
+/// loads and stores otherwise). A root is only ever linked under a smaller root and paths are only
+/// shortened, so parent[x] <= x always holds.
+class UnionFind {
+public:
+    UnionFind(std::size_t n, bool concurrent) : parent_(n), concurrent_(concurrent) {
+        for (std::size_t i = 0; i < n; ++i) parent_[i] = static_cast<std::uint32_t>(i);
+    }
+
+    std::uint32_t find(std::uint32_t x) {
+        if (!concurrent_) {
+            while (parent_[x] != x) {
+                parent_[x] = parent_[parent_[x]];
+                x = parent_[x];
+            }
+            return x;
+        }
+        for (;;) {
+            std::uint32_t p = ref(x).load(std::memory_order_acquire);
+            if (p == x) return x;
+            std::uint32_t gp = ref(p).load(std::memory_order_acquire);
+            if (gp != p) ref(x).compare_exchange_weak(p, gp, std::memory_order_acq_rel);
+            x = gp;
+        }
+    }
+
+    void unite(std::uint32_t a, std::uint32_t b) {
+        for (;;) {
+            a = find(a);
+            b = find(b);
+            if (a == b) return;
+            if (a < b) std::swap(a, b);
+            if (!concurrent_) {
+                parent_[a] = b;
+                return;
+            }
+            std::uint32_t expected = a;
+            if (ref(a).compare_exchange_strong(expected, b, std::memory_order_acq_rel)) return;
+        }
+    }
+
+    /// Only valid once no unite() is running.
+    bool is_root(std::uint32_t x) const { return parent_[x] == x; }
+
+private:
+    std::atomic_ref<std::uint32_t> ref(std::uint32_t x) { return std::atomic_ref<std::uint32_t>(parent_[x]); }
+    std::vector<std::uint32_t> parent_;
+    bool concurrent_;
+};
+
+/// A value increasing with the angle atan2(y, x) for y >= 0 (not both 0), in [0, 2]; cheaper than
+/// atan2 for finding the largest angle.
+inline double pseudo_angle(double y, double x) {
+    return 1.0 - x / (std::abs(x) + y);
+}
+
+/// Per-chunk geometry accumulators, merged in chunk order.
+struct GeometryPart {
+    double min_angle = infinity;
+    /// Largest angle as pseudo_angle() and the (y, x) it came from; atan2 is only taken at the end.
+    double max_pseudo_angle = -1.0;
+    double max_angle_y = 0.0;
+    double max_angle_x = 1.0;
+    double sum_min_angle = 0.0;
+    double sum_B = 0.0;
+    std::uint64_t finite_B = 0;
+    double B_max = -infinity;
+    std::int64_t worst = -1;
+    std::uint64_t below_10 = 0;
+    std::uint64_t below_30 = 0;
+    std::uint64_t zero_area = 0;
+    std::uint64_t degenerate_index = 0;
+    double shortest = infinity;
+    double longest = -infinity;
+    double min_altitude = infinity;
+    std::array<std::uint64_t, 10> angle_histogram{};
+    std::array<std::uint64_t, 5> B_histogram{};
+    /// First triangle with an out-of-range index, or -1.
+    std::int64_t bad_triangle = -1;
+};
+
+/// Per-chunk topology accumulators.
+struct TopologyPart {
+    std::uint64_t vertices = 0;
+    std::uint64_t topology_vertices = 0;
+    std::uint64_t edges = 0;
+    std::uint64_t boundary = 0;
+    std::uint64_t non_manifold_edges = 0;
+    std::uint64_t non_manifold_vertices = 0;
+    std::uint64_t inconsistent = 0;
+    std::uint64_t components = 0;
+};
+
+/// One end of an edge incident to the vertex being examined.
+struct StarEntry {
+    std::uint32_t other;  // the other vertex w
+    std::uint32_t local;  // index of the triangle among the vertex's non-degenerate triangles
+    std::uint32_t inward; // 0: the triangle runs v -> w, 1: w -> v
+};
+
+std::size_t nearest_rank(std::size_t n, double percent) {
+    double x = percent / 100.0 * static_cast<double>(n);
+    // Guard against x landing just above an integer through rounding (99.9% of 1000 -> 999.0000001).
+    double rank = std::ceil(x - 1e-12 * x);
+    if (!(rank >= 1.0)) return 1;
+    if (rank >= static_cast<double>(n)) return n;
+    return static_cast<std::size_t>(rank);
+}
+
+/// Adds triangle t to `part`; returns its B.
+double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
+    const std::uint32_t* tri = &mesh.triangles[3 * t];
+    const float* pos = mesh.positions.data();
+    double p[3][3];
+    for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k) p[i][k] = static_cast<double>(pos[3 * std::size_t{tri[i]} + k]);
+    // e[i] is the edge opposite corner i.
+    double e[3][3];
+    for (int k = 0; k < 3; ++k) {
+        e[0][k] = p[2][k] - p[1][k];
+        e[1][k] = p[0][k] - p[2][k];
+        e[2][k] = p[1][k] - p[0][k];
+    }
+    double len[3];
+    for (int i = 0; i < 3; ++i) len[i] = std::sqrt(e[i][0] * e[i][0] + e[i][1] * e[i][1] + e[i][2] * e[i][2]);
+    // (p1 - p0) x (p2 - p0) = e2 x (-e1).
+    double cx = -(e[2][1] * e[1][2] - e[2][2] * e[1][1]);
+    double cy = -(e[2][2] * e[1][0] - e[2][0] * e[1][2]);
+    double cz = -(e[2][0] * e[1][1] - e[2][1] * e[1][0]);
+    double twice_area = std::sqrt(cx * cx + cy * cy + cz * cz);
+    double area = 0.5 * twice_area;
+
+    int shortest = 0, longest = 0;
+    for (int i = 1; i < 3; ++i) {
+        if (len[i] < len[shortest]) shortest = i;
+        if (len[i] > len[longest]) longest = i;
+    }
+    double l_min = len[shortest], l_max = len[longest];
+
+    double B, min_angle, max_y, max_x, max_pseudo;
+    if (!(area > zero_area_ratio * l_max * l_max)) {
+        B = infinity;
+        min_angle = 0.0;
+        max_y = 0.0, max_x = -1.0, max_pseudo = 2.0; // 180 degrees
+        ++part.zero_area;
+    } else {
+        double R = len[0] * len[1] * len[2] / (4.0 * area);
+        B = R / l_min;
+        // The edges leaving corner i are e[(i + 2) % 3] and -e[(i + 1) % 3] (corner 0: p1 - p0 = e2 and
+        // p2 - p0 = -e1), so their dot product is -(e[(i + 1) % 3] . e[(i + 2) % 3]).
+        auto corner_dot = [&](int i) {
+            const double* u = e[(i + 1) % 3];
+            const double* w = e[(i + 2) % 3];
+            return -(u[0] * w[0] + u[1] * w[1] + u[2] * w[2]);
+        };
+        min_angle = std::atan2(twice_area, corner_dot(shortest)) * rad_to_deg;
+        max_y = twice_area;
+        max_x = corner_dot(longest);
+        max_pseudo = pseudo_angle(max_y, max_x);
+        part.sum_B += B;
+        ++part.finite_B;
+    }
+    part.min_angle = std::min(part.min_angle, min_angle);
+    if (max_pseudo > part.max_pseudo_angle) {
+        part.max_pseudo_angle = max_pseudo;
+        part.max_angle_y = max_y;
+        part.max_angle_x = max_x;
+    }
+    part.sum_min_angle += min_angle;
+    if (B > part.B_max) {
+        part.B_max = B;
+        part.worst = static_cast<std::int64_t>(t);
+    }
+    if (min_angle < 10.0) ++part.below_10;
+    if (min_angle < 30.0) ++part.below_30;
+    part.shortest = std::min(part.shortest, l_min);
+    part.longest = std::max(part.longest, l_max);
+    part.min_altitude = std::min(part.min_altitude, l_max > 0.0 ? twice_area / l_max : 0.0);
+    part.angle_histogram[std::min<std::size_t>(9, static_cast<std::size_t>(min_angle / 6.0))]++;
+    int bucket = B < 1.0 ? 0 : B <= 1.5 ? 1 : B <= 2.0 ? 2 : B <= 5.0 ? 3 : 4;
+    part.B_histogram[bucket]++;
+    return B;
+}
+
+void merge(GeometryPart& into, const GeometryPart& from) {
+    into.min_angle = std::min(into.min_angle, from.min_angle);
+    if (from.max_pseudo_angle > into.max_pseudo_angle) {
+        into.max_pseudo_angle = from.max_pseudo_angle;
+        into.max_angle_y = from.max_angle_y;
+        into.max_angle_x = from.max_angle_x;
+    }
+    into.sum_min_angle += from.sum_min_angle;
+    into.sum_B += from.sum_B;
+    into.finite_B += from.finite_B;
+    if (from.B_max > into.B_max) {
+        into.B_max = from.B_max;
+        into.worst = from.worst;
+    }
+    into.below_10 += from.below_10;
+    into.below_30 += from.below_30;
+    into.zero_area += from.zero_area;
+    into.degenerate_index += from.degenerate_index;
+    into.shortest = std::min(into.shortest, from.shortest);
+    into.longest = std::max(into.longest, from.longest);
+    into.min_altitude = std::min(into.min_altitude, from.min_altitude);
+    for (std::size_t i = 0; i < into.angle_histogram.size(); ++i)
+        into.angle_histogram[i] += from.angle_histogram[i];
+    for (std::size_t i = 0; i < into.B_histogram.size(); ++i) into.B_histogram[i] += from.B_histogram[i];
+    if (into.bad_triangle < 0) into.bad_triangle = from.bad_triangle;
+}
+
+/// Examines the triangles around vertex v (their indices are star[0..count)).
+void analyze_vertex(const Mesh& mesh, std::uint32_t v, const std::uint32_t* star, std::size_t count,
+                    std::vector<StarEntry>& entries, std::vector<std::uint32_t>& fan, TopologyPart& part) {
+    entries.clear();
+    std::uint32_t local = 0;
+    for (std::size_t k = 0; k < count; ++k) {
+        const std::uint32_t* tri = &mesh.triangles[3 * std::size_t{star[k]}];
+        if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) continue;
+        int corner = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
+        entries.push_back({tri[(corner + 1) % 3], local, 0});
+        entries.push_back({tri[(corner + 2) % 3], local, 1});
+        ++local;
+    }
+    if (local == 0) return;
+    ++part.topology_vertices;
+
+    auto less = [](const StarEntry& a, const StarEntry& b) {
+        return a.other != b.other ? a.other < b.other : a.inward < b.inward;
+    };
+    if (entries.size() <= 16) {
+        for (std::size_t i = 1; i < entries.size(); ++i) {
+            StarEntry x = entries[i];
+            std::size_t j = i;
+            for (; j > 0 && less(x, entries[j - 1]); --j) entries[j] = entries[j - 1];
+            entries[j] = x;
+        }
+    } else {
+        std::sort(entries.begin(), entries.end(), less);
+    }
+
+    fan.resize(local);
+    for (std::uint32_t i = 0; i < local; ++i) fan[i] = i;
+    auto find = [&](std::uint32_t x) {
+        while (fan[x] != x) {
+            fan[x] = fan[fan[x]];
+            x = fan[x];
+        }
+        return x;
+    };
+
+    for (std::size_t i = 0; i < entries.size();) {
+        std::size_t j = i + 1;
+        while (j < entries.size() && entries[j].other == entries[i].other) ++j;
+        std::size_t uses = j - i;
+        if (entries[i].other > v) {
+            ++part.edges;
+            if (uses == 1)
+                ++part.boundary;
+            else if (uses > 2)
+                ++part.non_manifold_edges;
+            else if (entries[i].inward == entries[i + 1].inward)
+                ++part.inconsistent;
+        }
+        std::uint32_t root = find(entries[i].local);
+        for (std::size_t k = i + 1; k < j; ++k) {
+            std::uint32_t r = find(entries[k].local);
+            if (r == root) continue;
+            std::uint32_t low = std::min(r, root);
+            fan[std::max(r, root)] = low;
+            root = low;
+        }
+        i = j;
+    }
+    std::uint32_t fans = 0;
+    for (std::uint32_t i = 0; i < local; ++i) fans += fan[i] == i;
+    if (fans > 1) ++part.non_manifold_vertices;
+}
+
+} // namespace
+
+double nearest_rank_percentile(std::vector<double> values, double percent) {
+    if (values.empty()) return 0.0;
+    std::size_t rank = nearest_rank(values.size(), percent);
+    std::nth_element(values.begin(), values.begin() + (rank - 1), values.end());
+    return values[rank - 1];
+}
+
+QualityReport measure_quality(const Mesh& mesh) {
+    return measure_quality(mesh, 0);
+}
+
+QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
+    if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+    if (mesh.positions.size() % 3 != 0) throw InputError("mesh positions: size is not a multiple of 3");
+    if (mesh.triangles.size() % 3 != 0) throw InputError("mesh triangles: size is not a multiple of 3");
+    const std::size_t n_vertices = mesh.vertex_count();
+    const std::size_t n_triangles = mesh.triangle_count();
+    if (n_vertices > std::numeric_limits<std::uint32_t>::max() ||
+        n_triangles > std::numeric_limits<std::uint32_t>::max())
+        throw RuntimeError("measure_quality: more than 2^32 - 1 vertices or triangles");
+
+    QualityReport report;
+    report.triangles = n_triangles;
+
+    // Pass 1: geometry, degrees, components.
+    const bool concurrent = threads > 1;
+    // B per triangle, for the percentiles; left uninitialized (every entry is written below).
+    std::unique_ptr<double[]> B(new double[n_triangles]);
+    std::vector<std::uint32_t> degree(n_vertices, 0);
+    UnionFind components(n_vertices, concurrent);
+    const std::size_t n_tri_chunks = (n_triangles + triangle_chunk - 1) / triangle_chunk;
+    std::vector<GeometryPart> geometry_parts(n_tri_chunks);
+    for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
+        GeometryPart& part = geometry_parts[c];
+        std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
+        for (std::size_t t = c * triangle_chunk; t < end; ++t) {
+            const std::uint32_t* tri = &mesh.triangles[3 * t];
+            if (tri[0] >= n_vertices || tri[1] >= n_vertices || tri[2] >= n_vertices) {
+                if (part.bad_triangle < 0) part.bad_triangle = static_cast<std::int64_t>(t);
+                B[t] = infinity;
+                continue;
+            }
+            B[t] = analyze_triangle(mesh, t, part);
+            for (int i = 0; i < 3; ++i) increment(degree[tri[i]], concurrent);
+            if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
+                ++part.degenerate_index;
+                continue;
+            }
+            components.unite(tri[0], tri[1]);
+            components.unite(tri[0], tri[2]);
+        }
+    });
+    GeometryPart geometry;
+    for (const GeometryPart& part : geometry_parts) merge(geometry, part);
+    if (geometry.bad_triangle >= 0)
+        throw InputError("mesh triangle " + std::to_string(geometry.bad_triangle) +
+                         ": vertex index out of range (" + std::to_string(n_vertices) + " vertices)");
+
+    // Pass 2: vertex -> triangle adjacency. cursor[v] starts where v's list begins and is advanced
+    // past each entry written, so it ends where v's list ends (where v + 1's begins).
+    std::vector<std::uint64_t> cursor(n_vertices);
+    for (std::uint64_t v = 0, at = 0; v < n_vertices; ++v) cursor[v] = at, at += degree[v];
+    degree = {};
+    std::unique_ptr<std::uint32_t[]> star(new std::uint32_t[3 * n_triangles]);
+    for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
+        std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
+        for (std::size_t t = c * triangle_chunk; t < end; ++t) {
+            const std::uint32_t* tri = &mesh.triangles[3 * t];
+            for (int i = 0; i < 3; ++i)
+                star[increment(cursor[tri[i]], concurrent)] = static_cast<std::uint32_t>(t);
+        }
+    });
+    auto star_begin = [&](std::size_t v) { return v == 0 ? std::uint64_t{0} : cursor[v - 1]; };
+
+    // Pass 3: edges and fans, per vertex.
+    const std::size_t n_vertex_chunks = (n_vertices + vertex_chunk - 1) / vertex_chunk;
+    std::vector<TopologyPart> topology_parts(n_vertex_chunks);
+    for_each_chunk(n_vertex_chunks, threads, [&](std::size_t c) {
+        TopologyPart& part = topology_parts[c];
+        std::vector<StarEntry> entries;
+        std::vector<std::uint32_t> fan;
+        std::size_t end = std::min(n_vertices, (c + 1) * vertex_chunk);
+        for (std::size_t v = c * vertex_chunk; v < end; ++v) {
+            std::size_t count = cursor[v] - star_begin(v);
+            if (count == 0) continue;
+            ++part.vertices;
+            std::uint64_t before = part.topology_vertices;
+            analyze_vertex(mesh, static_cast<std::uint32_t>(v), &star[star_begin(v)], count, entries, fan,
+                           part);
+            if (part.topology_vertices != before && components.is_root(static_cast<std::uint32_t>(v)))
+                ++part.components;
+        }
+    });
+    TopologyPart topology;
+    for (const TopologyPart& part : topology_parts) {
+        topology.vertices += part.vertices;
+        topology.topology_vertices += part.topology_vertices;
+        topology.edges += part.edges;
+        topology.boundary += part.boundary;
+        topology.non_manifold_edges += part.non_manifold_edges;
+        topology.non_manifold_vertices += part.non_manifold_vertices;
+        topology.inconsistent += part.inconsistent;
+        topology.components += part.components;
+    }
+    star.reset();
+    cursor = {};
+
+    // Percentiles of B: successive selections on the growing upper part.
+    if (n_triangles > 0) {
+        const double percents[4] = {50.0, 90.0, 99.0, 99.9};
+        double* out[4] = {&report.B_p50, &report.B_p90, &report.B_p99, &report.B_p999};
+        std::size_t done = 0; // B[0, done) holds the `done` smallest values.
+        for (int i = 0; i < 4; ++i) {
+            std::size_t rank = nearest_rank(n_triangles, percents[i]);
+            if (rank > done) {
+                std::nth_element(B.get() + done, B.get() + (rank - 1), B.get() + n_triangles);
+                done = rank;
+            }
+            *out[i] = B[rank - 1];
+        }
+    }
+
+    report.vertices = topology.vertices;
+    report.unreferenced_vertices = n_vertices - topology.vertices;
+    report.edges = topology.edges;
+    if (n_triangles > 0) {
+        report.min_angle_deg = geometry.min_angle;
+        report.max_angle_deg = std::atan2(geometry.max_angle_y, geometry.max_angle_x) * rad_to_deg;
+        report.mean_min_angle_deg = geometry.sum_min_angle / static_cast<double>(n_triangles);
+        report.B_max = geometry.B_max;
+        report.B_mean = geometry.finite_B > 0 ? geometry.sum_B / static_cast<double>(geometry.finite_B) : 0.0;
+        report.shortest_edge = geometry.shortest;
+        report.longest_edge = geometry.longest;
+        report.min_altitude = geometry.min_altitude;
+        report.worst_triangle = geometry.worst;
+        const std::uint32_t* tri = &mesh.triangles[3 * static_cast<std::size_t>(geometry.worst)];
+        for (int k = 0; k < 3; ++k) {
+            double sum = 0.0;
+            for (int i = 0; i < 3; ++i)
+                sum += static_cast<double>(mesh.positions[3 * std::size_t{tri[i]} + k]);
+            report.worst_centroid[k] = sum / 3.0;
+        }
+    }
+    report.min_angle_below_10 = geometry.below_10;
+    report.B_over_1_5 = geometry.B_histogram[2] + geometry.B_histogram[3] + geometry.B_histogram[4];
+    report.min_angle_below_19_47 = report.B_over_1_5;
+    report.min_angle_below_30 = geometry.below_30;
+    report.zero_area = geometry.zero_area;
+    report.min_angle_histogram = geometry.angle_histogram;
+    report.B_histogram = geometry.B_histogram;
+
+    report.boundary_edges = topology.boundary;
+    report.non_manifold_edges = topology.non_manifold_edges;
+    report.non_manifold_vertices = topology.non_manifold_vertices;
+    report.inconsistently_oriented_edges = topology.inconsistent;
+    report.degenerate_index_triangles = geometry.degenerate_index;
+    report.euler_characteristic = static_cast<std::int64_t>(topology.topology_vertices) -
+                                  static_cast<std::int64_t>(topology.edges) +
+                                  static_cast<std::int64_t>(n_triangles - geometry.degenerate_index);
+    report.components = topology.components;
+    report.closed = report.boundary_edges == 0 && report.non_manifold_edges == 0;
+    report.oriented = report.inconsistently_oriented_edges == 0;
+    report.manifold = report.non_manifold_edges == 0 && report.non_manifold_vertices == 0;
+    report.genus = report.closed && report.manifold && report.oriented
+                       ? (2 * static_cast<std::int64_t>(report.components) - report.euler_characteristic) / 2
+                       : -1;
+    return report;
+}
+
+namespace {
+
+void json_number(std::string& out, double x) {
+    if (!std::isfinite(x)) {
+        out += "null";
+        return;
+    }
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, "%.17g", x);
+    out += buffer;
+}
+
+class JsonObject {
+public:
+    explicit JsonObject(std::string& out) : out_(out) { out_ += '{'; }
+    void key(const char* name) {
+        if (!first_) out_ += ", ";
+        first_ = false;
+        out_ += '"';
+        out_ += name;
+        out_ += "\": ";
+    }
+    void field(const char* name, double x) { key(name), json_number(out_, x); }
+    void field(const char* name, std::uint64_t x) { key(name), out_ += std::to_string(x); }
+    void field(const char* name, std::int64_t x) { key(name), out_ += std::to_string(x); }
+    void field(const char* name, bool x) { key(name), out_ += x ? "true" : "false"; }
+    template <class T, std::size_t N> void field(const char* name, const std::array<T, N>& xs) {
+        key(name);
+        out_ += '[';
+        for (std::size_t i = 0; i < N; ++i) {
+            if (i > 0) out_ += ", ";
+            if constexpr (std::is_floating_point_v<T>)
+                json_number(out_, xs[i]);
+            else
+                out_ += std::to_string(xs[i]);
+        }
+        out_ += ']';
+    }
+    void close() { out_ += '}'; }
+
+private:
+    std::string& out_;
+    bool first_ = true;
+};
+
+} // namespace
+
+std::string quality_to_json(const QualityReport& r) {
+    std::string out;
+    JsonObject json(out);
+    json.field("vertices", r.vertices);
+    json.field("unreferenced_vertices", r.unreferenced_vertices);
+    json.field("triangles", r.triangles);
+    json.field("edges", r.edges);
+    json.field("min_angle_deg", r.min_angle_deg);
+    json.field("max_angle_deg", r.max_angle_deg);
+    json.field("mean_min_angle_deg", r.mean_min_angle_deg);
+    json.field("b_max", r.B_max);
+    json.field("b_mean", r.B_mean);
+    json.field("b_p50", r.B_p50);
+    json.field("b_p90", r.B_p90);
+    json.field("b_p99", r.B_p99);
+    json.field("b_p999", r.B_p999);
+    json.field("min_angle_below_10", r.min_angle_below_10);
+    json.field("min_angle_below_19_47", r.min_angle_below_19_47);
+    json.field("min_angle_below_30", r.min_angle_below_30);
+    json.field("zero_area", r.zero_area);
+    json.field("b_over_1_5", r.B_over_1_5);
+    json.field("shortest_edge", r.shortest_edge);
+    json.field("longest_edge", r.longest_edge);
+    json.field("min_altitude", r.min_altitude);
+    json.field("worst_triangle", r.worst_triangle);
+    json.field("worst_centroid", r.worst_centroid);
+    json.field("min_angle_histogram", r.min_angle_histogram);
+    json.field("min_angle_histogram_bucket_deg", 6.0);
+    json.field("b_histogram", r.B_histogram);
+    json.field("b_histogram_edges", std::array<double, 4>{1.0, 1.5, 2.0, 5.0});
+    json.field("boundary_edges", r.boundary_edges);
+    json.field("non_manifold_edges", r.non_manifold_edges);
+    json.field("non_manifold_vertices", r.non_manifold_vertices);
+    json.field("inconsistently_oriented_edges", r.inconsistently_oriented_edges);
+    json.field("degenerate_index_triangles", r.degenerate_index_triangles);
+    json.field("euler_characteristic", r.euler_characteristic);
+    json.field("components", r.components);
+    json.field("closed", r.closed);
+    json.field("oriented", r.oriented);
+    json.field("manifold", r.manifold);
+    json.field("genus", r.genus);
+    json.close();
+    return out;
+}
+
+void print_quality_summary(std::ostream& out, const QualityReport& r) {
+    char line[512];
+    auto yes_no = [](bool b) { return b ? "yes" : "no"; };
+    auto emit = [&] { out << line << '\n'; };
+    std::snprintf(line, sizeof line, "triangles %llu, vertices %llu (%llu unreferenced), edges %llu",
+                  static_cast<unsigned long long>(r.triangles), static_cast<unsigned long long>(r.vertices),
+                  static_cast<unsigned long long>(r.unreferenced_vertices),
+                  static_cast<unsigned long long>(r.edges));
+    emit();
+    std::snprintf(line, sizeof line, "angles: min %.4f deg, max %.4f deg, mean of min %.4f deg",
+                  r.min_angle_deg, r.max_angle_deg, r.mean_min_angle_deg);
+    emit();
+    std::snprintf(
+        line, sizeof line,
+        "B = R/l: max %.6g (triangle %lld, centroid %.6g %.6g %.6g), mean %.6g, p50 %.6g, p90 %.6g, "
+        "p99 %.6g, p99.9 %.6g",
+        r.B_max, static_cast<long long>(r.worst_triangle), r.worst_centroid[0], r.worst_centroid[1],
+        r.worst_centroid[2], r.B_mean, r.B_p50, r.B_p90, r.B_p99, r.B_p999);
+    emit();
+    std::snprintf(line, sizeof line,
+                  "min angle < 10 deg: %llu, < 19.47 deg (B > 1.5): %llu, < 30 deg: %llu, zero-area: %llu",
+                  static_cast<unsigned long long>(r.min_angle_below_10),
+                  static_cast<unsigned long long>(r.min_angle_below_19_47),
+                  static_cast<unsigned long long>(r.min_angle_below_30),
+                  static_cast<unsigned long long>(r.zero_area));
+    emit();
+    std::snprintf(line, sizeof line, "edge length: shortest %.6g, longest %.6g; min altitude %.6g",
+                  r.shortest_edge, r.longest_edge, r.min_altitude);
+    emit();
+    std::snprintf(
+        line, sizeof line,
+        "edges: boundary %llu, non-manifold %llu, inconsistently oriented %llu; non-manifold vertices "
+        "%llu; triangles repeating an index %llu",
+        static_cast<unsigned long long>(r.boundary_edges),
+        static_cast<unsigned long long>(r.non_manifold_edges),
+        static_cast<unsigned long long>(r.inconsistently_oriented_edges),
+        static_cast<unsigned long long>(r.non_manifold_vertices),
+        static_cast<unsigned long long>(r.degenerate_index_triangles));
+    emit();
+    std::snprintf(line, sizeof line, "closed %s, manifold %s, oriented %s", yes_no(r.closed),
+                  yes_no(r.manifold), yes_no(r.oriented));
+    emit();
+    if (r.genus >= 0)
+        std::snprintf(line, sizeof line, "euler characteristic %lld, components %llu, genus %lld",
+                      static_cast<long long>(r.euler_characteristic),
+                      static_cast<unsigned long long>(r.components), static_cast<long long>(r.genus));
+    else
+        std::snprintf(line, sizeof line, "euler characteristic %lld, components %llu, genus n/a",
+                      static_cast<long long>(r.euler_characteristic),
+                      static_cast<unsigned long long>(r.components));
+    emit();
+}
+
+} // namespace warpcubes
