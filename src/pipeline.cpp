@@ -24,7 +24,7 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
         }
         WarpOptions warp = options.warp_options;
         if (warp.threads == 0) warp.threads = extract.threads;
-        warp_mesh(result.mesh, warp, &result.warp);
+        warp_mesh(result.mesh, volume.dims(), warp, &result.warp);
         result.warped = true;
         t0 = seconds_now();
         result.timings.emplace_back("warp", t0 - t1);

@@ -94,18 +94,20 @@ Vec3 cluster_target(const WarpMesh& m, const std::uint32_t* k, int n, const bool
 struct CornerResult {
     std::array<std::uint64_t, static_cast<int>(ClusterKind::count)> clusters{};
     std::uint64_t refused = 0, pushed = 0, bubbles = 0;
+    long long bubble_euler = 0;
     void add(const CornerResult& o) {
         for (std::size_t i = 0; i < clusters.size(); ++i) clusters[i] += o.clusters[i];
         refused += o.refused;
         pushed += o.pushed;
         bubbles += o.bubbles;
+        bubble_euler += o.bubble_euler;
     }
 };
 
 /// Collapses the short-edge clusters around one grid corner. `verts` are the vertices within
 /// epsilon of it (at most six); `corner` its position.
 void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& corner, double epsilon,
-                     WarpScratch& s, CornerResult& out) {
+                     const std::array<std::size_t, 3>& dims, WarpScratch& s, CornerResult& out) {
     while (verts.size() >= 2) {
         const int n = static_cast<int>(verts.size());
         bool short_edge[6][6] = {};
@@ -147,6 +149,7 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
             chosen = m.pos(k[a]);
             check = m.check_collapse(k, size, chosen, s);
         }
+        if (check == WarpMesh::CollapseCheck::bubble) out.bubble_euler += m.cluster_euler(k, size, s);
         if (check == WarpMesh::CollapseCheck::ok || check == WarpMesh::CollapseCheck::bubble) {
             const std::uint32_t kept = m.apply_collapse(k, size, chosen, s);
             if (kept == detail::no_vertex) ++out.bubbles;
@@ -164,11 +167,16 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
         ++out.refused;
         for (std::uint32_t v : verts) {
             if (!m.on_grid_edge(v)) continue;
-            const int axis = static_cast<int>(m.grid_edge(v) % 3);
+            const std::uint64_t key = m.grid_edge(v);
+            const int axis = static_cast<int>(key % 3);
+            const std::uint64_t sample = key / 3;
+            const std::uint64_t lower = axis == 0   ? sample % dims[0]
+                                        : axis == 1 ? (sample / dims[0]) % dims[1]
+                                                    : sample / (dims[0] * dims[1]);
             Vec3 p = m.pos(v);
-            const double d = p[axis] - corner[axis];
-            if (std::abs(d) >= epsilon) continue;
-            p[axis] = corner[axis] + (d < 0 ? -epsilon : epsilon);
+            if (std::abs(p[axis] - corner[axis]) >= epsilon) continue;
+            // Along the edge, away from the corner (the edge's other end tells which way).
+            p[axis] = corner[axis] + (double(lower) == corner[axis] ? epsilon : -epsilon);
             m.set_pos(v, p);
             ++out.pushed;
         }
@@ -176,7 +184,7 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
     }
 }
 
-CornerResult short_edge_pass(WarpMesh& m, double epsilon, unsigned threads) {
+CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims, unsigned threads) {
     std::vector<CornerVertex> near;
     for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
         if (!m.on_grid_edge(v)) continue;
@@ -214,7 +222,7 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, unsigned threads) {
                     for (std::size_t n = i; n < j; ++n) verts.push_back(near[n].vertex);
                     const std::uint64_t key = near[i].corner;
                     const Vec3 corner{double(key >> 42), double((key >> 21) & 0x1FFFFF), double(key & 0x1FFFFF)};
-                    collapse_corner(m, std::move(verts), corner, epsilon, scratch[c], results[c]);
+                    collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
                 }
             }
         });
@@ -346,6 +354,18 @@ bool border_midpoint(const WarpMesh& m, std::uint32_t v, double step, Vec3& out,
     return faces != 0;
 }
 
+/// The unit area-weighted normal at v (zero when degenerate).
+Vec3 vertex_normal(const WarpMesh& m, std::uint32_t v, WarpScratch& s) {
+    m.star(v, s.verts);
+    Vec3 normal{0, 0, 0};
+    for (std::uint32_t t : s.verts) {
+        const auto& tv = m.tri(t);
+        normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
+    }
+    const double len = norm(normal);
+    return len > 0 ? (1.0 / len) * normal : normal;
+}
+
 /// Moves v toward the centroid of its neighbours within its tangent plane (along the border for a
 /// border vertex).
 bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& out, WarpScratch& s) {
@@ -415,11 +435,45 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
             for (int slot = 0; slot < 3; ++slot) {
                 const std::uint32_t v = tv[slot];
                 const double before = m.star_badness(v, m.pos(v), epsilon, s);
-                for (double step : {1.0, 0.5}) {
-                    Vec3 target;
-                    if (!tangential_centroid(m, v, step, target, s)) break;
-                    if (m.folds(v, target, detail::no_vertex, s.tris)) continue;
-                    consider(Op::move, before, m.star_badness(v, target, epsilon, s), slot, target);
+                Vec3 centroid;
+                if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
+                // The tangential centroid, half-way to it, and rings of points around the vertex in the
+                // plane it may move in: its tangent plane, or for a border vertex the volume face.
+                Vec3 basis[2];
+                int dims = 0;
+                if (!m.is_boundary_vertex(v, s.tmp)) {
+                    const Vec3 normal = vertex_normal(m, v, s);
+                    const Vec3 axis = std::abs(normal[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+                    basis[0] = cross(normal, axis);
+                    basis[0] = (1.0 / norm(basis[0])) * basis[0];
+                    basis[1] = cross(normal, basis[0]);
+                    dims = 2;
+                } else {
+                    const unsigned faces = m.border_axes(m.pos(v));
+                    for (int a = 0; a < 3; ++a) {
+                        if ((faces >> a) & 1) continue;
+                        Vec3 e{0, 0, 0};
+                        e[a] = 1;
+                        basis[dims++] = e;
+                        if (dims == 2) break;
+                    }
+                }
+                Vec3 candidates[2 + 16];
+                int n = 0;
+                candidates[n++] = centroid;
+                candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
+                for (double radius : {0.1, 0.25}) {
+                    for (int d = 0; d < 8 && dims > 0; ++d) {
+                        const double angle = d * 3.14159265358979 / 4;
+                        if (dims == 1 && d % 4 != 0) continue;
+                        Vec3 offset = std::cos(angle) * basis[0];
+                        if (dims == 2) offset = offset + std::sin(angle) * basis[1];
+                        candidates[n++] = m.pos(v) + radius * offset;
+                    }
+                }
+                for (int c = 0; c < n; ++c) {
+                    if (m.folds(v, candidates[c], detail::no_vertex, s.tris)) continue;
+                    consider(Op::move, before, m.star_badness(v, candidates[c], epsilon, s), slot, candidates[c]);
                 }
             }
             switch (op) {
@@ -448,17 +502,19 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
 
 } // namespace
 
-void warp_mesh(Mesh& mesh, const WarpOptions& options, WarpStats* stats) {
+void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const WarpOptions& options,
+               WarpStats* stats) {
     WarpStats local;
     WarpStats& st = stats ? *stats : local;
     WarpMesh m(mesh);
 
     double t0 = seconds_now();
-    const CornerResult corners = short_edge_pass(m, options.epsilon, options.threads);
+    const CornerResult corners = short_edge_pass(m, options.epsilon, grid_dims, options.threads);
     st.clusters = corners.clusters;
     st.clusters_refused = corners.refused;
     st.vertices_pushed = corners.pushed;
     st.bubbles_dropped = corners.bubbles;
+    st.bubbles_euler = corners.bubble_euler;
     double t1 = seconds_now();
     st.short_edges_s = t1 - t0;
 

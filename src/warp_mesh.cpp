@@ -127,8 +127,9 @@ bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint3
     return false;
 }
 
-WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& target,
+WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
                                                  WarpScratch& s) const {
+    const Vec3 target = to_float_grid(wanted);
     auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
     cluster_star(k, count, s.tris);
     // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
@@ -236,7 +237,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     return CollapseCheck::ok;
 }
 
-std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s) {
+std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted, WarpScratch& s) {
+    const Vec3 target = to_float_grid(wanted);
     auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
     cluster_star(k, count, s.tris);
     const std::uint32_t keep = *std::min_element(k, k + count);
@@ -261,7 +263,9 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     return keep;
 }
 
-bool WarpMesh::folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const {
+bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip,
+                     std::vector<std::uint32_t>& scratch) const {
+    const Vec3 to = to_float_grid(wanted);
     star(moved, scratch);
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
@@ -286,7 +290,8 @@ void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     }
 }
 
-bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s) {
+bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, WarpScratch& s) {
+    const Vec3 foot = to_float_grid(wanted);
     const auto tv = tri_[t];
     const std::uint32_t v = tv[apex_slot], a = tv[(apex_slot + 1) % 3], b = tv[(apex_slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
@@ -362,8 +367,10 @@ bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpSc
     return true;
 }
 
-double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* target, double epsilon,
+double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* wanted, double epsilon,
                                  WarpScratch& s) const {
+    const Vec3 snapped = wanted ? to_float_grid(*wanted) : Vec3{};
+    const Vec3* target = wanted ? &snapped : nullptr;
     cluster_star(k, count, s.tris);
     double worst = 0;
     for (std::uint32_t t : s.tris) {
@@ -380,7 +387,27 @@ double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* 
     return worst;
 }
 
-double WarpMesh::star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const {
+long long WarpMesh::cluster_euler(const std::uint32_t* k, int count, WarpScratch& s) const {
+    cluster_star(k, count, s.tris);
+    s.edges.clear();
+    s.verts.clear();
+    for (std::uint32_t t : s.tris) {
+        const auto& tv = tri_[t];
+        for (int i = 0; i < 3; ++i) {
+            const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
+            s.edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+            s.verts.push_back(a);
+        }
+    }
+    std::sort(s.edges.begin(), s.edges.end());
+    std::sort(s.verts.begin(), s.verts.end());
+    const auto e = std::unique(s.edges.begin(), s.edges.end()) - s.edges.begin();
+    const auto v = std::unique(s.verts.begin(), s.verts.end()) - s.verts.begin();
+    return static_cast<long long>(v) - static_cast<long long>(e) + static_cast<long long>(s.tris.size());
+}
+
+double WarpMesh::star_badness(std::uint32_t v, const Vec3& wanted, double epsilon, WarpScratch& s) const {
+    const Vec3 at = to_float_grid(wanted);
     star(v, s.tris);
     double worst = 0;
     for (std::uint32_t t : s.tris) {

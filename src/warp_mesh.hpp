@@ -22,6 +22,8 @@ inline Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+/// Rounds to the float positions the mesh is written with, so every check sees the output geometry.
+inline Vec3 to_float_grid(const Vec3& p) { return {double(float(p[0])), double(float(p[1])), double(float(p[2]))}; }
 
 /// B = circumradius / shortest edge of a triangle (infinity when degenerate).
 double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
@@ -46,7 +48,7 @@ public:
     std::size_t triangle_count() const { return tri_.size(); }
     const Vec3& pos(std::uint32_t v) const { return pos_[v]; }
     const Vec3& original_pos(std::uint32_t v) const { return original_[v]; }
-    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = p; }
+    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = to_float_grid(p); }
     const std::array<std::uint32_t, 3>& tri(std::uint32_t t) const { return tri_[t]; }
     bool alive(std::uint32_t t) const { return alive_[t] != 0; }
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
@@ -98,6 +100,9 @@ public:
     /// at `target` (call after check_collapse said ok).
     double cluster_badness(const std::uint32_t* k, int count, const Vec3* target, double epsilon,
                            WarpScratch& s) const;
+    /// Euler characteristic V - E + F of the triangles around the cluster `k` (for a bubble: the
+    /// whole component).
+    long long cluster_euler(const std::uint32_t* k, int count, WarpScratch& s) const;
     /// Worst badness of the triangles around v, with v at `at`.
     double star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 
 #include "warpcubes/mesh.hpp"
@@ -41,6 +42,8 @@ struct WarpStats {
     std::uint64_t vertices_pushed = 0;
     /// Closed sub-voxel bubbles (a whole component inside one cluster): dropped.
     std::uint64_t bubbles_dropped = 0;
+    /// Their Euler characteristic in all (2 per closed bubble): the warped mesh's is lower by this.
+    std::int64_t bubbles_euler = 0;
     // Pass 2: short altitudes.
     std::uint64_t altitude_collapses = 0;
     std::uint64_t altitude_refused = 0;
@@ -58,10 +61,12 @@ struct WarpStats {
 };
 
 /// Warps an index-space Marching Cubes mesh (positions in grid units, Mesh::vertex_grid_edge
-/// filled) in place. Keeps a closed 2-manifold closed and manifold, keeps orientation and the
+/// filled) in place. `grid_dims` are the sample dimensions of the volume it came from (they decode
+/// Mesh::vertex_grid_edge). Keeps a closed 2-manifold closed and manifold, keeps orientation and the
 /// Euler characteristic (less 2 per dropped bubble). Drops normals; vertex_grid_edge is kept for
 /// vertices still on their grid edge (no_grid_edge for the others).
-void warp_mesh(Mesh& mesh, const WarpOptions& options, WarpStats* stats = nullptr);
+void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const WarpOptions& options = {},
+               WarpStats* stats = nullptr);
 
 const char* cluster_kind_name(ClusterKind kind);
 

@@ -1,0 +1,218 @@
+// Warping: the quality bound, topology and accuracy on a corpus of seeded inputs, measured by the
+// quality module (independent of the warping code) and by distances computed here.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <string>
+
+#include "test_volumes.hpp"
+#include "warpcubes/extract.hpp"
+#include "warpcubes/fields.hpp"
+#include "warpcubes/quality.hpp"
+#include "warpcubes/warp.hpp"
+
+using namespace warpcubes;
+using namespace warpcubes::testing;
+
+namespace {
+
+const double min_angle_bound = std::asin(1.0 / 3.0) * 180.0 / std::numbers::pi;
+
+struct Corpus {
+    int inputs = 0;
+    double worst_b = 0, worst_angle = 180, shortest = 1e9;
+};
+Corpus corpus;
+
+struct Outcome {
+    Mesh plain, warped;
+    QualityReport before, after;
+    WarpStats stats;
+};
+
+Outcome extract_and_warp(const Volume& v, double iso, Topology topology = Topology::classic, unsigned threads = 1) {
+    ExtractOptions o;
+    o.iso = iso;
+    o.topology = topology;
+    o.threads = threads;
+    Outcome r;
+    r.plain = marching_cubes(v, o);
+    r.warped = r.plain;
+    WarpOptions w;
+    w.threads = threads;
+    warp_mesh(r.warped, v.dims(), w, &r.stats);
+    r.before = measure_quality(r.plain, 1);
+    r.after = measure_quality(r.warped, 1);
+    return r;
+}
+
+// Everything the warped mesh must satisfy, whatever the input.
+void expect_guarantee(const Outcome& r, const std::string& what) {
+    const QualityReport& q = r.after;
+    ++corpus.inputs;
+    if (q.triangles > 0) {
+        corpus.worst_b = std::max(corpus.worst_b, q.B_max);
+        corpus.worst_angle = std::min(corpus.worst_angle, q.min_angle_deg);
+        corpus.shortest = std::min(corpus.shortest, q.shortest_edge);
+    }
+    EXPECT_LE(q.B_max, 1.5) << what << " at " << q.worst_centroid[0] << "," << q.worst_centroid[1] << ","
+                            << q.worst_centroid[2];
+    if (q.triangles > 0) EXPECT_GE(q.min_angle_deg, min_angle_bound) << what;
+    if (q.triangles > 0) EXPECT_GE(q.shortest_edge, 0.4) << what;
+    EXPECT_EQ(q.zero_area, 0u) << what;
+    EXPECT_EQ(q.non_manifold_edges, 0u) << what;
+    EXPECT_EQ(q.non_manifold_vertices, 0u) << what;
+    EXPECT_EQ(q.inconsistently_oriented_edges, 0u) << what;
+    if (r.before.boundary_edges == 0) EXPECT_EQ(q.boundary_edges, 0u) << what << ": a closed surface must stay closed";
+    EXPECT_EQ(q.euler_characteristic, r.before.euler_characteristic - r.stats.bubbles_euler) << what;
+    EXPECT_EQ(q.euler_characteristic, euler_direct(r.warped)) << what;
+    if (r.before.boundary_edges == 0 && !r.warped.empty()) EXPECT_GT(signed_volume6(r.warped), 0.0) << what;
+}
+
+Volume at_iso_noise(std::uint64_t seed, std::size_t n) {
+    Volume v = white_noise(seed, {n, n, n});
+    float* s = static_cast<float*>(v.mutable_data());
+    for (std::size_t k = 0; k < v.sample_count(); ++k) s[k] = std::round(s[k] * 2.0f) / 2.0f;
+    return v;
+}
+
+} // namespace
+
+TEST(Warp, SmoothRandomFields) {
+    for (std::uint64_t seed = 1; seed <= 120; ++seed) {
+        const std::size_t n = 10 + seed % 15;
+        Volume v = gaussian_blobs(seed, {n, n + seed % 3, n + 1}, 2 + int(seed % 7));
+        if (seed % 2) fill_border(v, -1.0f);
+        expect_guarantee(extract_and_warp(v, 0.0), "blobs seed " + std::to_string(seed));
+        if (HasFailure()) return;
+    }
+}
+
+TEST(Warp, WhiteNoise) {
+    for (std::uint64_t seed = 1; seed <= 150; ++seed) {
+        Volume v = white_noise(seed, {6 + seed % 9, 7 + seed % 5, 8});
+        if (seed % 3 == 0) fill_border(v, -1.0f);
+        expect_guarantee(extract_and_warp(v, seed % 4 == 0 ? 0.3 : 0.0), "noise seed " + std::to_string(seed));
+        if (HasFailure()) return;
+    }
+}
+
+TEST(Warp, QuantizedAndExactlyAtIso) {
+    for (std::uint64_t seed = 1; seed <= 80; ++seed) {
+        Volume blobs = gaussian_blobs(seed + 1000, {16, 15, 14}, 5);
+        fill_border(blobs, -1.0f);
+        const Volume q = quantize_u8(blobs, 40.0, 100.0);
+        expect_guarantee(extract_and_warp(q, 100.0), "u8 seed " + std::to_string(seed));
+        Volume z = at_iso_noise(seed, 8 + seed % 5);
+        if (seed % 2) fill_border(z, -1.0f);
+        expect_guarantee(extract_and_warp(z, 0.0), "at-iso seed " + std::to_string(seed));
+        if (HasFailure()) return;
+    }
+}
+
+TEST(Warp, AnalyticShapesStayOnTheirSurface) {
+    std::mt19937_64 rng(99);
+    std::uniform_real_distribution<double> shift(-0.5, 0.5);
+    double worst_distance = 0, sum2 = 0;
+    std::size_t count = 0;
+    for (int trial = 0; trial < 40; ++trial) {
+        const std::size_t res = 18 + std::size_t(trial) % 23;
+        const double c[3] = {(res - 1) / 2.0 + shift(rng), (res - 1) / 2.0 + shift(rng), (res - 1) / 2.0 + shift(rng)};
+        const double r = 0.33 * double(res), major = 0.25 * double(res), minor = 0.1 * double(res) + 0.5;
+        const bool sphere = trial % 2 == 0;
+        auto distance = [&](const float* p) {
+            const double x = p[0] - c[0], y = p[1] - c[1], z = p[2] - c[2];
+            if (sphere) return std::abs(std::sqrt(x * x + y * y + z * z) - r);
+            return std::abs(std::hypot(std::hypot(x, y) - major, z) - minor);
+        };
+        const Volume v = float_volume({res, res, res}, [&](double x, double y, double z) {
+            if (sphere) return r - std::hypot(x - c[0], y - c[1], z - c[2]);
+            return minor - std::hypot(std::hypot(x - c[0], y - c[1]) - major, z - c[2]);
+        });
+        const Outcome o = extract_and_warp(v, 0.0);
+        expect_guarantee(o, (sphere ? "sphere " : "torus ") + std::to_string(res));
+        EXPECT_EQ(o.after.euler_characteristic, sphere ? 2 : 0);
+        for (std::size_t n = 0; n < o.warped.vertex_count(); ++n) {
+            const double d = distance(&o.warped.positions[3 * n]);
+            worst_distance = std::max(worst_distance, d);
+            sum2 += d * d;
+            ++count;
+        }
+    }
+    EXPECT_LE(worst_distance, 0.5);
+    std::printf("analytic shapes: max distance %.4f voxel, rms %.4f voxel\n", worst_distance, std::sqrt(sum2 / count));
+}
+
+TEST(Warp, GyroidClippedByABallWithASharpCrease) {
+    for (int trial = 0; trial < 10; ++trial) {
+        const std::size_t n = 24 + trial * 3;
+        const double scale = 0.6 + 0.05 * trial, cx = (n - 1) / 2.0 + 0.1 * trial;
+        const Volume v = float_volume({n, n, n}, [&](double x, double y, double z) {
+            const double g = std::sin(scale * x) * std::cos(scale * y) + std::sin(scale * y) * std::cos(scale * z) +
+                             std::sin(scale * z) * std::cos(scale * x);
+            const double ball = 0.4 * double(n) - std::hypot(x - cx, y - cx, z - cx);
+            return std::min(g, ball);
+        });
+        expect_guarantee(extract_and_warp(v, 0.0), "clipped gyroid " + std::to_string(n));
+        if (HasFailure()) return;
+    }
+}
+
+TEST(Warp, EverySingleCubeAndRandomTwoByTwoBlocks) {
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> above(0.0, 1.0), below(-1.0, -1e-6);
+    for (unsigned mask = 1; mask < 256; ++mask) {
+        for (int trial = 0; trial < 8; ++trial) {
+            Volume v = float_volume({4, 4, 4}, [&](double x, double y, double z) {
+                const bool mid = x >= 1 && x <= 2 && y >= 1 && y <= 2 && z >= 1 && z <= 2;
+                const int c = mid ? int(x - 1) | int(y - 1) << 1 | int(z - 1) << 2 : -1;
+                if (c < 0 || !((mask >> c) & 1)) return below(rng);
+                return trial == 0 ? 0.0 : trial == 1 ? 1e-4 * above(rng) : above(rng);
+            });
+            expect_guarantee(extract_and_warp(v, 0.0), "cube mask " + std::to_string(mask));
+            if (HasFailure()) return;
+        }
+    }
+    // 2x2x2 blocks of cubes: random signs on the 27 samples, random magnitudes, inside a closed border.
+    for (int trial = 0; trial < 3000; ++trial) {
+        const std::uint32_t signs = static_cast<std::uint32_t>(rng());
+        const int style = trial % 3;
+        Volume v = float_volume({5, 5, 5}, [&](double x, double y, double z) {
+            const bool mid = x >= 1 && x <= 3 && y >= 1 && y <= 3 && z >= 1 && z <= 3;
+            if (!mid) return below(rng);
+            const int bit = int(x - 1) + 3 * int(y - 1) + 9 * int(z - 1);
+            if (!((signs >> bit) & 1)) return below(rng);
+            return style == 0 ? 0.0 : style == 1 ? above(rng) * above(rng) * above(rng) : above(rng);
+        });
+        expect_guarantee(extract_and_warp(v, 0.0), "2x2x2 trial " + std::to_string(trial));
+        if (HasFailure()) return;
+    }
+}
+
+TEST(Warp, BuiltInFieldsBothTopologies) {
+    for (Topology t : {Topology::classic, Topology::mc33}) {
+        for (const char* name : {"sphere", "torus", "gyroid", "marschner-lobb", "tangle", "blobs"}) {
+            const Volume v = make_field(name, 48);
+            expect_guarantee(extract_and_warp(v, field_iso(name), t),
+                             std::string(name) + (t == Topology::mc33 ? " mc33" : " classic"));
+        }
+    }
+}
+
+TEST(Warp, SameMeshForEveryThreadCount) {
+    const Volume v = make_field("gyroid", 40);
+    const Outcome one = extract_and_warp(v, 0.0, Topology::classic, 1);
+    for (unsigned threads : {2u, 3u, 4u, 8u}) {
+        const Outcome o = extract_and_warp(v, 0.0, Topology::classic, threads);
+        EXPECT_EQ(o.warped.positions, one.warped.positions) << threads;
+        EXPECT_EQ(o.warped.triangles, one.warped.triangles) << threads;
+    }
+}
+
+TEST(Warp, ZCorpusSummary) {
+    // Printed for the record; the bounds are asserted per input above.
+    std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n", corpus.inputs,
+                corpus.worst_b, corpus.worst_angle, corpus.shortest);
+}
