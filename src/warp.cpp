@@ -111,10 +111,16 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
     while (verts.size() >= 2) {
         const int n = static_cast<int>(verts.size());
         bool short_edge[6][6] = {};
-        for (int i = 0; i < n; ++i)
-            for (int j = i + 1; j < n; ++j)
-                if (detail::norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon && m.adjacent(verts[i], verts[j], s.tmp))
-                    short_edge[i][j] = short_edge[j][i] = true;
+        for (int i = 0; i + 1 < n; ++i) {
+            bool near[6] = {}, any = false;
+            for (int j = i + 1; j < n; ++j) any |= near[j] = norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon;
+            if (!any) continue;
+            m.star(verts[i], s.tmp);
+            for (std::uint32_t t : s.tmp)
+                for (std::uint32_t w : m.tri(t))
+                    for (int j = i + 1; j < n; ++j)
+                        if (near[j] && w == verts[j]) short_edge[i][j] = short_edge[j][i] = true;
+        }
         // The first component (in vertex order) with a short edge.
         int comp[6], size = 0, edges = 0;
         for (int seed = 0; seed < n && size == 0; ++seed) {
@@ -260,8 +266,10 @@ Altitude altitude(const WarpMesh& m, std::uint32_t t) {
 
 void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
     WarpScratch s;
-    const std::size_t limit = 2 * m.triangle_count() + 16;
-    for (std::uint32_t t = 0; t < m.triangle_count() && t < limit; ++t) {
+    // One sweep over the triangles that exist when it starts: triangles it creates are left to the
+    // passes after it (re-queuing them lets one vertex collect an unbounded fan of flattenings).
+    const auto count = static_cast<std::uint32_t>(m.triangle_count());
+    for (std::uint32_t t = 0; t < count; ++t) {
         if (!m.alive(t)) continue;
         const Altitude alt = altitude(m, t);
         if (!(alt.height < eta)) continue;
@@ -418,21 +426,25 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                     best_target = target;
                 }
             };
+            // Cheapest first; stop looking once a change brings its region within the bound.
+            auto settled = [&] { return op != Op::none && best_after <= bound_b; };
             for (int slot = 0; slot < 3; ++slot) {
                 double before = 0, after = 0;
                 if (m.flip_candidate(t, slot, coplanar, epsilon, s, before, after))
                     consider(Op::flip, before, after, slot, {});
             }
-            for (int slot = 0; slot < 3; ++slot) {
+            for (int slot = 0; slot < 3 && !settled(); ++slot) {
                 const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
                 const double before = m.cluster_badness(k, 2, nullptr, epsilon, s);
                 const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
                 for (const Vec3& target : targets) {
+                    const double after = m.cluster_badness(k, 2, &target, epsilon, s);
+                    if (!(after < before) || (op != Op::none && after > best_after)) continue;
                     if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                    consider(Op::collapse, before, m.cluster_badness(k, 2, &target, epsilon, s), slot, target);
+                    consider(Op::collapse, before, after, slot, target);
                 }
             }
-            for (int slot = 0; slot < 3; ++slot) {
+            for (int slot = 0; slot < 3 && !settled(); ++slot) {
                 const std::uint32_t v = tv[slot];
                 const double before = m.star_badness(v, m.pos(v), epsilon, s);
                 Vec3 centroid;
@@ -462,18 +474,24 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                 int n = 0;
                 candidates[n++] = centroid;
                 candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
+                static constexpr double ring[8][2] = {{1, 0},        {0.70710678, 0.70710678},  {0, 1},
+                                                      {-0.70710678, 0.70710678}, {-1, 0},
+                                                      {-0.70710678, -0.70710678}, {0, -1},
+                                                      {0.70710678, -0.70710678}};
                 for (double radius : {0.1, 0.25}) {
                     for (int d = 0; d < 8 && dims > 0; ++d) {
-                        const double angle = d * 3.14159265358979 / 4;
                         if (dims == 1 && d % 4 != 0) continue;
-                        Vec3 offset = std::cos(angle) * basis[0];
-                        if (dims == 2) offset = offset + std::sin(angle) * basis[1];
+                        Vec3 offset = ring[d][0] * basis[0];
+                        if (dims == 2) offset = offset + ring[d][1] * basis[1];
                         candidates[n++] = m.pos(v) + radius * offset;
                     }
                 }
                 for (int c = 0; c < n; ++c) {
+                    if (c == 2 && settled()) break;
+                    const double after = m.star_badness(v, candidates[c], epsilon, s);
+                    if (!(after < before) || (op != Op::none && after > best_after)) continue;
                     if (m.folds(v, candidates[c], detail::no_vertex, s.tris)) continue;
-                    consider(Op::move, before, m.star_badness(v, candidates[c], epsilon, s), slot, candidates[c]);
+                    consider(Op::move, before, after, slot, candidates[c]);
                 }
             }
             switch (op) {
