@@ -41,6 +41,9 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
                                                options.extract.normals_toward_increasing, extract.threads);
     }
     to_world(result.mesh, volume);
+    const auto& h = volume.spacing;
+    result.anisotropic = h[0] != h[1] || h[1] != h[2];
+    if (options.measure && result.anisotropic) result.quality_world = measure_quality(result.mesh, extract.threads);
     result.timings.emplace_back("finish", seconds_now() - t1);
     return result;
 }

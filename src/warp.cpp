@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <limits>
 #include <vector>
 
@@ -32,6 +34,27 @@ const char* cluster_kind_name(ClusterKind kind) {
     case ClusterKind::octahedron: return "octahedron";
     default: return "other";
     }
+}
+
+std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) {
+    auto num = [](double v) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.9g", v);
+        return std::string(buf);
+    };
+    auto u = [](std::uint64_t v) { return std::to_string(v); };
+    std::string j = "{\"epsilon\": " + num(options.epsilon) + ", \"eta\": " + num(options.eta) + ", \"clusters\": {";
+    for (int k = 0; k < static_cast<int>(ClusterKind::count); ++k)
+        j += std::string(k ? ", " : "") + "\"" + cluster_kind_name(static_cast<ClusterKind>(k)) + "\": " + u(st.clusters[k]);
+    j += "}, \"clusters_refused\": " + u(st.clusters_refused) + ", \"vertices_pushed\": " + u(st.vertices_pushed);
+    j += ", \"bubbles_dropped\": " + u(st.bubbles_dropped) + ", \"bubbles_euler\": " + std::to_string(st.bubbles_euler);
+    j += ", \"altitude_collapses\": " + u(st.altitude_collapses) + ", \"altitude_refused\": " + u(st.altitude_refused);
+    j += ", \"final_collapses\": " + u(st.final_collapses) + ", \"final_refused\": " + u(st.final_refused);
+    j += ", \"repair_flips\": " + u(st.repair_flips) + ", \"repair_collapses\": " + u(st.repair_collapses);
+    j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"max_displacement\": " + num(st.max_displacement);
+    j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) + ", \"altitudes\": " + num(st.altitudes_s) +
+         ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) + "}}";
+    return j;
 }
 
 namespace {
@@ -546,7 +569,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     t1 = seconds_now();
     st.final_short_edges_s = t1 - t0;
 
-    repair_pass(m, options.epsilon, st);
+    if (options.repair) repair_pass(m, options.epsilon, st);
     st.repair_s = seconds_now() - t1;
 
     m.write(mesh);

@@ -40,6 +40,8 @@ extract options:
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
+  --epsilon E              shortest edge kept by warping, grid units (default 0.4)
+  --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
   --flip                   orient toward increasing values (default: toward decreasing values)
   --ascii                  ASCII PLY instead of binary little-endian
@@ -146,6 +148,7 @@ struct ExtractArgs {
     std::optional<double> iso;
     Topology topology = Topology::classic;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
+    double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
     bool raw = false;
     RawVolumeOptions raw_options;
@@ -168,6 +171,13 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             else if (t == "mc33") a.topology = Topology::mc33;
             else bad_option("--topology: expected classic or mc33, got '" + t + "'");
         } else if (arg == "--no-warp") a.warp = false;
+        else if (arg == "--epsilon") {
+            a.epsilon = parse_double(arg, value());
+            if (!(a.epsilon > 0 && a.epsilon < 0.5)) bad_option("--epsilon: expected a value in (0, 0.5) grid units");
+        } else if (arg == "--eta") {
+            a.eta = parse_double(arg, value());
+            if (!(a.eta > 0 && a.eta < 1)) bad_option("--eta: expected a value in (0, 1) grid units");
+        }
         else if (arg == "--normals") a.normals = true;
         else if (arg == "--flip") a.flip = true;
         else if (arg == "--ascii") a.ascii = true;
@@ -221,6 +231,8 @@ int run_extract(const std::vector<std::string>& args) {
     options.extract.compute_normals = a.normals;
     options.extract.threads = a.threads;
     options.warp = a.warp;
+    options.warp_options.epsilon = a.epsilon;
+    options.warp_options.eta = a.eta;
     if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
@@ -259,6 +271,11 @@ int run_extract(const std::vector<std::string>& args) {
         j += "  \"timings_s\": {\"read\": " + json_number(read_s);
         for (const auto& [stage, s] : result.timings) j += ", \"" + stage + "\": " + json_number(s);
         j += ", \"write\": " + json_number(write_s) + ", \"total\": " + json_number(total_s) + "},\n";
+        if (result.warped) {
+            j += "  \"warp\": " + warp_stats_to_json(result.warp, options.warp_options) + ",\n";
+            j += "  \"quality_before_warp\": " + quality_to_json(result.quality_before_warp) + ",\n";
+        }
+        if (result.anisotropic) j += "  \"quality_world\": " + quality_to_json(result.quality_world) + ",\n";
         j += "  \"quality_units\": \"grid\",\n";
         j += "  \"quality\": " + quality_to_json(result.quality) + "\n}\n";
         write_text_file(a.stats, j);
@@ -268,9 +285,29 @@ int run_extract(const std::vector<std::string>& args) {
                   << volume.dims()[1] << "x" << volume.dims()[2] << " " << scalar_name(volume.type())
                   << ", iso " << options.extract.iso << ", topology "
                   << (a.topology == Topology::mc33 ? "mc33" : "classic") << "\n";
-        if (a.warp && !result.warped) std::cout << "note: warping is not available in this version; plain Marching Cubes mesh\n";
-        std::cout << "quality in grid units:\n";
+        if (result.warped) {
+            const WarpStats& w = result.warp;
+            std::uint64_t clusters = 0;
+            for (std::uint64_t c : w.clusters) clusters += c;
+            std::cout << "plain Marching Cubes, grid units:\n";
+            print_quality_summary(std::cout, result.quality_before_warp);
+            std::cout << "warp (epsilon " << a.epsilon << ", eta " << a.eta << "): " << clusters
+                      << " corner clusters collapsed, " << w.clusters_refused << " refused (" << w.vertices_pushed
+                      << " vertices moved along their edge), " << w.bubbles_dropped << " bubbles dropped; "
+                      << w.altitude_collapses << " altitudes flattened (" << w.altitude_refused << " refused); "
+                      << w.final_collapses << " final collapses; repair " << w.repair_flips << " flips, "
+                      << w.repair_collapses << " collapses, " << w.repair_moves << " moves\n";
+            std::cout << "warped, grid units:\n";
+        } else {
+            std::cout << "quality in grid units:\n";
+        }
         print_quality_summary(std::cout, result.quality);
+        std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
+                  << " (measured max B " << result.quality.B_max << ")\n";
+        if (result.anisotropic) {
+            std::cout << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
+            print_quality_summary(std::cout, result.quality_world);
+        }
         std::cout << "time: read " << read_s;
         for (const auto& [stage, s] : result.timings) std::cout << ", " << stage << " " << s;
         std::cout << ", write " << write_s << ", total " << total_s << " s\n";

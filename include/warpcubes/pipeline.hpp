@@ -31,6 +31,10 @@ struct PipelineResult {
     QualityReport quality_before_warp;
     bool warped = false;
     WarpStats warp;
+    /// Quality in world coordinates, measured only when the spacing is not the same on every axis
+    /// (the guarantee holds in grid units; stretched cells stretch the triangles).
+    bool anisotropic = false;
+    QualityReport quality_world;
     /// (stage, seconds) in execution order.
     std::vector<std::pair<std::string, double>> timings;
 };

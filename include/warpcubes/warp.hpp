@@ -5,6 +5,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 
 #include "warpcubes/mesh.hpp"
 
@@ -15,6 +16,9 @@ struct WarpOptions {
     double epsilon = 0.4;
     /// Smallest acceptable altitude onto the longest edge, grid units.
     double eta = 0.35;
+    /// Run the repair pass after the paper's three passes (without it the bound is not met: see
+    /// docs/warping.md).
+    bool repair = true;
     /// Worker threads for the per-corner pass; 0 = all. The mesh does not depend on it.
     unsigned threads = 0;
 };
@@ -69,5 +73,8 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                WarpStats* stats = nullptr);
 
 const char* cluster_kind_name(ClusterKind kind);
+
+/// The statistics as one JSON object (options included).
+std::string warp_stats_to_json(const WarpStats& stats, const WarpOptions& options);
 
 } // namespace warpcubes
