@@ -26,6 +26,18 @@ struct Corpus {
 };
 Corpus corpus;
 
+// Prints what the tests of this process measured over all their inputs (the bounds themselves are
+// asserted per input).
+class CorpusReport : public ::testing::Environment {
+public:
+    void TearDown() override {
+        if (corpus.inputs == 0) return;
+        std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n", corpus.inputs,
+                    corpus.worst_b, corpus.worst_angle, corpus.shortest);
+    }
+};
+[[maybe_unused]] ::testing::Environment* const corpus_report = ::testing::AddGlobalTestEnvironment(new CorpusReport);
+
 struct Outcome {
     Mesh plain, warped;
     QualityReport before, after;
@@ -81,7 +93,7 @@ Volume at_iso_noise(std::uint64_t seed, std::size_t n) {
 } // namespace
 
 TEST(Warp, SmoothRandomFields) {
-    for (std::uint64_t seed = 1; seed <= 120; ++seed) {
+    for (std::uint64_t seed = 1; seed <= 400; ++seed) {
         const std::size_t n = 10 + seed % 15;
         Volume v = gaussian_blobs(seed, {n, n + seed % 3, n + 1}, 2 + int(seed % 7));
         if (seed % 2) fill_border(v, -1.0f);
@@ -91,7 +103,7 @@ TEST(Warp, SmoothRandomFields) {
 }
 
 TEST(Warp, WhiteNoise) {
-    for (std::uint64_t seed = 1; seed <= 150; ++seed) {
+    for (std::uint64_t seed = 1; seed <= 500; ++seed) {
         Volume v = white_noise(seed, {6 + seed % 9, 7 + seed % 5, 8});
         if (seed % 3 == 0) fill_border(v, -1.0f);
         expect_guarantee(extract_and_warp(v, seed % 4 == 0 ? 0.3 : 0.0), "noise seed " + std::to_string(seed));
@@ -100,7 +112,7 @@ TEST(Warp, WhiteNoise) {
 }
 
 TEST(Warp, QuantizedAndExactlyAtIso) {
-    for (std::uint64_t seed = 1; seed <= 80; ++seed) {
+    for (std::uint64_t seed = 1; seed <= 300; ++seed) {
         Volume blobs = gaussian_blobs(seed + 1000, {16, 15, 14}, 5);
         fill_border(blobs, -1.0f);
         const Volume q = quantize_u8(blobs, 40.0, 100.0);
@@ -176,7 +188,7 @@ TEST(Warp, EverySingleCubeAndRandomTwoByTwoBlocks) {
         }
     }
     // 2x2x2 blocks of cubes: random signs on the 27 samples, random magnitudes, inside a closed border.
-    for (int trial = 0; trial < 3000; ++trial) {
+    for (int trial = 0; trial < 10000; ++trial) {
         const std::uint32_t signs = static_cast<std::uint32_t>(rng());
         const int style = trial % 3;
         Volume v = float_volume({5, 5, 5}, [&](double x, double y, double z) {
@@ -209,10 +221,4 @@ TEST(Warp, SameMeshForEveryThreadCount) {
         EXPECT_EQ(o.warped.positions, one.warped.positions) << threads;
         EXPECT_EQ(o.warped.triangles, one.warped.triangles) << threads;
     }
-}
-
-TEST(Warp, ZCorpusSummary) {
-    // Printed for the record; the bounds are asserted per input above.
-    std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n", corpus.inputs,
-                corpus.worst_b, corpus.worst_angle, corpus.shortest);
 }
