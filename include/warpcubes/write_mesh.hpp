@@ -1,0 +1,24 @@
+// Writing triangle meshes as PLY, OBJ, STL or OFF.
+#pragma once
+
+#include <string>
+
+#include "warpcubes/mesh.hpp"
+
+namespace warpcubes {
+
+struct MeshWriteOptions {
+    /// PLY only: write ASCII instead of binary little-endian.
+    bool ascii = false;
+    /// Write Mesh::normals when present (PLY and OBJ; STL always gets per-facet normals).
+    bool normals = true;
+};
+
+/// Writes `mesh` in the format named by the extension of `path` (.ply, .obj, .stl, .off; case-
+/// insensitive); an unknown extension or an inconsistent mesh throws InputError. The file is written to
+/// a temporary file in the same folder and renamed into place only when complete; on failure no file
+/// is left behind and RuntimeError("PATH: cannot write: REASON") is thrown. ASCII formats use the
+/// shortest decimal form of each float, which reads back bit-exactly.
+void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options = {});
+
+} // namespace warpcubes
