@@ -1,0 +1,170 @@
+// The command line, run as a user runs it: exit codes, one-line errors, no partial files, and the
+// numbers in --stats agreeing with `warpcubes quality` on the written mesh.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <unistd.h>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+    int status = -1;
+    std::string out, err;
+};
+
+CliRun run(const std::string& args) {
+    static int counter = 0;
+    const fs::path dir = fs::temp_directory_path() / ("warpcubes_cli_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    const fs::path out = dir / ("out" + std::to_string(counter)), err = dir / ("err" + std::to_string(counter++));
+    const std::string command = std::string(WARPCUBES_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
+    const int raw = std::system(command.c_str());
+    CliRun r;
+    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    std::ifstream o(out), e(err);
+    std::stringstream so, se;
+    so << o.rdbuf();
+    se << e.rdbuf();
+    r.out = so.str();
+    r.err = se.str();
+    return r;
+}
+
+fs::path scratch(const std::string& name) {
+    const fs::path dir = fs::temp_directory_path() / ("warpcubes_cli_files_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    return dir / name;
+}
+
+std::string read_text(const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+// The number after "key": in a JSON text (first occurrence).
+double json_number(const std::string& json, const std::string& key) {
+    const auto at = json.find("\"" + key + "\":");
+    if (at == std::string::npos) return -1e300;
+    return std::stod(json.substr(at + key.size() + 3));
+}
+
+} // namespace
+
+TEST(Cli, HelpAndVersion) {
+    const CliRun help = run("--help");
+    EXPECT_EQ(help.status, 0);
+    EXPECT_NE(help.out.find("warpcubes extract"), std::string::npos);
+    const CliRun version = run("--version");
+    EXPECT_EQ(version.status, 0);
+    EXPECT_EQ(version.out.rfind("warpcubes ", 0), 0u);
+}
+
+TEST(Cli, BuiltInFieldMeetsTheBoundAndStatsAgreeWithQuality) {
+    const fs::path mesh = scratch("torus.ply"), stats = scratch("torus.json");
+    const CliRun r = run("extract --field torus:48 -o " + mesh.string() + " --stats " + stats.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("bound B <= 1.5: met"), std::string::npos) << r.out;
+    const std::string json = read_text(stats);
+    for (const char* key : {"\"vertices\"", "\"triangles\"", "\"timings_s\"", "\"read\"", "\"extract\"", "\"warp\"",
+                            "\"write\"", "\"total\"", "\"quality\"", "\"quality_before_warp\"", "\"clusters\""})
+        EXPECT_NE(json.find(key), std::string::npos) << key;
+    const CliRun q = run("quality " + mesh.string() + " --json");
+    ASSERT_EQ(q.status, 0) << q.err;
+    // The quality section is the last object in the stats file.
+    const std::string extract_quality = json.substr(json.rfind("\"quality\":"));
+    EXPECT_EQ(json_number(q.out, "euler_characteristic"), json_number(extract_quality, "euler_characteristic"));
+    EXPECT_EQ(json_number(q.out, "euler_characteristic"), 0);
+    EXPECT_EQ(json_number(q.out, "triangles"), json_number(json, "triangles"));
+    EXPECT_EQ(json_number(q.out, "boundary_edges"), 0);
+    EXPECT_LE(json_number(q.out, "b_max"), 1.5);
+}
+
+TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCodePaths) {
+    for (const char* topology : {"classic", "mc33"}) {
+        for (const char* field : {"blobs:40", "gyroid:30", "marschner-lobb:33", "tangle:41"}) {
+            const fs::path mesh = scratch(std::string("plain_") + topology + ".off");
+            const fs::path stats = scratch(std::string("plain_") + topology + ".json");
+            const CliRun r = run(std::string("extract --field ") + field + " --no-warp --topology " + topology + " -o " +
+                              mesh.string() + " --stats " + stats.string() + " --quiet");
+            ASSERT_EQ(r.status, 0) << r.err;
+            const std::string json = read_text(stats);
+            EXPECT_NE(json.find("\"warped\": false"), std::string::npos);
+            const CliRun q = run("quality " + mesh.string() + " --json");
+            ASSERT_EQ(q.status, 0) << q.err;
+            EXPECT_EQ(json_number(q.out, "euler_characteristic"), json_number(json, "euler_characteristic")) << field;
+            EXPECT_EQ(json_number(q.out, "non_manifold_edges"), 0) << field;
+            EXPECT_EQ(json_number(q.out, "inconsistently_oriented_edges"), 0) << field;
+        }
+    }
+}
+
+TEST(Cli, BadInputGivesOneLineExitTwoAndNoOutputFile) {
+    const fs::path garbage = scratch("garbage.nrrd");
+    std::ofstream(garbage) << "this is not a nrrd file\n";
+    const fs::path out = scratch("never.ply");
+    fs::remove(out);
+    const std::string cases[] = {
+        "extract " + garbage.string() + " -o " + out.string(),
+        "extract /nonexistent/volume.nrrd -o " + out.string(),
+        "extract " + fs::temp_directory_path().string() + " -o " + out.string(),
+        "extract --field nosuchfield -o " + out.string(),
+        "extract --field sphere:1 -o " + out.string(),
+        "extract --field sphere:16 --topology nonsense -o " + out.string(),
+        "extract --field sphere:16 --iso abc -o " + out.string(),
+        "extract --field sphere:16 --threads 0 -o " + out.string(),
+        "extract --field sphere:16 --frobnicate -o " + out.string(),
+        "extract --field sphere:16 -o " + scratch("mesh.xyz").string(),
+        "extract " + garbage.string() + " --dims 4,4 --type u8 -o " + out.string(),
+        "extract " + garbage.string() + " --dims 100,100,100 --type u8 -o " + out.string(),
+        "quality /nonexistent/mesh.ply",
+        "frobnicate",
+    };
+    for (const std::string& args : cases) {
+        const CliRun r = run(args);
+        EXPECT_EQ(r.status, 2) << args << "\n" << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << args << "\n" << r.err;
+        EXPECT_EQ(r.err.rfind("warpcubes: error: ", 0), 0u) << r.err;
+        EXPECT_FALSE(fs::exists(out)) << args;
+    }
+}
+
+TEST(Cli, UnwritableOutputExitsOneAndLeavesNothing) {
+    const CliRun r = run("extract --field sphere:16 -o /nonexistent_dir/mesh.ply");
+    EXPECT_EQ(r.status, 1) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+TEST(Cli, ReadsRawWithSpacingAndOrigin) {
+    // A 6x5x4 u8 ramp along x: iso 2.5 crosses between x = 2 and 3.
+    const fs::path raw = scratch("ramp.raw");
+    {
+        std::ofstream f(raw, std::ios::binary);
+        for (int k = 0; k < 4; ++k)
+            for (int j = 0; j < 5; ++j)
+                for (int i = 0; i < 6; ++i) f.put(static_cast<char>(i));
+    }
+    const fs::path mesh = scratch("ramp.obj");
+    const CliRun r = run("extract " + raw.string() + " --dims 6,5,4 --type u8 --spacing 2,1,1 --origin 10,0,0 --iso 2.5" +
+                      " --no-warp -o " + mesh.string() + " --quiet");
+    ASSERT_EQ(r.status, 0) << r.err;
+    std::ifstream in(mesh);
+    std::string line;
+    int vertices = 0;
+    while (std::getline(in, line)) {
+        if (line.rfind("v ", 0) != 0) continue;
+        ++vertices;
+        EXPECT_DOUBLE_EQ(std::stod(line.substr(2)), 10.0 + 2.0 * 2.5) << line;
+    }
+    EXPECT_EQ(vertices, 5 * 4);
+}
