@@ -23,3 +23,18 @@ add_test(NAME InstalledPackageConsumer
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/scripts/install_consumer.cmake)
 set_tests_properties(InstalledPackageConsumer PROPERTIES TIMEOUT 300)
+
+# ---- CGAL self-intersection test --------------------------------------------------------------
+# Its own executable, built only when CGAL is installed (Debian: libcgal-dev): CGAL's headers
+# compile slowly, and keeping them out of warpcubes_tests keeps that binary fast to build.
+find_package(CGAL QUIET)
+if(CGAL_FOUND)
+  add_executable(warpcubes_cgal_tests ${CMAKE_CURRENT_SOURCE_DIR}/cgal/self_intersection_test.cpp)
+  target_compile_options(warpcubes_cgal_tests PRIVATE -Wall -Wextra)
+  target_include_directories(warpcubes_cgal_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(warpcubes_cgal_tests PRIVATE warpcubes CGAL::CGAL GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(warpcubes_cgal_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+else()
+  message(STATUS "CGAL not found: the self-intersection test (warpcubes_cgal_tests) is skipped")
+endif()
+# ---- end CGAL self-intersection test ------------------------------------------------------------

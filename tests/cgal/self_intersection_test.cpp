@@ -1,0 +1,281 @@
+// Self-intersection: no warped mesh may push a triangle through another one. Moving and merging
+// vertices can do that to non-adjacent triangles, which no manifold or orientation check sees, so
+// this is checked independently with CGAL (exact predicates) on Marching Cubes and warped meshes.
+// Its own executable: CGAL's headers compile slowly and are optional.
+#include <gtest/gtest.h>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <iterator>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "test_volumes.hpp"
+#include "warpcubes/extract.hpp"
+#include "warpcubes/fields.hpp"
+#include "warpcubes/warp.hpp"
+
+using namespace warpcubes;
+using namespace warpcubes::testing;
+
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using SurfaceMesh = CGAL::Surface_mesh<Point>;
+using FaceIndex = SurfaceMesh::Face_index;
+namespace PMP = CGAL::Polygon_mesh_processing;
+
+const Topology both_topologies[] = {Topology::classic, Topology::mc33};
+
+const char* topology_name(Topology t) {
+    return t == Topology::mc33 ? "mc33" : "classic";
+}
+
+// Totals for the record, printed after each test (ctest runs every test in its own process).
+struct Totals {
+    int meshes = 0;
+    std::size_t triangles = 0;
+    double check_s = 0;
+};
+Totals totals;
+
+std::string point_text(const Point& p) {
+    std::ostringstream s;
+    s << "(" << p.x() << ", " << p.y() << ", " << p.z() << ")";
+    return s.str();
+}
+
+Point centroid(const SurfaceMesh& sm, FaceIndex f) {
+    double c[3] = {0, 0, 0};
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) {
+        const Point& p = sm.point(v);
+        c[0] += p.x() / 3;
+        c[1] += p.y() / 3;
+        c[2] += p.z() / 3;
+    }
+    return Point(c[0], c[1], c[2]);
+}
+
+std::string corners_text(const SurfaceMesh& sm, FaceIndex f) {
+    std::ostringstream s;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) s << ' ' << point_text(sm.point(v));
+    return s.str();
+}
+
+// What CGAL finds in one mesh.
+struct Finding {
+    /// false: not an oriented 2-manifold (possibly with boundary), so not checked.
+    bool checked = false;
+    /// Intersecting triangle pairs; a degenerate (zero-area) triangle counts as a pair with itself.
+    std::size_t pairs = 0, degenerate = 0;
+    /// Where the first few pairs are.
+    std::string where;
+};
+
+// Does the whole enumeration only when `does_self_intersect` says there is something to find.
+Finding find_self_intersections(const Mesh& m) {
+    Finding r;
+    std::vector<Point> points;
+    points.reserve(m.vertex_count());
+    for (std::size_t n = 0; n < m.vertex_count(); ++n)
+        points.emplace_back(double(m.positions[3 * n]), double(m.positions[3 * n + 1]),
+                            double(m.positions[3 * n + 2]));
+    std::vector<std::array<std::size_t, 3>> faces;
+    faces.reserve(m.triangle_count());
+    for (std::size_t t = 0; t < m.triangle_count(); ++t)
+        faces.push_back({m.triangles[3 * t], m.triangles[3 * t + 1], m.triangles[3 * t + 2]});
+    if (!PMP::is_polygon_soup_a_polygon_mesh(faces)) return r;
+    r.checked = true;
+
+    SurfaceMesh sm;
+    PMP::polygon_soup_to_polygon_mesh(points, faces, sm);
+    const auto start = std::chrono::steady_clock::now();
+    const bool intersects = PMP::does_self_intersect(sm);
+    totals.check_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ++totals.meshes;
+    totals.triangles += m.triangle_count();
+    if (!intersects) return r;
+
+    std::vector<std::pair<FaceIndex, FaceIndex>> pairs;
+    PMP::self_intersections(sm, std::back_inserter(pairs));
+    r.pairs = pairs.size();
+    std::ostringstream where;
+    for (std::size_t n = 0; n < pairs.size(); ++n) {
+        const auto [f, g] = pairs[n];
+        if (f == g) ++r.degenerate;
+        if (n >= 3) continue;
+        where << "\n  pair " << n << ": ";
+        if (f == g) {
+            where << "degenerate triangle " << std::size_t(f) << " at " << point_text(centroid(sm, f))
+                  << ", corners" << corners_text(sm, f);
+        } else {
+            where << "triangles " << std::size_t(f) << " and " << std::size_t(g) << ", centroids "
+                  << point_text(centroid(sm, f)) << " and " << point_text(centroid(sm, g)) << "; corners"
+                  << corners_text(sm, f) << " /" << corners_text(sm, g);
+        }
+    }
+    r.where = where.str();
+    return r;
+}
+
+std::string summary(const Finding& f) {
+    if (!f.checked) return "not an oriented 2-manifold: not checked";
+    std::ostringstream s;
+    s << f.pairs << " intersecting pair(s)";
+    if (f.degenerate) s << " (" << f.degenerate << " of them degenerate triangles)";
+    return s.str();
+}
+
+// Success when no two triangles of `m` intersect other than in their shared edge or vertex;
+// otherwise how many pairs do, and where the first few are.
+::testing::AssertionResult free_of_self_intersections(const Mesh& m) {
+    const Finding f = find_self_intersections(m);
+    if (f.checked && f.pairs == 0) return ::testing::AssertionSuccess();
+    return ::testing::AssertionFailure()
+           << summary(f) << " among " << m.triangle_count() << " triangles" << f.where;
+}
+
+Mesh extract(const Volume& v, double iso, Topology t) {
+    ExtractOptions o;
+    o.iso = iso;
+    o.topology = t;
+    o.threads = 0;
+    return marching_cubes(v, o);
+}
+
+Mesh warped(Mesh m, const Volume& v) {
+    WarpOptions w;
+    w.threads = 0;
+    WarpStats stats;
+    warp_mesh(m, v.dims(), w, &stats);
+    return m;
+}
+
+// Checks the warped mesh of `v` at `iso` for both topologies. A failure also says what plain
+// Marching Cubes gave, to tell intersections the warp made from those it inherited.
+void check_warped(const Volume& v, double iso, const std::string& what) {
+    for (Topology t : both_topologies) {
+        const Mesh mc = extract(v, iso, t);
+        const Mesh w = warped(mc, v);
+        const ::testing::AssertionResult ok = free_of_self_intersections(w);
+        if (ok) continue;
+        ADD_FAILURE() << what << " " << topology_name(t) << ", warped: " << ok.message()
+                      << "\n  plain Marching Cubes: " << summary(find_self_intersections(mc)) << " among "
+                      << mc.triangle_count() << " triangles";
+    }
+}
+
+const char* const analytic_fields[] = {"sphere", "torus", "gyroid", "tangle", "marschner-lobb", "blobs"};
+
+// White noise 12^3, closed for odd seeds, at iso 0 or 0.3.
+Volume noise_volume(std::uint64_t seed) {
+    Volume v = white_noise(seed, {12, 12, 12});
+    if (seed % 2) fill_border(v, -1.0f);
+    return v;
+}
+double noise_iso(std::uint64_t seed) {
+    return seed % 3 == 0 ? 0.3 : 0.0;
+}
+
+class SelfIntersection : public ::testing::Test {
+protected:
+    void SetUp() override { totals = {}; }
+    void TearDown() override {
+        std::printf("self-intersection checks: %d meshes, %zu triangles, %.2f s in does_self_intersect\n",
+                    totals.meshes, totals.triangles, totals.check_s);
+    }
+};
+
+} // namespace
+
+// Sanity check of the checker and of extraction: smooth fields give intersection-free surfaces.
+// (At some resolutions a sample lies within float rounding of iso, e.g. gyroid at 64^3; plain
+// Marching Cubes then has zero-area triangles and coincident vertices, which CGAL reports.)
+TEST_F(SelfIntersection, PlainMarchingCubesOnSmoothFields) {
+    for (Topology t : both_topologies) {
+        for (const char* name : analytic_fields) {
+            for (std::size_t res : {40, 48}) {
+                const Mesh m = extract(make_field(name, res), field_iso(name), t);
+                EXPECT_TRUE(free_of_self_intersections(m)) << name << " " << res << " " << topology_name(t);
+            }
+        }
+        for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+            Volume v = gaussian_blobs(seed, {24, 25, 26}, 6);
+            fill_border(v, -1.0f);
+            EXPECT_TRUE(free_of_self_intersections(extract(v, 0.0, t)))
+                << "blobs seed " << seed << " " << topology_name(t);
+        }
+    }
+}
+
+// Plain Marching Cubes on the noise volumes the warp is checked on below: tells whether an
+// intersection in a warped mesh was already in its input.
+TEST_F(SelfIntersection, PlainMarchingCubesOnWhiteNoise) {
+    for (Topology t : both_topologies) {
+        for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+            EXPECT_TRUE(free_of_self_intersections(extract(noise_volume(seed), noise_iso(seed), t)))
+                << "noise seed " << seed << " " << topology_name(t);
+        }
+    }
+}
+
+// The checker itself: two triangles crossing each other, and a triangle through a closed surface.
+TEST_F(SelfIntersection, CheckerDetectsCrossingTriangles) {
+    Mesh cross;
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, -1, 1, 1, 1, 1, 3, 0};
+    cross.triangles = {0, 1, 2, 3, 4, 5};
+    EXPECT_FALSE(free_of_self_intersections(cross));
+
+    const Volume field = make_field("sphere", 24);
+    Mesh sphere = warped(extract(field, 0.0, Topology::classic), field);
+    ASSERT_TRUE(free_of_self_intersections(sphere));
+    const std::uint32_t base = static_cast<std::uint32_t>(sphere.vertex_count());
+    const float c = 11.5f;
+    sphere.positions.insert(sphere.positions.end(), {c, c, c, 30, c, c, c, 30, c + 0.5f});
+    sphere.triangles.insert(sphere.triangles.end(), {base, base + 1, base + 2});
+    EXPECT_FALSE(free_of_self_intersections(sphere));
+}
+
+TEST_F(SelfIntersection, WarpedGaussianBlobs) {
+    for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+        const std::size_t n = 14 + seed % 17;
+        Volume v = gaussian_blobs(seed, {n, n + seed % 3, n + 1}, 3 + int(seed % 6));
+        fill_border(v, -1.0f);
+        check_warped(v, 0.0, "blobs seed " + std::to_string(seed));
+    }
+}
+
+TEST_F(SelfIntersection, WarpedWhiteNoise) {
+    for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+        check_warped(noise_volume(seed), noise_iso(seed), "noise seed " + std::to_string(seed));
+    }
+}
+
+// Plateaus of samples exactly at iso: plain Marching Cubes has coincident vertices there, so only
+// the warped mesh (which removes them) is checked.
+TEST_F(SelfIntersection, WarpedQuantizedU8) {
+    for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+        Volume blobs = gaussian_blobs(seed + 1000, {20, 19, 18}, 5);
+        fill_border(blobs, -1.0f);
+        const Volume q = quantize_u8(blobs, seed % 2 ? 40.0 : 15.0, 100.0);
+        check_warped(q, 100.0, "u8 seed " + std::to_string(seed));
+    }
+}
+
+TEST_F(SelfIntersection, WarpedBuiltInFields) {
+    for (const char* name : analytic_fields) {
+        for (std::size_t res : {40, 52, 64}) {
+            check_warped(make_field(name, res), field_iso(name),
+                         std::string(name) + " " + std::to_string(res));
+        }
+    }
+}
