@@ -131,18 +131,56 @@ struct CornerResult {
 /// epsilon of it (at most six); `corner` its position.
 void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& corner, double epsilon,
                      const std::array<std::size_t, 3>& dims, WarpScratch& s, CornerResult& out) {
+    // Moves the corner's vertices along their grid edges to distance epsilon, as if the corner's
+    // sample were further from iso. Every edge among them is then at least epsilon long.
+    auto push_away = [&] {
+        ++out.refused;
+        for (std::uint32_t v : verts) {
+            if (!m.on_grid_edge(v)) continue;
+            const std::uint64_t key = m.grid_edge(v);
+            const int axis = static_cast<int>(key % 3);
+            const std::uint64_t sample = key / 3;
+            const std::uint64_t lower = axis == 0   ? sample % dims[0]
+                                        : axis == 1 ? (sample / dims[0]) % dims[1]
+                                                    : sample / (dims[0] * dims[1]);
+            Vec3 p = m.pos(v);
+            if (std::abs(p[axis] - corner[axis]) >= epsilon) continue;
+            // Along the edge, away from the corner (the edge's other end tells which way).
+            p[axis] = corner[axis] + (double(lower) == corner[axis] ? epsilon : -epsilon);
+            m.set_pos(v, p);
+            ++out.pushed;
+        }
+    };
     while (verts.size() >= 2) {
         const int n = static_cast<int>(verts.size());
-        bool short_edge[6][6] = {};
+        bool short_edge[6][6] = {}, close[6][6] = {};
         for (int i = 0; i + 1 < n; ++i) {
-            bool near[6] = {}, any = false;
-            for (int j = i + 1; j < n; ++j) any |= near[j] = norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon;
+            bool any = false;
+            for (int j = i + 1; j < n; ++j)
+                any |= close[i][j] = close[j][i] = norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon;
             if (!any) continue;
             m.star(verts[i], s.tmp);
             for (std::uint32_t t : s.tmp)
                 for (std::uint32_t w : m.tri(t))
                     for (int j = i + 1; j < n; ++j)
-                        if (near[j] && w == verts[j]) short_edge[i][j] = short_edge[j][i] = true;
+                        if (close[i][j] && w == verts[j]) short_edge[i][j] = short_edge[j][i] = true;
+        }
+        // Two close vertices that no chain of short edges joins lie on different sheets of the surface
+        // passing the corner (a thin feature): collapsing either would pinch them together.
+        int label[6];
+        for (int i = 0; i < n; ++i) label[i] = i;
+        for (bool changed = true; changed;) {
+            changed = false;
+            for (int i = 0; i < n; ++i)
+                for (int j = 0; j < n; ++j)
+                    if (short_edge[i][j] && label[j] < label[i]) label[i] = label[j], changed = true;
+        }
+        bool sheets = false;
+        for (int i = 0; i < n; ++i)
+            for (int j = i + 1; j < n; ++j) sheets |= close[i][j] && label[i] != label[j];
+        if (sheets) {
+            push_away();
+            return;
         }
         // The first component (in vertex order) with a short edge.
         int comp[6], size = 0, edges = 0;
@@ -191,24 +229,8 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
             verts = std::move(rest);
             continue;
         }
-        // Refused: move the corner's vertices along their grid edges to distance epsilon, as if the
-        // corner's sample were further from iso. Every edge among them is then at least epsilon long.
-        ++out.refused;
-        for (std::uint32_t v : verts) {
-            if (!m.on_grid_edge(v)) continue;
-            const std::uint64_t key = m.grid_edge(v);
-            const int axis = static_cast<int>(key % 3);
-            const std::uint64_t sample = key / 3;
-            const std::uint64_t lower = axis == 0   ? sample % dims[0]
-                                        : axis == 1 ? (sample / dims[0]) % dims[1]
-                                                    : sample / (dims[0] * dims[1]);
-            Vec3 p = m.pos(v);
-            if (std::abs(p[axis] - corner[axis]) >= epsilon) continue;
-            // Along the edge, away from the corner (the edge's other end tells which way).
-            p[axis] = corner[axis] + (double(lower) == corner[axis] ? epsilon : -epsilon);
-            m.set_pos(v, p);
-            ++out.pushed;
-        }
+        // Refused: the corner's vertices move away from it instead.
+        push_away();
         return;
     }
 }
@@ -493,7 +515,7 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                         if (dims == 2) break;
                     }
                 }
-                Vec3 candidates[2 + 16];
+                Vec3 candidates[2 + 32];
                 int n = 0;
                 candidates[n++] = centroid;
                 candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
@@ -501,7 +523,7 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                                                       {-0.70710678, 0.70710678}, {-1, 0},
                                                       {-0.70710678, -0.70710678}, {0, -1},
                                                       {0.70710678, -0.70710678}};
-                for (double radius : {0.1, 0.25}) {
+                for (double radius : {0.05, 0.1, 0.25, 0.4}) {
                     for (int d = 0; d < 8 && dims > 0; ++d) {
                         if (dims == 1 && d % 4 != 0) continue;
                         Vec3 offset = ring[d][0] * basis[0];
@@ -513,9 +535,14 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                     if (c == 2 && settled()) break;
                     const double after = m.star_badness(v, candidates[c], epsilon, s);
                     if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                    if (m.folds(v, candidates[c], detail::no_vertex, s.tris)) continue;
+                    if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
                     consider(Op::move, before, after, slot, candidates[c]);
                 }
+            }
+            // Last resort: a flip between triangles up to 60 degrees apart.
+            for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
+                double before = 0, after = 0;
+                if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after)) consider(Op::flip, before, after, slot, {});
             }
             switch (op) {
             case Op::none: continue;

@@ -16,6 +16,75 @@ bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p
     return dot(before, after) <= 0.0;
 }
 
+// Whether the fan of triangles (centre, a, b) over `link` is embedded when seen along `normal` (the
+// area-weighted normal of the fan before the change, used when the fan then faced along it): every triangle faces the same side, within 80
+// degrees, a closed fan winds around the centre exactly once and an open one less than once. A fan
+// that passes this cannot overlap itself, which the per-triangle check alone does not ensure.
+bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, std::size_t count,
+                  const std::vector<Vec3>& pos, const Vec3& normal, bool closed) {
+    const double n_len = norm(normal);
+    if (!(n_len > 0)) return false;
+    const Vec3 n = (1.0 / n_len) * normal;
+    const double min_cos = 0.17364817766693; // cos 80 degrees
+    double winding = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+        const Vec3 u = pos[link[i][0]] - centre, w = pos[link[i][1]] - centre;
+        const Vec3 c = cross(u, w);
+        const double c_len = norm(c);
+        if (!(c_len > 0) || dot(c, n) <= min_cos * c_len) return false;
+        winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
+    }
+    // An open fan (at the volume border) must not wrap around onto itself either.
+    const double turn = 2.0 * 3.14159265358979323846;
+    return closed ? std::abs(winding - turn) < 1.0 : winding < turn - 0.3;
+}
+
+// Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
+// by its projection, and a change must keep it embedded.
+bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip,
+                 const std::vector<std::array<std::uint32_t, 3>>& tri, const std::vector<Vec3>& pos,
+                 const Vec3& normal) {
+    const double n_len = norm(normal);
+    if (!(n_len > 0)) return false;
+    for (std::uint32_t t : tris) {
+        if (t == skip) continue;
+        const Vec3 c = normal_of(pos[tri[t][0]], pos[tri[t][1]], pos[tri[t][2]]);
+        if (dot(c, normal) <= 0.17364817766693 * norm(c) * n_len) return false;
+    }
+    return true;
+}
+
+double orient(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) { return dot(cross(b - a, c - a), d - a); }
+
+// Whether segment pq crosses triangle abc (touching counts; a segment in the triangle's plane does not).
+bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double d1 = orient(a, b, c, p), d2 = orient(a, b, c, q);
+    if ((d1 > 0 && d2 > 0) || (d1 < 0 && d2 < 0) || (d1 == 0 && d2 == 0)) return false;
+    const double s1 = orient(p, q, a, b), s2 = orient(p, q, b, c), s3 = orient(p, q, c, a);
+    return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
+}
+
+// Whether two triangles meet anywhere but in the vertices they share (by id).
+bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, const std::uint32_t* ib) {
+    int shared = 0, sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (ia[i] == ib[j]) ++shared, sa[i] = 1, sb[j] = 1;
+    if (shared == 3) return false;
+    if (shared == 2) {
+        // Two triangles on one edge cross only when folded flat onto each other.
+        const Vec3 na = cross(pa[1] - pa[0], pa[2] - pa[0]), nb = cross(pb[1] - pb[0], pb[2] - pb[0]);
+        return dot(na, nb) < -0.999 * norm(na) * norm(nb);
+    }
+    // Every edge of one that is not incident to a shared vertex, against the other.
+    for (int i = 0; i < 3; ++i) {
+        const int j = (i + 1) % 3;
+        if (!sa[i] && !sa[j] && segment_crosses(pa[i], pa[j], pb[0], pb[1], pb[2])) return true;
+        if (!sb[i] && !sb[j] && segment_crosses(pb[i], pb[j], pa[0], pa[1], pa[2])) return true;
+    }
+    return false;
+}
+
 } // namespace
 
 double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -222,7 +291,25 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             if (target[axis] != plane) return CollapseCheck::boundary;
         }
     }
-    // No remaining triangle folds over or degenerates.
+    // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
+    Vec3 fan_normal{0, 0, 0};
+    for (std::uint32_t t : s.tris) fan_normal = fan_normal + normal_of(pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]);
+    if (faces_along(s.tris, no_vertex, tri_, pos_, fan_normal)) {
+        if (!fan_embedded(target, link.data(), link.size(), pos_, fan_normal, !path)) return CollapseCheck::fold;
+    } else {
+        // A fan too bent to judge by projection: test the new triangles against their neighbours.
+        std::array<std::uint32_t, 3> made[64];
+        Vec3 pts[64][3];
+        const std::uint32_t keep = *std::min_element(k, k + count);
+        if (link.size() > 64) return CollapseCheck::fold;
+        for (std::size_t i = 0; i < link.size(); ++i) {
+            made[i] = {keep, link[i][0], link[i][1]};
+            pts[i][0] = target;
+            pts[i][1] = pos_[link[i][0]];
+            pts[i][2] = pos_[link[i][1]];
+        }
+        if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s)) return CollapseCheck::fold;
+    }
     for (std::uint32_t t : s.tris) {
         const auto& tv = tri_[t];
         int inside = 0, slot = 0;
@@ -263,10 +350,40 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     return keep;
 }
 
-bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip,
-                     std::vector<std::uint32_t>& scratch) const {
+bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s) const {
+    std::vector<std::uint32_t>& scratch = s.tris;
     const Vec3 to = to_float_grid(wanted);
     star(moved, scratch);
+    // The moved vertex's fan (less `skip`) stays embedded: closed when every neighbour is reached
+    // once as "next" and once as "previous".
+    std::array<std::uint32_t, 2> link[64];
+    std::size_t count = 0;
+    Vec3 fan_normal{0, 0, 0};
+    for (std::uint32_t t : scratch) {
+        if (t == skip) continue;
+        const auto& tv = tri_[t];
+        const int i = tv[0] == moved ? 0 : tv[1] == moved ? 1 : 2;
+        if (count == 64) return true;
+        link[count++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
+        fan_normal = fan_normal + normal_of(pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]);
+    }
+    const bool closed = skip == no_vertex && !is_boundary_vertex(moved, s.tmp);
+    if (faces_along(scratch, skip, tri_, pos_, fan_normal)) {
+        if (!fan_embedded(to, link, count, pos_, fan_normal, closed)) return true;
+    } else {
+        // A fan too bent to judge by projection: test the moved triangles against their neighbours.
+        std::array<std::uint32_t, 3> made[64];
+        Vec3 pts[64][3];
+        if (scratch.size() > 64) return true;
+        std::size_t n = 0;
+        for (std::uint32_t t : scratch) {
+            if (t == skip) continue;
+            made[n] = tri_[t];
+            for (int i = 0; i < 3; ++i) pts[n][i] = tri_[t][i] == moved ? to : pos_[tri_[t][i]];
+            ++n;
+        }
+        if (crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
+    }
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
         const auto& tv = tri_[t];
@@ -276,6 +393,27 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
             if (tv[i] == moved) p[i] = to;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
     }
+    return false;
+}
+
+bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
+                                  const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const {
+    // The neighbourhood: live triangles around every vertex of the new triangles.
+    std::vector<std::uint32_t>& near = s.near;
+    near.clear();
+    for (std::size_t i = 0; i < count; ++i)
+        for (std::uint32_t v : tris[i]) for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
+    std::sort(near.begin(), near.end());
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    for (std::uint32_t t : near) {
+        if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
+        const Vec3 q[3] = {pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]};
+        for (std::size_t i = 0; i < count; ++i)
+            if (triangles_cross(pts[i], tris[i].data(), q, tri_[t].data())) return true;
+    }
+    for (std::size_t i = 0; i < count; ++i)
+        for (std::size_t j = i + 1; j < count; ++j)
+            if (triangles_cross(pts[i], tris[i].data(), pts[j], tris[j].data())) return true;
     return false;
 }
 
@@ -297,7 +435,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
     if (across == no_vertex) {
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
-        if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s.tris)) return false;
+        if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
         alive_[t] = 0;
         pos_[v] = foot;
         grid_edge_[v] = no_grid_edge;
@@ -305,7 +443,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     }
     const auto ov = tri_[across];
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s.tris)) return false;
+    if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
         const unsigned faces = border_axes(pos_[v]);

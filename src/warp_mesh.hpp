@@ -37,6 +37,7 @@ inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 struct WarpScratch {
     std::vector<std::uint32_t> tris, tmp, verts;
     std::vector<std::uint64_t> edges;
+    std::vector<std::uint32_t> near;
     std::vector<std::array<std::uint32_t, 2>> link;
 };
 
@@ -106,12 +107,16 @@ public:
     /// Worst badness of the triangles around v, with v at `at`.
     double star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
-    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, std::vector<std::uint32_t>& scratch) const;
+    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s) const;
 
     /// Writes the live triangles and the vertices they use back, in the original vertex order.
     void write(Mesh& mesh) const;
 
 private:
+    /// Whether any of the `count` triangles (vertex ids, positions) would cross a live triangle
+    /// around their vertices (other than the `removed` ones they replace), or each other.
+    bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
+                            const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
     template <class F>
     void for_each_incident(std::uint32_t v, F&& f) const;

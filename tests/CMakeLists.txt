@@ -38,3 +38,8 @@ else()
   message(STATUS "CGAL not found: the self-intersection test (warpcubes_cgal_tests) is skipped")
 endif()
 # ---- end CGAL self-intersection test ------------------------------------------------------------
+
+# Real CT and MRI scans shipped in Debian packages (installed by the README's test command).
+add_test(NAME RealScans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/real_scans.sh $<TARGET_FILE:warpcubes_cli>
+                                ${CMAKE_CURRENT_BINARY_DIR}/real_scans)
+set_tests_properties(RealScans PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
