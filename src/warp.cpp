@@ -449,7 +449,7 @@ bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& 
 void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
     WarpScratch s;
     const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
-    for (int round = 0; round < 8; ++round) {
+    for (int round = 0; round < 16; ++round) {
         std::uint64_t changes = 0;
         const auto count = static_cast<std::uint32_t>(m.triangle_count());
         for (std::uint32_t t = 0; t < count; ++t) {
@@ -537,6 +537,24 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                     if (!(after < before) || (op != Op::none && after > best_after)) continue;
                     if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
                     consider(Op::move, before, after, slot, candidates[c]);
+                }
+            }
+            // Then: a vertex step along a grid axis, staying within half a voxel of where Marching Cubes
+            // put it (for surfaces too rough for a tangent plane to mean much, such as noise).
+            for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
+                const std::uint32_t v = tv[slot];
+                if (m.is_boundary_vertex(v, s.tmp)) continue;
+                const double before = m.star_badness(v, m.pos(v), epsilon, s);
+                for (double step : {0.1, 0.2, 0.3, 0.4}) {
+                    for (int axis = 0; axis < 6; ++axis) {
+                        Vec3 q = m.pos(v);
+                        q[axis / 2] += axis % 2 ? -step : step;
+                        if (norm(q - m.original_pos(v)) > 0.5) continue;
+                        const double after = m.star_badness(v, q, epsilon, s);
+                        if (!(after < before) || (op != Op::none && after > best_after)) continue;
+                        if (m.folds(v, q, detail::no_vertex, s)) continue;
+                        consider(Op::move, before, after, slot, q);
+                    }
                 }
             }
             // Last resort: a flip between triangles up to 60 degrees apart.
