@@ -21,6 +21,7 @@
 #include "test_volumes.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/read_volume.hpp"
 #include "warpcubes/warp.hpp"
 
 using namespace warpcubes;
@@ -278,4 +279,34 @@ TEST_F(SelfIntersection, WarpedBuiltInFields) {
                          std::string(name) + " " + std::to_string(res));
         }
     }
+}
+
+// Real MRI and CT scans from Debian packages (skipped when they are not installed): snapping
+// methods produce thousands of intersecting pairs on such data; the warp must produce none.
+TEST_F(SelfIntersection, WarpedRealScans) {
+    const char* const brain = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den";
+    const char* const t1 = "/usr/share/doc/insighttoolkit5-examples/examples/Data/KmeansTest_T1UCharRaw.nii.gz";
+    bool any = false;
+    if (std::FILE* f = std::fopen(brain, "rb")) {
+        std::fclose(f);
+        RawVolumeOptions raw;
+        raw.dims = {128, 128, 84};
+        raw.type = ScalarType::u8;
+        raw.header_bytes = 62;
+        check_warped(read_raw(brain, raw), 30.0, "brainsmall.den iso 30");
+        any = true;
+    }
+    if (std::FILE* f = std::fopen(t1, "rb")) {
+        std::fclose(f);
+        // A NIfTI-1 file is a 352-byte header and the samples: a detached NRRD header reads it in place.
+        const std::string header = ::testing::TempDir() + "/t1.nhdr";
+        std::FILE* h = std::fopen(header.c_str(), "w");
+        ASSERT_NE(h, nullptr);
+        std::fprintf(h, "NRRD0004\ntype: short\ndimension: 3\nsizes: 128 128 62\nspacings: 2 2 3\nendian: little\n"
+                        "encoding: gzip\nbyte skip: 352\ndata file: %s\n", t1);
+        std::fclose(h);
+        check_warped(read_volume(header), 45.0, "KmeansTest_T1 iso 45");
+        any = true;
+    }
+    if (!any) GTEST_SKIP() << "no real scan package installed";
 }
