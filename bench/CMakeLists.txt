@@ -1,0 +1,3 @@
+add_executable(warpcubes_stage_bench stage_bench.cpp)
+target_compile_options(warpcubes_stage_bench PRIVATE -Wall -Wextra)
+target_link_libraries(warpcubes_stage_bench PRIVATE warpcubes)

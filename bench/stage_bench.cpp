@@ -1,0 +1,52 @@
+// Per-stage times of the pipeline on built-in fields, side by side: Marching Cubes against the
+// warping phase (and its passes), for each thread count. Prints a Markdown table.
+//   warpcubes_stage_bench [RES [REPEATS]]      (default 256, best of 3)
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "warpcubes/extract.hpp"
+#include "warpcubes/fields.hpp"
+#include "warpcubes/pipeline.hpp"
+#include "warpcubes/quality.hpp"
+#include "warpcubes/warp.hpp"
+
+using namespace warpcubes;
+
+int main(int argc, char** argv) {
+    const std::size_t res = argc > 1 ? std::strtoul(argv[1], nullptr, 10) : 256;
+    const int repeats = argc > 2 ? std::atoi(argv[2]) : 3;
+    std::printf("| field | threads | triangles MC | MC s | warp s | warp / MC | passes: corners, altitudes, final, "
+                "repair s | triangles warped | max B |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (const char* name : {"gyroid", "blobs"}) {
+        const Volume volume = make_field(name, res);
+        for (unsigned threads : {1u, 2u}) {
+            double best_mc = 1e300, best_warp = 1e300;
+            Mesh plain, warped;
+            WarpStats best_stats;
+            for (int r = 0; r < repeats; ++r) {
+                ExtractOptions o;
+                o.iso = field_iso(name);
+                o.threads = threads;
+                double t0 = seconds_now();
+                plain = marching_cubes(volume, o);
+                double t1 = seconds_now();
+                warped = plain;
+                WarpOptions w;
+                w.threads = threads;
+                WarpStats stats;
+                const double t2 = seconds_now();
+                warp_mesh(warped, volume.dims(), w, &stats);
+                const double t3 = seconds_now();
+                best_mc = std::min(best_mc, t1 - t0);
+                if (t3 - t2 < best_warp) best_warp = t3 - t2, best_stats = stats;
+            }
+            const QualityReport q = measure_quality(warped, threads);
+            std::printf("| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.6f |\n", name, res,
+                        threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
+                        best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
+                        best_stats.repair_s, warped.triangle_count(), q.B_max);
+        }
+    }
+}
