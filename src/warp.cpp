@@ -237,6 +237,7 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
 
 CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims, unsigned threads) {
     std::vector<CornerVertex> near;
+    near.reserve(m.vertex_count());
     for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
         if (!m.on_grid_edge(v)) continue;
         const Vec3& p = m.pos(v);

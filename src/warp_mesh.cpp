@@ -567,20 +567,22 @@ void WarpMesh::write(Mesh& mesh) const {
         for (std::uint32_t v : tri_[t]) remap[v] = 0;
     }
     std::uint32_t next = 0;
-    mesh.positions.clear();
-    mesh.vertex_grid_edge.clear();
+    for (std::size_t v = 0; v < pos_.size(); ++v)
+        if (remap[v] != no_vertex) remap[v] = next++;
+    mesh.positions.resize(3 * std::size_t(next));
+    mesh.vertex_grid_edge.resize(next);
     mesh.normals.clear();
     for (std::size_t v = 0; v < pos_.size(); ++v) {
-        if (remap[v] == no_vertex) continue;
-        remap[v] = next++;
-        for (int a = 0; a < 3; ++a) mesh.positions.push_back(static_cast<float>(pos_[v][a]));
-        mesh.vertex_grid_edge.push_back(grid_edge_[v]);
+        const std::uint32_t n = remap[v];
+        if (n == no_vertex) continue;
+        for (int a = 0; a < 3; ++a) mesh.positions[3 * std::size_t(n) + a] = static_cast<float>(pos_[v][a]);
+        mesh.vertex_grid_edge[n] = grid_edge_[v];
     }
-    mesh.triangles.clear();
-    mesh.triangles.reserve(3 * live);
+    mesh.triangles.resize(3 * live);
+    std::uint32_t* out = mesh.triangles.data();
     for (std::size_t t = 0; t < tri_.size(); ++t)
         if (alive_[t])
-            for (std::uint32_t v : tri_[t]) mesh.triangles.push_back(remap[v]);
+            for (std::uint32_t v : tri_[t]) *out++ = remap[v];
 }
 
 } // namespace warpcubes::detail
