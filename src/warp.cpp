@@ -196,7 +196,8 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
                     if (short_edge[comp[head]][j] && !in[j]) in[j] = true, comp[size++] = j;
         }
         if (size == 0) return;
-        std::sort(comp, comp + size);
+        for (int a = 1; a < size; ++a) // at most six entries: insertion sort
+            for (int b = a; b > 0 && comp[b - 1] > comp[b]; --b) std::swap(comp[b - 1], comp[b]);
         bool sub[6][6] = {};
         std::uint32_t k[6];
         for (int a = 0; a < size; ++a) {
@@ -497,7 +498,7 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                 if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
                 // The tangential centroid, half-way to it, and rings of points around the vertex in the
                 // plane it may move in: its tangent plane, or for a border vertex the volume face.
-                Vec3 basis[2];
+                Vec3 basis[2] = {};
                 int dims = 0;
                 if (!m.is_boundary_vertex(v, s.tmp)) {
                     const Vec3 normal = vertex_normal(m, v, s);
