@@ -2,9 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
-#include <map>
 #include <set>
 
 #include "test_volumes.hpp"
@@ -19,7 +19,9 @@ namespace {
 
 const Topology both_topologies[] = {Topology::classic, Topology::mc33};
 
-const char* name(Topology t) { return t == Topology::mc33 ? "mc33" : "classic"; }
+const char* name(Topology t) {
+    return t == Topology::mc33 ? "mc33" : "classic";
+}
 
 Mesh extract(const Volume& v, double iso, Topology t, unsigned threads = 1) {
     ExtractOptions o;
@@ -40,13 +42,16 @@ void expect_closed_oriented(const Mesh& m, const std::string& what, bool may_be_
     EXPECT_EQ(q.euler_characteristic % 2, 0) << what;
     EXPECT_LE(q.euler_characteristic, 2 * static_cast<long long>(q.components)) << what;
     // Samples exactly at iso may flatten a piece to zero volume; it must never be negative.
-    if (!m.empty() && may_be_flat) EXPECT_GE(signed_volume6(m), 0.0) << what;
-    if (!m.empty() && !may_be_flat) EXPECT_GT(signed_volume6(m), 0.0) << what << ": normals must point out of value >= iso";
+    if (!m.empty() && may_be_flat) {
+        EXPECT_GE(signed_volume6(m), 0.0) << what;
+    }
+    if (!m.empty() && !may_be_flat) {
+        EXPECT_GT(signed_volume6(m), 0.0) << what << ": normals must point out of value >= iso";
+    }
 }
 
 // Each grid edge has at most one vertex, and every vertex equals the interpolation formula.
-template <class T>
-void expect_vertices_on_edges(const Mesh& m, const Volume& v, double iso) {
+template <class T> void expect_vertices_on_edges(const Mesh& m, const Volume& v, double iso) {
     const auto d = v.dims();
     std::set<std::uint64_t> keys;
     const T* s = static_cast<const T*>(v.data());
@@ -108,9 +113,12 @@ TEST(MarchingCubes, RandomFieldsAreClosedManifoldsWithOneVertexPerEdge) {
             Volume q = quantize_u8(blobs, 100.0, 100.0);
             for (const Volume* v : {&blobs, &noise, &at_iso}) {
                 const Mesh m = extract(*v, 0.0, t);
-                expect_closed_oriented(m, std::string(name(t)) + " seed " + std::to_string(seed), v == &at_iso);
+                expect_closed_oriented(m, std::string(name(t)) + " seed " + std::to_string(seed),
+                                       v == &at_iso);
                 expect_vertices_on_edges<float>(m, *v, 0.0);
-                if (t == Topology::classic) EXPECT_EQ(m.vertex_count(), count_crossed_edges(*v, 0.0));
+                if (t == Topology::classic) {
+                    EXPECT_EQ(m.vertex_count(), count_crossed_edges(*v, 0.0));
+                }
             }
             const Mesh mq = extract(q, 100.0, t);
             expect_closed_oriented(mq, std::string(name(t)) + " u8 seed " + std::to_string(seed));
@@ -212,7 +220,8 @@ TEST(MarchingCubes, FlipReversesWindingAndNormalsFollowTheGradient) {
         for (int a = 0; a < 3; ++a) radial[a] = out.positions[3 * n + a] - 11.5;
         for (int a = 0; a < 3; ++a) dot += radial[a] * out.normals[3 * n + a];
         EXPECT_GT(dot, 0.0);
-        EXPECT_NEAR(std::hypot(out.normals[3 * n], out.normals[3 * n + 1], out.normals[3 * n + 2]), 1.0, 1e-5);
+        EXPECT_NEAR(std::hypot(out.normals[3 * n], out.normals[3 * n + 1], out.normals[3 * n + 2]), 1.0,
+                    1e-5);
         EXPECT_EQ(in.normals[3 * n], -out.normals[3 * n]);
     }
 }

@@ -32,11 +32,12 @@ class CorpusReport : public ::testing::Environment {
 public:
     void TearDown() override {
         if (corpus.inputs == 0) return;
-        std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n", corpus.inputs,
-                    corpus.worst_b, corpus.worst_angle, corpus.shortest);
+        std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n",
+                    corpus.inputs, corpus.worst_b, corpus.worst_angle, corpus.shortest);
     }
 };
-[[maybe_unused]] ::testing::Environment* const corpus_report = ::testing::AddGlobalTestEnvironment(new CorpusReport);
+[[maybe_unused]] ::testing::Environment* const corpus_report =
+    ::testing::AddGlobalTestEnvironment(new CorpusReport);
 
 struct Outcome {
     Mesh plain, warped;
@@ -44,7 +45,8 @@ struct Outcome {
     WarpStats stats;
 };
 
-Outcome extract_and_warp(const Volume& v, double iso, Topology topology = Topology::classic, unsigned threads = 1) {
+Outcome extract_and_warp(const Volume& v, double iso, Topology topology = Topology::classic,
+                         unsigned threads = 1) {
     ExtractOptions o;
     o.iso = iso;
     o.topology = topology;
@@ -71,16 +73,24 @@ void expect_guarantee(const Outcome& r, const std::string& what) {
     }
     EXPECT_LE(q.B_max, 1.5) << what << " at " << q.worst_centroid[0] << "," << q.worst_centroid[1] << ","
                             << q.worst_centroid[2];
-    if (q.triangles > 0) EXPECT_GE(q.min_angle_deg, min_angle_bound) << what;
-    if (q.triangles > 0) EXPECT_GE(q.shortest_edge, 0.4) << what;
+    if (q.triangles > 0) {
+        EXPECT_GE(q.min_angle_deg, min_angle_bound) << what;
+    }
+    if (q.triangles > 0) {
+        EXPECT_GE(q.shortest_edge, 0.4) << what;
+    }
     EXPECT_EQ(q.zero_area, 0u) << what;
     EXPECT_EQ(q.non_manifold_edges, 0u) << what;
     EXPECT_EQ(q.non_manifold_vertices, 0u) << what;
     EXPECT_EQ(q.inconsistently_oriented_edges, 0u) << what;
-    if (r.before.boundary_edges == 0) EXPECT_EQ(q.boundary_edges, 0u) << what << ": a closed surface must stay closed";
+    if (r.before.boundary_edges == 0) {
+        EXPECT_EQ(q.boundary_edges, 0u) << what << ": a closed surface must stay closed";
+    }
     EXPECT_EQ(q.euler_characteristic, r.before.euler_characteristic - r.stats.bubbles_euler) << what;
     EXPECT_EQ(q.euler_characteristic, euler_direct(r.warped)) << what;
-    if (r.before.boundary_edges == 0 && !r.warped.empty()) EXPECT_GT(signed_volume6(r.warped), 0.0) << what;
+    if (r.before.boundary_edges == 0 && !r.warped.empty()) {
+        EXPECT_GT(signed_volume6(r.warped), 0.0) << what;
+    }
 }
 
 Volume at_iso_noise(std::uint64_t seed, std::size_t n) {
@@ -106,7 +116,8 @@ TEST(Warp, WhiteNoise) {
     for (std::uint64_t seed = 1; seed <= 500; ++seed) {
         Volume v = white_noise(seed, {6 + seed % 9, 7 + seed % 5, 8});
         if (seed % 3 == 0) fill_border(v, -1.0f);
-        expect_guarantee(extract_and_warp(v, seed % 4 == 0 ? 0.3 : 0.0), "noise seed " + std::to_string(seed));
+        expect_guarantee(extract_and_warp(v, seed % 4 == 0 ? 0.3 : 0.0),
+                         "noise seed " + std::to_string(seed));
         if (HasFailure()) return;
     }
 }
@@ -131,7 +142,8 @@ TEST(Warp, AnalyticShapesStayOnTheirSurface) {
     std::size_t count = 0;
     for (int trial = 0; trial < 40; ++trial) {
         const std::size_t res = 18 + std::size_t(trial) % 23;
-        const double c[3] = {(res - 1) / 2.0 + shift(rng), (res - 1) / 2.0 + shift(rng), (res - 1) / 2.0 + shift(rng)};
+        const double c[3] = {(res - 1) / 2.0 + shift(rng), (res - 1) / 2.0 + shift(rng),
+                             (res - 1) / 2.0 + shift(rng)};
         const double r = 0.33 * double(res), major = 0.25 * double(res), minor = 0.1 * double(res) + 0.5;
         const bool sphere = trial % 2 == 0;
         auto distance = [&](const float* p) {
@@ -154,7 +166,8 @@ TEST(Warp, AnalyticShapesStayOnTheirSurface) {
         }
     }
     EXPECT_LE(worst_distance, 0.5);
-    std::printf("analytic shapes: max distance %.4f voxel, rms %.4f voxel\n", worst_distance, std::sqrt(sum2 / count));
+    std::printf("analytic shapes: max distance %.4f voxel, rms %.4f voxel\n", worst_distance,
+                std::sqrt(sum2 / count));
 }
 
 TEST(Warp, GyroidClippedByABallWithASharpCrease) {
@@ -162,7 +175,8 @@ TEST(Warp, GyroidClippedByABallWithASharpCrease) {
         const std::size_t n = 24 + trial * 3;
         const double scale = 0.6 + 0.05 * trial, cx = (n - 1) / 2.0 + 0.1 * trial;
         const Volume v = float_volume({n, n, n}, [&](double x, double y, double z) {
-            const double g = std::sin(scale * x) * std::cos(scale * y) + std::sin(scale * y) * std::cos(scale * z) +
+            const double g = std::sin(scale * x) * std::cos(scale * y) +
+                             std::sin(scale * y) * std::cos(scale * z) +
                              std::sin(scale * z) * std::cos(scale * x);
             const double ball = 0.4 * double(n) - std::hypot(x - cx, y - cx, z - cx);
             return std::min(g, ball);
