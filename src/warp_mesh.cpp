@@ -114,6 +114,11 @@ WarpMesh::WarpMesh(const Mesh& mesh) {
     }
     grid_edge_ = mesh.vertex_grid_edge;
     grid_edge_.resize(nv, no_grid_edge);
+    // Room for the triangles the passes add (a few percent), so appending never moves the arrays.
+    tri_.reserve(nt + nt / 4 + 16);
+    alive_.reserve(nt + nt / 4 + 16);
+    pool_tri_.reserve(3 * (nt / 4 + 16));
+    pool_next_.reserve(3 * (nt / 4 + 16));
     tri_.resize(nt);
     alive_.assign(nt, 1);
     csr_start_.assign(nv + 1, 0);
