@@ -236,3 +236,29 @@ TEST(Warp, SameMeshForEveryThreadCount) {
         EXPECT_EQ(o.warped.triangles, one.warped.triangles) << threads;
     }
 }
+
+TEST(Warp, GyroidStaysWithinHalfAVoxelOfItsSurface) {
+    // Distance estimate |f - iso| / |grad f| for a field that is not a distance (design definitions).
+    for (double scale : {0.35, 0.5, 0.7}) {
+        const std::size_t n = 40;
+        auto f = [&](double x, double y, double z) {
+            return std::sin(scale * x) * std::cos(scale * y) + std::sin(scale * y) * std::cos(scale * z) +
+                   std::sin(scale * z) * std::cos(scale * x);
+        };
+        const Volume v = float_volume({n, n, n}, f);
+        const Outcome o = extract_and_warp(v, 0.0);
+        expect_guarantee(o, "gyroid scale " + std::to_string(scale));
+        double worst = 0;
+        for (std::size_t i = 0; i < o.warped.vertex_count(); ++i) {
+            const double x = o.warped.positions[3 * i], y = o.warped.positions[3 * i + 1],
+                         z = o.warped.positions[3 * i + 2];
+            const double sx = std::sin(scale * x), cx = std::cos(scale * x), sy = std::sin(scale * y);
+            const double cy = std::cos(scale * y), sz = std::sin(scale * z), cz = std::cos(scale * z);
+            const double gx = scale * (cx * cy - sz * sx), gy = scale * (-sx * sy + cy * cz),
+                         gz = scale * (-sy * sz + cz * cx);
+            worst = std::max(worst, std::abs(f(x, y, z)) / std::sqrt(gx * gx + gy * gy + gz * gz));
+        }
+        EXPECT_LE(worst, 0.5) << scale;
+        std::printf("gyroid scale %.2f: max distance estimate %.4f voxel\n", scale, worst);
+    }
+}
