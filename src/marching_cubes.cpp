@@ -249,6 +249,10 @@ void to_world(Mesh& mesh, const Volume& volume) {
         for (int a = 0; a < 3; ++a)
             mesh.positions[3 * v + a] =
                 static_cast<float>(volume.origin[a] + double(mesh.positions[3 * v + a]) * volume.spacing[a]);
+    // A mirroring transform (an odd number of negative spacings) would turn the triangles inside out.
+    const auto& h = volume.spacing;
+    if (h[0] * h[1] * h[2] < 0)
+        for (std::size_t t = 0; t < mesh.triangle_count(); ++t) std::swap(mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]);
 }
 
 std::size_t count_crossed_edges(const Volume& volume, double iso) {

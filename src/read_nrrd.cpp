@@ -491,7 +491,6 @@ Volume read_nrrd(const std::string& path) {
             if (nonzero != 1 || v[axis] == 0.0) {
                 throw_input_error(path, "oblique or permuted space directions are not supported");
             }
-            if (v[axis] < 0.0) throw_input_error(path, "negative space directions are not supported");
             spacing[axis] = v[axis];
         }
     } else if (h.spacings) {
@@ -506,7 +505,10 @@ Volume read_nrrd(const std::string& path) {
         if (h.origin->size() != 3) throw_input_error(path, "only 3d spaces are supported in 'space origin'");
         for (std::size_t axis = 0; axis < 3; ++axis) origin[axis] = (*h.origin)[axis];
     }
-    check_geometry(path, spacing, origin);
+    // A negative space direction is an axis pointing the other way (common in LPS scans): checked by
+    // its length, kept with its sign.
+    const std::array<double, 3> lengths{std::abs(spacing[0]), std::abs(spacing[1]), std::abs(spacing[2])};
+    check_geometry(path, h.directions ? lengths : spacing, origin);
 
     // Which files hold the samples.
     std::vector<Piece> pieces;

@@ -239,6 +239,17 @@ TEST(MarchingCubes, WorldCoordinatesFollowSpacingAndOrigin) {
             EXPECT_FLOAT_EQ(m.positions[3 * n + a], float(v.origin[a] + index[3 * n + a] * v.spacing[a]));
 }
 
+TEST(MarchingCubes, MirroredSpacingKeepsTheSurfaceOutwardInWorldSpace) {
+    for (const std::array<double, 3>& spacing : {std::array<double, 3>{-1.0, 1.0, 1.0}, {-1.0, -2.0, 1.0},
+                                                 {0.5, 1.0, -3.0}, {-1.0, -1.0, -1.0}}) {
+        Volume v = make_field("sphere", 20);
+        v.spacing = spacing;
+        Mesh m = marching_cubes(v, ExtractOptions{});
+        to_world(m, v);
+        EXPECT_GT(signed_volume6(m), 0.0) << spacing[0] << "," << spacing[1] << "," << spacing[2];
+    }
+}
+
 TEST(MarchingCubes, NanIsOutsideAndInfinitiesGiveFiniteVertices) {
     Volume v = gaussian_blobs(3, {12, 12, 12}, 5);
     fill_border(v, -1.0f);

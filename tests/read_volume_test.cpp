@@ -420,7 +420,7 @@ TEST_F(NrrdReader, CommentsKeyValuesCrLfAndFieldCase) {
 
 TEST_F(NrrdReader, AllFormatVersions) {
     for (int version = 1; version <= 5; ++version) {
-        const std::string path = dir.file("v" + std::to_string(version) + ".nrrd");
+        const std::string path = dir.file(std::string("v").append(std::to_string(version)).append(".nrrd"));
         write_file(path, "NRRD000" + std::to_string(version) +
                              "\ntype: uchar\ndimension: 3\nsizes: 3 4 5\nencoding: raw\n\n" +
                              std::string(n_samples, '\x05'));
@@ -471,6 +471,14 @@ TEST_F(NrrdReader, RejectsBadSizesAndDimensions) {
     EXPECT_INPUT_ERROR(huge_gz, warpcubes::read_nrrd(huge_gz), "truncated");
 }
 
+TEST_F(NrrdReader, NegativeSpaceDirectionsKeepTheirSign) {
+    const std::string path = attached_u8("lps.nrrd", "space directions: (-0.5,0,0) (0,-2,0) (0,0,3)\n");
+    const Volume v = warpcubes::read_nrrd(path);
+    EXPECT_EQ(v.spacing[0], -0.5);
+    EXPECT_EQ(v.spacing[1], -2.0);
+    EXPECT_EQ(v.spacing[2], 3.0);
+}
+
 TEST_F(NrrdReader, RejectsBadSpacings) {
     const char* cases[][2] = {
         {"spacings: 1 0 1\n", "spacing must be finite and positive"},
@@ -484,7 +492,6 @@ TEST_F(NrrdReader, RejectsBadSpacings) {
          "oblique or permuted space directions are not supported"},
         {"space directions: (0,1,0) (1,0,0) (0,0,1)\n",
          "oblique or permuted space directions are not supported"},
-        {"space directions: (1,0,0) (0,-1,0) (0,0,1)\n", "negative space directions"},
         {"space directions: (1,0,0) (0,1,0)\n", "'space directions' has 2 entries"},
         {"space directions: (1,0) (0,1) (0,0)\n", "3d spaces"},
         {"space directions: (1,0,0) none (0,0,1)\n", "is none"},
@@ -755,7 +762,7 @@ TEST_F(NpyReader, FortranOrderIsViewedWithoutCopy) {
 TEST_F(NpyReader, HeaderVersions2And3) {
     const auto samples = make_samples<std::uint16_t>(n_samples);
     for (int major : {2, 3}) {
-        const std::string path = dir.file("v" + std::to_string(major) + ".npy");
+        const std::string path = dir.file(std::string("v").append(std::to_string(major)).append(".npy"));
         write_file(path, make_npy("<u2", true, "(3, 4, 5)", encode(samples, false), major));
         expect_samples(warpcubes::read_npy(path), samples);
     }

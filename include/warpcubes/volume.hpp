@@ -41,6 +41,7 @@ public:
     /// Writable bytes; only valid for an owning volume.
     void* mutable_data();
 
+    /// Sample spacing per axis; negative when the axis points the other way (NRRD space directions).
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
     /// Free-form description of where the data came from (file name, field name), for reports.
