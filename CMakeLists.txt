@@ -30,6 +30,10 @@ target_include_directories(warpcubes
 target_compile_options(warpcubes PRIVATE -Wall -Wextra)
 target_link_libraries(warpcubes PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB)
 target_compile_definitions(warpcubes PRIVATE WARPCUBES_VERSION="${PROJECT_VERSION}")
+if(WARPCUBES_SANITIZE)
+  # A sanitized static library needs the sanitizer runtimes wherever it is linked.
+  target_link_options(warpcubes INTERFACE -fsanitize=address,undefined)
+endif()
 set_target_properties(warpcubes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(warpcubes_cli apps/warpcubes/main.cpp)
