@@ -43,3 +43,5 @@ endif()
 add_test(NAME RealScans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/real_scans.sh $<TARGET_FILE:warpcubes_cli>
                                 ${CMAKE_CURRENT_BINARY_DIR}/real_scans)
 set_tests_properties(RealScans PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+add_test(NAME CiRunsTheReadmeTestCommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/ci_matches_readme.sh ${PROJECT_SOURCE_DIR})
