@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 #include <string>
@@ -260,5 +261,94 @@ TEST(Warp, GyroidStaysWithinHalfAVoxelOfItsSurface) {
         }
         EXPECT_LE(worst, 0.5) << scale;
         std::printf("gyroid scale %.2f: max distance estimate %.4f voxel\n", scale, worst);
+    }
+}
+
+// Minimal reproducers of what the paper's procedure alone gets wrong (docs/warping.md).
+
+TEST(Warp, PaperPassesAloneMissTheBoundAndRepairMeetsIt) {
+    // Finding 1: after the three passes, triangles with every edge >= epsilon and altitude >= eta
+    // remain over the bound (long middle edge).
+    const Volume v = make_field("sphere", 40);
+    Mesh paper = marching_cubes(v, ExtractOptions{}), repaired = paper;
+    WarpOptions no_repair;
+    no_repair.repair = false;
+    warp_mesh(paper, v.dims(), no_repair);
+    warp_mesh(repaired, v.dims());
+    EXPECT_GT(measure_quality(paper, 1).B_max, 1.5);
+    EXPECT_LE(measure_quality(repaired, 1).B_max, 1.5);
+}
+
+TEST(Warp, TwoSheetsThroughOneCornerAreNotPinched) {
+    // Finding 2: a 5^3 block of the Colin27 T1 MRI (mricron-data ch2, x 85-89, y 197-201, z 113-117),
+    // iso 50; its centre sample is exactly 50 and the surface passes that corner in two sheets.
+    const int block[5][5][5] = {{{157, 157, 143, 106, 70},
+                                 {150, 120, 86, 58, 51},
+                                 {102, 65, 48, 51, 63},
+                                 {55, 48, 56, 67, 69},
+                                 {50, 62, 70, 65, 47}},
+                                {{156, 161, 138, 97, 64},
+                                 {150, 125, 87, 57, 51},
+                                 {105, 68, 46, 50, 62},
+                                 {57, 46, 54, 68, 68},
+                                 {48, 59, 69, 65, 48}},
+                                {{147, 151, 140, 108, 73},
+                                 {147, 120, 89, 64, 54},
+                                 {101, 66, 50, 53, 61},
+                                 {55, 47, 55, 66, 66},
+                                 {48, 60, 69, 66, 48}},
+                                {{131, 144, 141, 112, 72},
+                                 {141, 117, 87, 60, 51},
+                                 {103, 68, 49, 48, 60},
+                                 {57, 49, 54, 64, 68},
+                                 {48, 59, 69, 66, 50}},
+                                {{115, 125, 117, 99, 73},
+                                 {130, 104, 78, 58, 52},
+                                 {91, 64, 48, 48, 59},
+                                 {50, 45, 52, 63, 69},
+                                 {47, 59, 68, 67, 53}}};
+    Volume v(ScalarType::u8, {7, 7, 7});
+    auto* s = static_cast<std::uint8_t*>(v.mutable_data());
+    for (int k = 0; k < 7; ++k)
+        for (int j = 0; j < 7; ++j)
+            for (int i = 0; i < 7; ++i) {
+                const bool mid = i > 0 && i < 6 && j > 0 && j < 6 && k > 0 && k < 6;
+                s[i + 7 * (j + 7 * k)] = static_cast<std::uint8_t>(mid ? block[i - 1][j - 1][k - 1] : 0);
+            }
+    const Outcome o = extract_and_warp(v, 50.0);
+    expect_guarantee(o, "ch2 block");
+    // No two vertices on one point.
+    std::vector<std::array<float, 3>> points;
+    for (std::size_t n = 0; n < o.warped.vertex_count(); ++n)
+        points.push_back(
+            {o.warped.positions[3 * n], o.warped.positions[3 * n + 1], o.warped.positions[3 * n + 2]});
+    std::sort(points.begin(), points.end());
+    EXPECT_EQ(std::adjacent_find(points.begin(), points.end()), points.end());
+}
+
+TEST(Warp, BorderVerticesStayOnTheVolumeFaces) {
+    // Finding 3: open surfaces keep their boundary on the faces of the volume.
+    for (const char* name : {"gyroid", "marschner-lobb"}) {
+        const Volume v = make_field(name, 64);
+        const Outcome o = extract_and_warp(v, field_iso(name));
+        expect_guarantee(o, name);
+        std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+        for (std::size_t t = 0; t < o.warped.triangle_count(); ++t)
+            for (int e = 0; e < 3; ++e) {
+                const std::uint32_t a = o.warped.triangles[3 * t + e],
+                                    b = o.warped.triangles[3 * t + (e + 1) % 3];
+                ++uses[{std::min(a, b), std::max(a, b)}];
+            }
+        for (const auto& [edge, count] : uses) {
+            if (count != 1) continue;
+            for (std::uint32_t vtx : {edge.first, edge.second}) {
+                bool on_face = false;
+                for (int a = 0; a < 3; ++a) {
+                    const float p = o.warped.positions[3 * vtx + a];
+                    on_face |= p == 0.0f || p == float(v.dims()[a] - 1);
+                }
+                EXPECT_TRUE(on_face) << name << ": border vertex " << vtx << " left the volume faces";
+            }
+        }
     }
 }
