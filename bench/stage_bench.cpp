@@ -17,8 +17,9 @@ using namespace warpcubes;
 int main(int argc, char** argv) {
     const std::size_t res = argc > 1 ? std::strtoul(argv[1], nullptr, 10) : 256;
     const int repeats = argc > 2 ? std::atoi(argv[2]) : 3;
-    std::printf("| field | threads | triangles MC | MC s | warp s | warp / MC | passes: corners, altitudes, final, "
-                "repair s | triangles warped | max B |\n|---|---|---|---|---|---|---|---|---|\n");
+    std::printf(
+        "| field | threads | triangles MC | MC s | warp s | warp / MC | passes: corners, altitudes, final, "
+        "repair s | triangles warped | max B |\n|---|---|---|---|---|---|---|---|---|\n");
     for (const char* name : {"gyroid", "blobs"}) {
         const Volume volume = make_field(name, res);
         for (unsigned threads : {1u, 2u}) {
@@ -43,10 +44,11 @@ int main(int argc, char** argv) {
                 if (t3 - t2 < best_warp) best_warp = t3 - t2, best_stats = stats;
             }
             const QualityReport q = measure_quality(warped, threads);
-            std::printf("| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.6f |\n", name, res,
-                        threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
-                        best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
-                        best_stats.repair_s, warped.triangle_count(), q.B_max);
+            std::printf(
+                "| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.6f |\n", name,
+                res, threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
+                best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
+                best_stats.repair_s, warped.triangle_count(), q.B_max);
         }
     }
 }

@@ -15,8 +15,12 @@ inline constexpr int corner_count = 8;
 inline constexpr int edge_count = 12;
 inline constexpr int face_count = 6;
 
-constexpr int corner_bit(int corner, int axis) { return (corner >> axis) & 1; }
-constexpr int edge_axis(int edge) { return edge / 4; }
+constexpr int corner_bit(int corner, int axis) {
+    return (corner >> axis) & 1;
+}
+constexpr int edge_axis(int edge) {
+    return edge / 4;
+}
 
 /// The lower corner of an edge (the one with the smaller coordinate along the edge's axis).
 constexpr int edge_lower_corner(int edge) {
@@ -25,7 +29,9 @@ constexpr int edge_lower_corner(int edge) {
     const int v = 3 - axis - u;
     return ((slot & 1) << u) | (((slot >> 1) & 1) << v);
 }
-constexpr int edge_upper_corner(int edge) { return edge_lower_corner(edge) | (1 << edge_axis(edge)); }
+constexpr int edge_upper_corner(int edge) {
+    return edge_lower_corner(edge) | (1 << edge_axis(edge));
+}
 
 /// The edge joining two corners that differ in exactly one axis.
 constexpr int edge_between(int a, int b) {
@@ -36,8 +42,12 @@ constexpr int edge_between(int a, int b) {
     return -1;
 }
 
-constexpr int face_axis(int face) { return face / 2; }
-constexpr int face_side(int face) { return face % 2; }
+constexpr int face_axis(int face) {
+    return face / 2;
+}
+constexpr int face_side(int face) {
+    return face % 2;
+}
 
 /// The face's corners in its own (u, v) frame, u and v the other two axes in increasing order:
 /// (0,0), (1,0), (0,1), (1,1). Two cubes sharing a face list its corners at the same positions.

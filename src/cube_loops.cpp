@@ -12,11 +12,15 @@ namespace {
 
 using Vec3 = std::array<double, 3>;
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+Vec3 sub(const Vec3& a, const Vec3& b) {
+    return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
 Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+double dot(const Vec3& a, const Vec3& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 Vec3 edge_midpoint(int edge) {
     const Vec3 a = corner_position(edge_lower_corner(edge));
@@ -30,7 +34,9 @@ Vec3 face_outward_normal(int face) {
     return n;
 }
 
-bool inside(unsigned mask, int corner) { return (mask >> corner) & 1u; }
+bool inside(unsigned mask, int corner) {
+    return (mask >> corner) & 1u;
+}
 
 // The smallest angle of a triangle, in radians.
 double min_angle(const Vec3& a, const Vec3& b, const Vec3& c) {

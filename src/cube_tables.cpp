@@ -19,7 +19,8 @@ std::array<CubeTriangulation, 256> make_classic_table() {
         }
         CubeTriangulation& entry = table[mask];
         entry.triangle_count = static_cast<std::uint8_t>(triangles.size() / 3);
-        for (std::size_t i = 0; i < triangles.size(); ++i) entry.vertices[i] = static_cast<std::int8_t>(triangles[i]);
+        for (std::size_t i = 0; i < triangles.size(); ++i)
+            entry.vertices[i] = static_cast<std::int8_t>(triangles[i]);
     }
     return table;
 }

@@ -30,10 +30,11 @@ const std::vector<FieldDef>& field_defs() {
     static const std::vector<FieldDef> defs = [] {
         const double pi = std::numbers::pi;
         std::vector<FieldDef> d;
-        d.push_back({{"sphere", 0.0, "signed distance to a sphere of radius 0.8 in [-1,1]^3 (positive inside)"},
-                     -1.0,
-                     1.0,
-                     [](double x, double y, double z) { return 0.8 - std::sqrt(x * x + y * y + z * z); }});
+        d.push_back(
+            {{"sphere", 0.0, "signed distance to a sphere of radius 0.8 in [-1,1]^3 (positive inside)"},
+             -1.0,
+             1.0,
+             [](double x, double y, double z) { return 0.8 - std::sqrt(x * x + y * y + z * z); }});
         d.push_back({{"torus", 0.0, "signed distance to a torus R=0.6 r=0.25 in [-1,1]^3 (positive inside)"},
                      -1.0,
                      1.0,
@@ -41,24 +42,29 @@ const std::vector<FieldDef>& field_defs() {
                          const double q = std::sqrt(x * x + y * y) - 0.6;
                          return 0.25 - std::sqrt(q * q + z * z);
                      }});
-        d.push_back({{"gyroid", 0.0, "sin x cos y + sin y cos z + sin z cos x over two periods, [-2pi,2pi]^3"},
-                     -2.0 * pi,
-                     2.0 * pi,
-                     [](double x, double y, double z) {
-                         return std::sin(x) * std::cos(y) + std::sin(y) * std::cos(z) + std::sin(z) * std::cos(x);
-                     }});
+        d.push_back(
+            {{"gyroid", 0.0, "sin x cos y + sin y cos z + sin z cos x over two periods, [-2pi,2pi]^3"},
+             -2.0 * pi,
+             2.0 * pi,
+             [](double x, double y, double z) {
+                 return std::sin(x) * std::cos(y) + std::sin(y) * std::cos(z) + std::sin(z) * std::cos(x);
+             }});
         d.push_back({{"marschner-lobb", 0.5, "Marschner-Lobb test signal (alpha 0.25, fM 6) in [-1,1]^3"},
                      -1.0,
                      1.0,
                      marschner_lobb});
-        d.push_back({{"tangle", 0.0, "tangle cube -(x^4 - 5x^2 + y^4 - 5y^2 + z^4 - 5z^2 + 11.8) in [-3,3]^3"},
-                     -3.0,
-                     3.0,
-                     [](double x, double y, double z) {
-                         auto q = [](double t) { return t * t * t * t - 5.0 * t * t; };
-                         return -(q(x) + q(y) + q(z) + 11.8);
-                     }});
-        d.push_back({{"blobs", 0.0, "sum of 24 random Gaussians (seed 1) in [0,1]^3"}, 0.0, 1.0, random_blobs(1, 24)});
+        d.push_back(
+            {{"tangle", 0.0, "tangle cube -(x^4 - 5x^2 + y^4 - 5y^2 + z^4 - 5z^2 + 11.8) in [-3,3]^3"},
+             -3.0,
+             3.0,
+             [](double x, double y, double z) {
+                 auto q = [](double t) { return t * t * t * t - 5.0 * t * t; };
+                 return -(q(x) + q(y) + q(z) + 11.8);
+             }});
+        d.push_back({{"blobs", 0.0, "sum of 24 random Gaussians (seed 1) in [0,1]^3"},
+                     0.0,
+                     1.0,
+                     random_blobs(1, 24)});
         return d;
     }();
     return defs;
@@ -99,9 +105,10 @@ Volume make_field(const std::string& name, std::size_t resolution, unsigned thre
     if (resolution < 2 || resolution > 4096)
         throw InputError("field '" + name + "': resolution must be between 2 and 4096");
     const double h = (def.hi - def.lo) / double(resolution - 1);
-    Volume v = sample_function({resolution, resolution, resolution}, {def.lo, def.lo, def.lo}, {h, h, h}, def.f,
-                               ScalarType::f32, threads);
-    v.description = "built-in field " + name + " at " + std::to_string(resolution) + "^3: " + def.info.description;
+    Volume v = sample_function({resolution, resolution, resolution}, {def.lo, def.lo, def.lo}, {h, h, h},
+                               def.f, ScalarType::f32, threads);
+    v.description =
+        "built-in field " + name + " at " + std::to_string(resolution) + "^3: " + def.info.description;
     return v;
 }
 
@@ -119,8 +126,9 @@ double field_iso(const std::string& spec) {
     return find_field(name).info.iso;
 }
 
-Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> origin, std::array<double, 3> spacing,
-                       const std::function<double(double, double, double)>& f, ScalarType type, unsigned threads) {
+Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> origin,
+                       std::array<double, 3> spacing, const std::function<double(double, double, double)>& f,
+                       ScalarType type, unsigned threads) {
     Volume v(type, dims);
     v.origin = origin;
     v.spacing = spacing;
@@ -131,8 +139,9 @@ Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> or
             for (std::size_t k = k0; k < k1; ++k)
                 for (std::size_t j = 0; j < dims[1]; ++j)
                     for (std::size_t i = 0; i < dims[0]; ++i) {
-                        const double value = f(origin[0] + double(i) * spacing[0], origin[1] + double(j) * spacing[1],
-                                               origin[2] + double(k) * spacing[2]);
+                        const double value =
+                            f(origin[0] + double(i) * spacing[0], origin[1] + double(j) * spacing[1],
+                              origin[2] + double(k) * spacing[2]);
                         T& dst = typed[i + dims[0] * (j + dims[1] * k)];
                         if constexpr (std::is_integral_v<T>) {
                             const double lo = double(std::numeric_limits<T>::min());
@@ -145,14 +154,30 @@ Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> or
         });
     };
     switch (type) {
-    case ScalarType::u8: store(static_cast<std::uint8_t*>(out)); break;
-    case ScalarType::i8: store(static_cast<std::int8_t*>(out)); break;
-    case ScalarType::u16: store(static_cast<std::uint16_t*>(out)); break;
-    case ScalarType::i16: store(static_cast<std::int16_t*>(out)); break;
-    case ScalarType::u32: store(static_cast<std::uint32_t*>(out)); break;
-    case ScalarType::i32: store(static_cast<std::int32_t*>(out)); break;
-    case ScalarType::f32: store(static_cast<float*>(out)); break;
-    case ScalarType::f64: store(static_cast<double*>(out)); break;
+    case ScalarType::u8:
+        store(static_cast<std::uint8_t*>(out));
+        break;
+    case ScalarType::i8:
+        store(static_cast<std::int8_t*>(out));
+        break;
+    case ScalarType::u16:
+        store(static_cast<std::uint16_t*>(out));
+        break;
+    case ScalarType::i16:
+        store(static_cast<std::int16_t*>(out));
+        break;
+    case ScalarType::u32:
+        store(static_cast<std::uint32_t*>(out));
+        break;
+    case ScalarType::i32:
+        store(static_cast<std::int32_t*>(out));
+        break;
+    case ScalarType::f32:
+        store(static_cast<float*>(out));
+        break;
+    case ScalarType::f64:
+        store(static_cast<double*>(out));
+        break;
     }
     return v;
 }

@@ -32,7 +32,8 @@ constexpr std::array<EdgeSlot, 12> make_edge_slots() {
     std::array<EdgeSlot, 12> slots{};
     for (int e = 0; e < 12; ++e) {
         const int c = cube::edge_lower_corner(e);
-        slots[e] = {cube::corner_bit(c, 2), cube::edge_axis(e), cube::corner_bit(c, 0), cube::corner_bit(c, 1)};
+        slots[e] = {cube::corner_bit(c, 2), cube::edge_axis(e), cube::corner_bit(c, 0),
+                    cube::corner_bit(c, 1)};
     }
     return slots;
 }
@@ -50,14 +51,14 @@ struct LayerCounts {
     std::size_t edge_vertices = 0, interior_vertices = 0, triangles = 0;
 };
 
-template <class T>
-class Extractor {
+template <class T> class Extractor {
 public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
           topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads) {
         for (int c = 0; c < 8; ++c)
-            corner_offset_[c] = cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
+            corner_offset_[c] =
+                cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
     }
 
     Mesh run() {
@@ -148,8 +149,8 @@ private:
                     if (!has[axis] || in == inside(idx + step[axis])) continue;
                     layer.ids[axis][i + nx_ * j] = static_cast<std::uint32_t>(id);
                     if (write) {
-                        const double t =
-                            crossing(static_cast<double>(s_[idx]), static_cast<double>(s_[idx + step[axis]]), iso_);
+                        const double t = crossing(static_cast<double>(s_[idx]),
+                                                  static_cast<double>(s_[idx + step[axis]]), iso_);
                         float* p = &mesh_->positions[3 * id];
                         p[0] = static_cast<float>(double(i) + (axis == 0 ? t : 0.0));
                         p[1] = static_cast<float>(double(j) + (axis == 1 ? t : 0.0));
@@ -239,7 +240,8 @@ Mesh marching_cubes(const Volume& volume, const ExtractOptions& options) {
         return Extractor<T>(samples, volume, options).run();
     });
     if (options.compute_normals)
-        mesh.normals = gradient_normals(volume, mesh.positions, options.normals_toward_increasing, options.threads);
+        mesh.normals =
+            gradient_normals(volume, mesh.positions, options.normals_toward_increasing, options.threads);
     return mesh;
 }
 
@@ -252,7 +254,8 @@ void to_world(Mesh& mesh, const Volume& volume) {
     // A mirroring transform (an odd number of negative spacings) would turn the triangles inside out.
     const auto& h = volume.spacing;
     if (h[0] * h[1] * h[2] < 0)
-        for (std::size_t t = 0; t < mesh.triangle_count(); ++t) std::swap(mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]);
+        for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+            std::swap(mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]);
 }
 
 std::size_t count_crossed_edges(const Volume& volume, double iso) {
@@ -308,7 +311,8 @@ std::vector<float> gradient_normals(const Volume& volume, const std::vector<floa
                     for (int a = 0; a < 3; ++a) w *= cube::corner_bit(c, a) ? frac[a] : 1.0 - frac[a];
                     if (w == 0.0) continue;
                     for (int a = 0; a < 3; ++a)
-                        g[a] += w * corner_gradient(cell[0] + cube::corner_bit(c, 0), cell[1] + cube::corner_bit(c, 1),
+                        g[a] += w * corner_gradient(cell[0] + cube::corner_bit(c, 0),
+                                                    cell[1] + cube::corner_bit(c, 1),
                                                     cell[2] + cube::corner_bit(c, 2), a);
                 }
                 const double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);

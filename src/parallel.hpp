@@ -18,9 +18,9 @@ inline unsigned resolve_threads(unsigned requested) {
 /// Splits [0, n) into `threads` contiguous chunks and runs fn(begin, end) on each, the first on the
 /// calling thread. Chunk boundaries depend on the thread count, so callers must make their output
 /// independent of them (write at precomputed offsets, combine in chunk order).
-template <class Fn>
-void parallel_for(std::size_t n, unsigned threads, Fn&& fn) {
-    threads = static_cast<unsigned>(std::min<std::size_t>(resolve_threads(threads), std::max<std::size_t>(n, 1)));
+template <class Fn> void parallel_for(std::size_t n, unsigned threads, Fn&& fn) {
+    threads =
+        static_cast<unsigned>(std::min<std::size_t>(resolve_threads(threads), std::max<std::size_t>(n, 1)));
     if (threads <= 1) {
         fn(std::size_t{0}, n);
         return;

@@ -43,7 +43,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     to_world(result.mesh, volume);
     const auto& h = volume.spacing;
     result.anisotropic = h[0] != h[1] || h[1] != h[2];
-    if (options.measure && result.anisotropic) result.quality_world = measure_quality(result.mesh, extract.threads);
+    if (options.measure && result.anisotropic)
+        result.quality_world = measure_quality(result.mesh, extract.threads);
     result.timings.emplace_back("finish", seconds_now() - t1);
     return result;
 }

@@ -9,27 +9,39 @@ namespace warpcubes {
 std::size_t scalar_size(ScalarType type) {
     switch (type) {
     case ScalarType::u8:
-    case ScalarType::i8: return 1;
+    case ScalarType::i8:
+        return 1;
     case ScalarType::u16:
-    case ScalarType::i16: return 2;
+    case ScalarType::i16:
+        return 2;
     case ScalarType::u32:
     case ScalarType::i32:
-    case ScalarType::f32: return 4;
-    case ScalarType::f64: break;
+    case ScalarType::f32:
+        return 4;
+    case ScalarType::f64:
+        break;
     }
     return 8;
 }
 
 const char* scalar_name(ScalarType type) {
     switch (type) {
-    case ScalarType::u8: return "u8";
-    case ScalarType::i8: return "i8";
-    case ScalarType::u16: return "u16";
-    case ScalarType::i16: return "i16";
-    case ScalarType::u32: return "u32";
-    case ScalarType::i32: return "i32";
-    case ScalarType::f32: return "f32";
-    case ScalarType::f64: break;
+    case ScalarType::u8:
+        return "u8";
+    case ScalarType::i8:
+        return "i8";
+    case ScalarType::u16:
+        return "u16";
+    case ScalarType::i16:
+        return "i16";
+    case ScalarType::u32:
+        return "u32";
+    case ScalarType::i32:
+        return "i32";
+    case ScalarType::f32:
+        return "f32";
+    case ScalarType::f64:
+        break;
     }
     return "f64";
 }
@@ -40,14 +52,14 @@ bool parse_scalar_type(const std::string& name, ScalarType& type) {
         ScalarType type;
     };
     static const Alias aliases[] = {
-        {"u8", ScalarType::u8},       {"uint8", ScalarType::u8},    {"uchar", ScalarType::u8},
-        {"i8", ScalarType::i8},       {"int8", ScalarType::i8},     {"char", ScalarType::i8},
-        {"u16", ScalarType::u16},     {"uint16", ScalarType::u16},  {"ushort", ScalarType::u16},
-        {"i16", ScalarType::i16},     {"int16", ScalarType::i16},   {"short", ScalarType::i16},
-        {"u32", ScalarType::u32},     {"uint32", ScalarType::u32},  {"uint", ScalarType::u32},
-        {"i32", ScalarType::i32},     {"int32", ScalarType::i32},   {"int", ScalarType::i32},
-        {"f32", ScalarType::f32},     {"float32", ScalarType::f32}, {"float", ScalarType::f32},
-        {"f64", ScalarType::f64},     {"float64", ScalarType::f64}, {"double", ScalarType::f64},
+        {"u8", ScalarType::u8},   {"uint8", ScalarType::u8},    {"uchar", ScalarType::u8},
+        {"i8", ScalarType::i8},   {"int8", ScalarType::i8},     {"char", ScalarType::i8},
+        {"u16", ScalarType::u16}, {"uint16", ScalarType::u16},  {"ushort", ScalarType::u16},
+        {"i16", ScalarType::i16}, {"int16", ScalarType::i16},   {"short", ScalarType::i16},
+        {"u32", ScalarType::u32}, {"uint32", ScalarType::u32},  {"uint", ScalarType::u32},
+        {"i32", ScalarType::i32}, {"int32", ScalarType::i32},   {"int", ScalarType::i32},
+        {"f32", ScalarType::f32}, {"float32", ScalarType::f32}, {"float", ScalarType::f32},
+        {"f64", ScalarType::f64}, {"float64", ScalarType::f64}, {"double", ScalarType::f64},
     };
     for (const Alias& a : aliases) {
         if (name == a.name) {

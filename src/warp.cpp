@@ -10,8 +10,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <string>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "parallel.hpp"
@@ -26,13 +26,20 @@ using detail::WarpScratch;
 
 const char* cluster_kind_name(ClusterKind kind) {
     switch (kind) {
-    case ClusterKind::one_edge: return "one_edge";
-    case ClusterKind::two_edges: return "two_edges";
-    case ClusterKind::triangle: return "triangle";
-    case ClusterKind::two_triangles: return "two_triangles";
-    case ClusterKind::pyramid: return "pyramid";
-    case ClusterKind::octahedron: return "octahedron";
-    default: return "other";
+    case ClusterKind::one_edge:
+        return "one_edge";
+    case ClusterKind::two_edges:
+        return "two_edges";
+    case ClusterKind::triangle:
+        return "triangle";
+    case ClusterKind::two_triangles:
+        return "two_triangles";
+    case ClusterKind::pyramid:
+        return "pyramid";
+    case ClusterKind::octahedron:
+        return "octahedron";
+    default:
+        return "other";
     }
 }
 
@@ -43,17 +50,24 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
         return std::string(buf);
     };
     auto u = [](std::uint64_t v) { return std::to_string(v); };
-    std::string j = "{\"epsilon\": " + num(options.epsilon) + ", \"eta\": " + num(options.eta) + ", \"clusters\": {";
+    std::string j =
+        "{\"epsilon\": " + num(options.epsilon) + ", \"eta\": " + num(options.eta) + ", \"clusters\": {";
     for (int k = 0; k < static_cast<int>(ClusterKind::count); ++k)
-        j += std::string(k ? ", " : "") + "\"" + cluster_kind_name(static_cast<ClusterKind>(k)) + "\": " + u(st.clusters[k]);
-    j += "}, \"clusters_refused\": " + u(st.clusters_refused) + ", \"vertices_pushed\": " + u(st.vertices_pushed);
-    j += ", \"bubbles_dropped\": " + u(st.bubbles_dropped) + ", \"bubbles_euler\": " + std::to_string(st.bubbles_euler);
-    j += ", \"altitude_collapses\": " + u(st.altitude_collapses) + ", \"altitude_refused\": " + u(st.altitude_refused);
+        j += std::string(k ? ", " : "") + "\"" + cluster_kind_name(static_cast<ClusterKind>(k)) +
+             "\": " + u(st.clusters[k]);
+    j += "}, \"clusters_refused\": " + u(st.clusters_refused) +
+         ", \"vertices_pushed\": " + u(st.vertices_pushed);
+    j += ", \"bubbles_dropped\": " + u(st.bubbles_dropped) +
+         ", \"bubbles_euler\": " + std::to_string(st.bubbles_euler);
+    j += ", \"altitude_collapses\": " + u(st.altitude_collapses) +
+         ", \"altitude_refused\": " + u(st.altitude_refused);
     j += ", \"final_collapses\": " + u(st.final_collapses) + ", \"final_refused\": " + u(st.final_refused);
     j += ", \"repair_flips\": " + u(st.repair_flips) + ", \"repair_collapses\": " + u(st.repair_collapses);
     j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"max_displacement\": " + num(st.max_displacement);
-    j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) + ", \"altitudes\": " + num(st.altitudes_s) +
-         ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) + "}}";
+    j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
+         ", \"altitudes\": " + num(st.altitudes_s) +
+         ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
+         "}}";
     return j;
 }
 
@@ -66,7 +80,9 @@ constexpr double bound_b = 1.5;
 struct CornerVertex {
     std::uint64_t corner;
     std::uint32_t vertex;
-    bool operator<(const CornerVertex& o) const { return corner != o.corner ? corner < o.corner : vertex < o.vertex; }
+    bool operator<(const CornerVertex& o) const {
+        return corner != o.corner ? corner < o.corner : vertex < o.vertex;
+    }
 };
 
 ClusterKind classify(int vertices, int edges) {
@@ -220,8 +236,10 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
         if (check == WarpMesh::CollapseCheck::bubble) out.bubble_euler += m.cluster_euler(k, size, s);
         if (check == WarpMesh::CollapseCheck::ok || check == WarpMesh::CollapseCheck::bubble) {
             const std::uint32_t kept = m.apply_collapse(k, size, chosen, s);
-            if (kept == detail::no_vertex) ++out.bubbles;
-            else ++out.clusters[static_cast<int>(classify(size, edges))];
+            if (kept == detail::no_vertex)
+                ++out.bubbles;
+            else
+                ++out.clusters[static_cast<int>(classify(size, edges))];
             std::vector<std::uint32_t> rest;
             for (int i = 0; i < n; ++i)
                 if (std::find(comp, comp + size, i) == comp + size) rest.push_back(verts[i]);
@@ -236,7 +254,8 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
     }
 }
 
-CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims, unsigned threads) {
+CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims,
+                             unsigned threads) {
     std::vector<CornerVertex> near;
     near.reserve(m.vertex_count());
     for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
@@ -274,7 +293,8 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
                     std::vector<std::uint32_t> verts;
                     for (std::size_t n = i; n < j; ++n) verts.push_back(near[n].vertex);
                     const std::uint64_t key = near[i].corner;
-                    const Vec3 corner{double(key >> 42), double((key >> 21) & 0x1FFFFF), double(key & 0x1FFFFF)};
+                    const Vec3 corner{double(key >> 42), double((key >> 21) & 0x1FFFFF),
+                                      double(key & 0x1FFFFF)};
                     collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
                 }
             }
@@ -320,8 +340,10 @@ void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
         if (!m.alive(t)) continue;
         const Altitude alt = altitude(m, t);
         if (!(alt.height < eta)) continue;
-        if (m.try_flatten(t, alt.apex, alt.foot, s)) ++st.altitude_collapses;
-        else ++st.altitude_refused;
+        if (m.try_flatten(t, alt.apex, alt.foot, s))
+            ++st.altitude_collapses;
+        else
+            ++st.altitude_refused;
     }
 }
 
@@ -349,9 +371,10 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
             }
         }
         std::sort(edges.begin(), edges.end());
-        edges.erase(std::unique(edges.begin(), edges.end(),
-                                [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
-                    edges.end());
+        edges.erase(
+            std::unique(edges.begin(), edges.end(),
+                        [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
+            edges.end());
         std::uint64_t done = 0;
         refused = 0;
         for (const ShortEdge& e : edges) {
@@ -365,8 +388,10 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 ok = true;
                 break;
             }
-            if (ok) ++done;
-            else ++refused;
+            if (ok)
+                ++done;
+            else
+                ++refused;
         }
         collapsed += done;
         if (done == 0) break;
@@ -465,7 +490,8 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
             auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
                 if (!(after < before)) return;
                 // Prefer the lowest result; break ties by the larger improvement.
-                if (op == Op::none || after < best_after || (after == best_after && before - after > best_gain)) {
+                if (op == Op::none || after < best_after ||
+                    (after == best_after && before - after > best_gain)) {
                     op = o;
                     best_after = after;
                     best_gain = before - after;
@@ -521,10 +547,9 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
                 int n = 0;
                 candidates[n++] = centroid;
                 candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
-                static constexpr double ring[8][2] = {{1, 0},        {0.70710678, 0.70710678},  {0, 1},
-                                                      {-0.70710678, 0.70710678}, {-1, 0},
-                                                      {-0.70710678, -0.70710678}, {0, -1},
-                                                      {0.70710678, -0.70710678}};
+                static constexpr double ring[8][2] = {
+                    {1, 0},  {0.70710678, 0.70710678},   {0, 1},  {-0.70710678, 0.70710678},
+                    {-1, 0}, {-0.70710678, -0.70710678}, {0, -1}, {0.70710678, -0.70710678}};
                 for (double radius : {0.05, 0.1, 0.25, 0.4}) {
                     for (int d = 0; d < 8 && dims > 0; ++d) {
                         if (dims == 1 && d % 4 != 0) continue;
@@ -562,10 +587,12 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
             // Last resort: a flip between triangles up to 60 degrees apart.
             for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
                 double before = 0, after = 0;
-                if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after)) consider(Op::flip, before, after, slot, {});
+                if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after))
+                    consider(Op::flip, before, after, slot, {});
             }
             switch (op) {
-            case Op::none: continue;
+            case Op::none:
+                continue;
             case Op::flip:
                 m.apply_flip(t, best_slot, s);
                 ++st.repair_flips;
@@ -622,7 +649,8 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     m.write(mesh);
     using namespace detail;
     double moved = 0;
-    for (std::uint32_t v = 0; v < m.vertex_count(); ++v) moved = std::max(moved, detail::norm(m.pos(v) - m.original_pos(v)));
+    for (std::uint32_t v = 0; v < m.vertex_count(); ++v)
+        moved = std::max(moved, detail::norm(m.pos(v) - m.original_pos(v)));
     st.max_displacement = moved;
 }
 

@@ -6,7 +6,9 @@
 namespace warpcubes::detail {
 namespace {
 
-Vec3 normal_of(const Vec3& a, const Vec3& b, const Vec3& c) { return cross(b - a, c - a); }
+Vec3 normal_of(const Vec3& a, const Vec3& b, const Vec3& c) {
+    return cross(b - a, c - a);
+}
 
 // Whether a triangle's normal after a move is degenerate or turned against the normal before it.
 bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p1, const Vec3& p2) {
@@ -17,9 +19,10 @@ bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p
 }
 
 // Whether the fan of triangles (centre, a, b) over `link` is embedded when seen along `normal` (the
-// area-weighted normal of the fan before the change, used when the fan then faced along it): every triangle faces the same side, within 80
-// degrees, a closed fan winds around the centre exactly once and an open one less than once. A fan
-// that passes this cannot overlap itself, which the per-triangle check alone does not ensure.
+// area-weighted normal of the fan before the change, used when the fan then faced along it): every triangle
+// faces the same side, within 80 degrees, a closed fan winds around the centre exactly once and an open one
+// less than once. A fan that passes this cannot overlap itself, which the per-triangle check alone does not
+// ensure.
 bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, std::size_t count,
                   const std::vector<Vec3>& pos, const Vec3& normal, bool closed) {
     const double n_len = norm(normal);
@@ -54,7 +57,9 @@ bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip,
     return true;
 }
 
-double orient(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) { return dot(cross(b - a, c - a), d - a); }
+double orient(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+    return dot(cross(b - a, c - a), d - a);
+}
 
 // Whether segment pq crosses triangle abc (touching counts; a segment in the triangle's plane does not).
 bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -97,7 +102,8 @@ double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
 
 double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon) {
     const double shortest = std::min({norm(b - c), norm(c - a), norm(a - b)});
-    const double edge_term = shortest > 0 ? 1.5 * epsilon / shortest : std::numeric_limits<double>::infinity();
+    const double edge_term =
+        shortest > 0 ? 1.5 * epsilon / shortest : std::numeric_limits<double>::infinity();
     return std::max(triangle_b(a, b, c), edge_term);
 }
 
@@ -136,8 +142,7 @@ WarpMesh::WarpMesh(const Mesh& mesh) {
     for (std::size_t v = 0; v < nv; ++v) ring_next_[v] = static_cast<std::uint32_t>(v);
 }
 
-template <class F>
-void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
+template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
     std::uint32_t m = v;
     do {
         for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
@@ -177,12 +182,14 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
     });
     std::sort(scratch.begin(), scratch.end());
     for (std::size_t i = 0; i < scratch.size(); i += 2)
-        if (i + 1 >= scratch.size() || (scratch[i] >> 1) != (scratch[i + 1] >> 1) || scratch[i] == scratch[i + 1])
+        if (i + 1 >= scratch.size() || (scratch[i] >> 1) != (scratch[i + 1] >> 1) ||
+            scratch[i] == scratch[i + 1])
             return true;
     return false;
 }
 
-std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const {
+std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b,
+                                           std::vector<std::uint32_t>& scratch) const {
     star(a, scratch);
     for (std::uint32_t t : scratch) {
         const auto& tv = tri_[t];
@@ -280,7 +287,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // Link vertices: those of the cycle, plus the path's last vertex.
     const std::size_t link_vertices = link.size() + (path ? 1 : 0);
     using ll = long long;
-    const ll delta_chi = (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
+    const ll delta_chi =
+        (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
     if (delta_chi != 0) return CollapseCheck::topology;
     // A boundary cluster stays on the volume's border: on every face that all its boundary vertices
     // share, and there must be one.
@@ -298,9 +306,11 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     }
     // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
     Vec3 fan_normal{0, 0, 0};
-    for (std::uint32_t t : s.tris) fan_normal = fan_normal + normal_of(pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]);
+    for (std::uint32_t t : s.tris)
+        fan_normal = fan_normal + normal_of(pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]);
     if (faces_along(s.tris, no_vertex, tri_, pos_, fan_normal)) {
-        if (!fan_embedded(target, link.data(), link.size(), pos_, fan_normal, !path)) return CollapseCheck::fold;
+        if (!fan_embedded(target, link.data(), link.size(), pos_, fan_normal, !path))
+            return CollapseCheck::fold;
     } else {
         // A fan too bent to judge by projection: test the new triangles against their neighbours.
         std::array<std::uint32_t, 3> made[64];
@@ -313,7 +323,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             pts[i][1] = pos_[link[i][0]];
             pts[i][2] = pos_[link[i][1]];
         }
-        if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s)) return CollapseCheck::fold;
+        if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
+            return CollapseCheck::fold;
     }
     for (std::uint32_t t : s.tris) {
         const auto& tv = tri_[t];
@@ -329,7 +340,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     return CollapseCheck::ok;
 }
 
-std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted, WarpScratch& s) {
+std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
+                                       WarpScratch& s) {
     const Vec3 target = to_float_grid(wanted);
     auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
     cluster_star(k, count, s.tris);
@@ -401,8 +413,9 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
     return false;
 }
 
-bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
-                                  const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const {
+bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3],
+                                  std::size_t count, const std::uint32_t* removed, std::size_t removed_count,
+                                  WarpScratch& s) const {
     // The neighbourhood: live triangles around every vertex of the new triangles.
     std::vector<std::uint32_t>& near = s.near;
     near.clear();
@@ -469,8 +482,8 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     return true;
 }
 
-bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
-                              double& before, double& after) const {
+bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
+                              WarpScratch& s, double& before, double& after) const {
     const auto tv = tri_[t];
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);

@@ -14,16 +14,28 @@ namespace warpcubes::detail {
 
 using Vec3 = std::array<double, 3>;
 
-inline Vec3 operator-(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-inline Vec3 operator+(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-inline Vec3 operator*(double s, const Vec3& a) { return {s * a[0], s * a[1], s * a[2]}; }
-inline double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline Vec3 operator-(const Vec3& a, const Vec3& b) {
+    return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
+inline Vec3 operator+(const Vec3& a, const Vec3& b) {
+    return {a[0] + b[0], a[1] + b[1], a[2] + b[2]};
+}
+inline Vec3 operator*(double s, const Vec3& a) {
+    return {s * a[0], s * a[1], s * a[2]};
+}
+inline double dot(const Vec3& a, const Vec3& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 inline Vec3 cross(const Vec3& a, const Vec3& b) {
     return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
-inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+inline double norm(const Vec3& a) {
+    return std::sqrt(dot(a, a));
+}
 /// Rounds to the float positions the mesh is written with, so every check sees the output geometry.
-inline Vec3 to_float_grid(const Vec3& p) { return {double(float(p[0])), double(float(p[1])), double(float(p[2]))}; }
+inline Vec3 to_float_grid(const Vec3& p) {
+    return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
+}
 
 /// B = circumradius / shortest edge of a triangle (infinity when degenerate).
 double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
@@ -71,7 +83,8 @@ public:
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
     /// The live triangle holding the directed edge a->b, or no_vertex.
-    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const;
+    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b,
+                                     std::vector<std::uint32_t>& scratch) const;
     /// True when a and b share a live triangle.
     bool adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const;
 
@@ -118,8 +131,7 @@ private:
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
-    template <class F>
-    void for_each_incident(std::uint32_t v, F&& f) const;
+    template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
 
     std::vector<Vec3> pos_, original_;
     Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};

@@ -6,11 +6,11 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <unistd.h>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 
@@ -25,8 +25,10 @@ CliRun run(const std::string& args) {
     static int counter = 0;
     const fs::path dir = fs::temp_directory_path() / ("warpcubes_cli_" + std::to_string(::getpid()));
     fs::create_directories(dir);
-    const fs::path out = dir / ("out" + std::to_string(counter)), err = dir / ("err" + std::to_string(counter++));
-    const std::string command = std::string(WARPCUBES_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
+    const fs::path out = dir / ("out" + std::to_string(counter)),
+                   err = dir / ("err" + std::to_string(counter++));
+    const std::string command =
+        std::string(WARPCUBES_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
     const int raw = std::system(command.c_str());
     CliRun r;
     r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -76,14 +78,16 @@ TEST(Cli, BuiltInFieldMeetsTheBoundAndStatsAgreeWithQuality) {
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find("bound B <= 1.5: met"), std::string::npos) << r.out;
     const std::string json = read_text(stats);
-    for (const char* key : {"\"vertices\"", "\"triangles\"", "\"timings_s\"", "\"read\"", "\"extract\"", "\"warp\"",
-                            "\"write\"", "\"total\"", "\"quality\"", "\"quality_before_warp\"", "\"clusters\""})
+    for (const char* key :
+         {"\"vertices\"", "\"triangles\"", "\"timings_s\"", "\"read\"", "\"extract\"", "\"warp\"",
+          "\"write\"", "\"total\"", "\"quality\"", "\"quality_before_warp\"", "\"clusters\""})
         EXPECT_NE(json.find(key), std::string::npos) << key;
     const CliRun q = run("quality " + mesh.string() + " --json");
     ASSERT_EQ(q.status, 0) << q.err;
     // The quality section is the last object in the stats file.
     const std::string extract_quality = json.substr(json.rfind("\"quality\":"));
-    EXPECT_EQ(json_number(q.out, "euler_characteristic"), json_number(extract_quality, "euler_characteristic"));
+    EXPECT_EQ(json_number(q.out, "euler_characteristic"),
+              json_number(extract_quality, "euler_characteristic"));
     EXPECT_EQ(json_number(q.out, "euler_characteristic"), 0);
     EXPECT_EQ(json_number(q.out, "triangles"), json_number(json, "triangles"));
     EXPECT_EQ(json_number(q.out, "boundary_edges"), 0);
@@ -95,14 +99,16 @@ TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCod
         for (const char* field : {"blobs:40", "gyroid:30", "marschner-lobb:33", "tangle:41"}) {
             const fs::path mesh = scratch(std::string("plain_") + topology + ".off");
             const fs::path stats = scratch(std::string("plain_") + topology + ".json");
-            const CliRun r = run(std::string("extract --field ") + field + " --no-warp --topology " + topology + " -o " +
-                              mesh.string() + " --stats " + stats.string() + " --quiet");
+            const CliRun r =
+                run(std::string("extract --field ") + field + " --no-warp --topology " + topology + " -o " +
+                    mesh.string() + " --stats " + stats.string() + " --quiet");
             ASSERT_EQ(r.status, 0) << r.err;
             const std::string json = read_text(stats);
             EXPECT_NE(json.find("\"warped\": false"), std::string::npos);
             const CliRun q = run("quality " + mesh.string() + " --json");
             ASSERT_EQ(q.status, 0) << q.err;
-            EXPECT_EQ(json_number(q.out, "euler_characteristic"), json_number(json, "euler_characteristic")) << field;
+            EXPECT_EQ(json_number(q.out, "euler_characteristic"), json_number(json, "euler_characteristic"))
+                << field;
             EXPECT_EQ(json_number(q.out, "non_manifold_edges"), 0) << field;
             EXPECT_EQ(json_number(q.out, "inconsistently_oriented_edges"), 0) << field;
         }
@@ -155,8 +161,9 @@ TEST(Cli, ReadsRawWithSpacingAndOrigin) {
                 for (int i = 0; i < 6; ++i) f.put(static_cast<char>(i));
     }
     const fs::path mesh = scratch("ramp.obj");
-    const CliRun r = run("extract " + raw.string() + " --dims 6,5,4 --type u8 --spacing 2,1,1 --origin 10,0,0 --iso 2.5" +
-                      " --no-warp -o " + mesh.string() + " --quiet");
+    const CliRun r =
+        run("extract " + raw.string() + " --dims 6,5,4 --type u8 --spacing 2,1,1 --origin 10,0,0 --iso 2.5" +
+            " --no-warp -o " + mesh.string() + " --quiet");
     ASSERT_EQ(r.status, 0) << r.err;
     std::ifstream in(mesh);
     std::string line;

@@ -240,8 +240,8 @@ TEST(MarchingCubes, WorldCoordinatesFollowSpacingAndOrigin) {
 }
 
 TEST(MarchingCubes, MirroredSpacingKeepsTheSurfaceOutwardInWorldSpace) {
-    for (const std::array<double, 3>& spacing : {std::array<double, 3>{-1.0, 1.0, 1.0}, {-1.0, -2.0, 1.0},
-                                                 {0.5, 1.0, -3.0}, {-1.0, -1.0, -1.0}}) {
+    for (const std::array<double, 3>& spacing :
+         {std::array<double, 3>{-1.0, 1.0, 1.0}, {-1.0, -2.0, 1.0}, {0.5, 1.0, -3.0}, {-1.0, -1.0, -1.0}}) {
         Volume v = make_field("sphere", 20);
         v.spacing = spacing;
         Mesh m = marching_cubes(v, ExtractOptions{});

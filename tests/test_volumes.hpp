@@ -15,8 +15,7 @@
 namespace warpcubes::testing {
 
 /// A float volume of the given dims filled by f(i, j, k) in index space.
-template <class F>
-Volume float_volume(std::array<std::size_t, 3> dims, F&& f) {
+template <class F> Volume float_volume(std::array<std::size_t, 3> dims, F&& f) {
     Volume v(ScalarType::f32, dims);
     float* s = static_cast<float*>(v.mutable_data());
     for (std::size_t k = 0; k < dims[2]; ++k)

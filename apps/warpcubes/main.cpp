@@ -24,7 +24,8 @@ using namespace warpcubes;
 
 namespace {
 
-const char* const usage_text = R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
+const char* const usage_text =
+    R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
   warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy, or raw)
@@ -55,7 +56,9 @@ raw input (any other extension):
 exit status: 0 success, 2 bad input (file, header, data or option), 1 any other failure.
 )";
 
-[[noreturn]] void bad_option(const std::string& message) { throw InputError(message); }
+[[noreturn]] void bad_option(const std::string& message) {
+    throw InputError(message);
+}
 
 double parse_double(const std::string& option, const std::string& text) {
     double value = 0;
@@ -70,7 +73,8 @@ std::size_t parse_size(const std::string& option, const std::string& text) {
     std::size_t value = 0;
     const char* end = text.data() + text.size();
     const auto r = std::from_chars(text.data(), end, value);
-    if (r.ec != std::errc() || r.ptr != end) bad_option(option + ": expected a non-negative integer, got '" + text + "'");
+    if (r.ec != std::errc() || r.ptr != end)
+        bad_option(option + ": expected a non-negative integer, got '" + text + "'");
     return value;
 }
 
@@ -162,31 +166,43 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             if (n + 1 >= args.size()) bad_option(arg + ": missing value");
             return args[++n];
         };
-        if (arg == "-o" || arg == "--output") a.output = value();
-        else if (arg == "--field") a.field = value();
-        else if (arg == "--iso") a.iso = parse_double(arg, value());
+        if (arg == "-o" || arg == "--output")
+            a.output = value();
+        else if (arg == "--field")
+            a.field = value();
+        else if (arg == "--iso")
+            a.iso = parse_double(arg, value());
         else if (arg == "--topology") {
             const std::string& t = value();
-            if (t == "classic") a.topology = Topology::classic;
-            else if (t == "mc33") a.topology = Topology::mc33;
-            else bad_option("--topology: expected classic or mc33, got '" + t + "'");
-        } else if (arg == "--no-warp") a.warp = false;
+            if (t == "classic")
+                a.topology = Topology::classic;
+            else if (t == "mc33")
+                a.topology = Topology::mc33;
+            else
+                bad_option("--topology: expected classic or mc33, got '" + t + "'");
+        } else if (arg == "--no-warp")
+            a.warp = false;
         else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
-            if (!(a.epsilon > 0 && a.epsilon < 0.5)) bad_option("--epsilon: expected a value in (0, 0.5) grid units");
+            if (!(a.epsilon > 0 && a.epsilon < 0.5))
+                bad_option("--epsilon: expected a value in (0, 0.5) grid units");
         } else if (arg == "--eta") {
             a.eta = parse_double(arg, value());
             if (!(a.eta > 0 && a.eta < 1)) bad_option("--eta: expected a value in (0, 1) grid units");
-        }
-        else if (arg == "--normals") a.normals = true;
-        else if (arg == "--flip") a.flip = true;
-        else if (arg == "--ascii") a.ascii = true;
-        else if (arg == "--quiet" || arg == "-q") a.quiet = true;
+        } else if (arg == "--normals")
+            a.normals = true;
+        else if (arg == "--flip")
+            a.flip = true;
+        else if (arg == "--ascii")
+            a.ascii = true;
+        else if (arg == "--quiet" || arg == "-q")
+            a.quiet = true;
         else if (arg == "--threads") {
             const std::size_t t = parse_size(arg, value());
             if (t < 1 || t > 1024) bad_option("--threads: expected 1 to 1024");
             a.threads = static_cast<unsigned>(t);
-        } else if (arg == "--stats") a.stats = value();
+        } else if (arg == "--stats")
+            a.stats = value();
         else if (arg == "--dims") {
             const auto parts = split_commas(value());
             if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
@@ -194,20 +210,28 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.raw = true;
         } else if (arg == "--type") {
             const std::string& t = value();
-            if (!parse_scalar_type(t, a.raw_options.type)) bad_option("--type: unknown sample type '" + t + "'");
+            if (!parse_scalar_type(t, a.raw_options.type))
+                bad_option("--type: unknown sample type '" + t + "'");
             a.raw = true;
-        } else if (arg == "--spacing") a.raw_options.spacing = parse_triple(arg, value());
-        else if (arg == "--origin") a.raw_options.origin = parse_triple(arg, value());
+        } else if (arg == "--spacing")
+            a.raw_options.spacing = parse_triple(arg, value());
+        else if (arg == "--origin")
+            a.raw_options.origin = parse_triple(arg, value());
         else if (arg == "--endian") {
             const std::string& e = value();
             if (e != "little" && e != "big") bad_option("--endian: expected little or big");
             a.raw_options.big_endian = e == "big";
-        } else if (arg == "--header-bytes") a.raw_options.header_bytes = parse_size(arg, value());
-        else if (!arg.empty() && arg[0] == '-') bad_option("unknown option '" + arg + "' (see warpcubes --help)");
-        else if (a.input.empty()) a.input = arg;
-        else bad_option("unexpected argument '" + arg + "'");
+        } else if (arg == "--header-bytes")
+            a.raw_options.header_bytes = parse_size(arg, value());
+        else if (!arg.empty() && arg[0] == '-')
+            bad_option("unknown option '" + arg + "' (see warpcubes --help)");
+        else if (a.input.empty())
+            a.input = arg;
+        else
+            bad_option("unexpected argument '" + arg + "'");
     }
-    if (a.input.empty() == a.field.empty()) bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
+    if (a.input.empty() == a.field.empty())
+        bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
     return a;
 }
 
@@ -257,14 +281,15 @@ int run_extract(const std::vector<std::string>& args) {
         std::string j = "{\n";
         j += "  \"input\": \"" + json_escape(a.field.empty() ? a.input : "field:" + a.field) + "\",\n";
         j += "  \"description\": \"" + json_escape(volume.description) + "\",\n";
-        j += "  \"dims\": [" + std::to_string(volume.dims()[0]) + ", " + std::to_string(volume.dims()[1]) + ", " +
-             std::to_string(volume.dims()[2]) + "],\n";
-        j += "  \"spacing\": [" + json_number(volume.spacing[0]) + ", " + json_number(volume.spacing[1]) + ", " +
-             json_number(volume.spacing[2]) + "],\n";
+        j += "  \"dims\": [" + std::to_string(volume.dims()[0]) + ", " + std::to_string(volume.dims()[1]) +
+             ", " + std::to_string(volume.dims()[2]) + "],\n";
+        j += "  \"spacing\": [" + json_number(volume.spacing[0]) + ", " + json_number(volume.spacing[1]) +
+             ", " + json_number(volume.spacing[2]) + "],\n";
         j += "  \"origin\": [" + json_number(volume.origin[0]) + ", " + json_number(volume.origin[1]) + ", " +
              json_number(volume.origin[2]) + "],\n";
         j += "  \"iso\": " + json_number(options.extract.iso) + ",\n";
-        j += std::string("  \"topology\": \"") + (a.topology == Topology::mc33 ? "mc33" : "classic") + "\",\n";
+        j +=
+            std::string("  \"topology\": \"") + (a.topology == Topology::mc33 ? "mc33" : "classic") + "\",\n";
         j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
         j += "  \"vertices\": " + std::to_string(result.mesh.vertex_count()) + ",\n";
         j += "  \"triangles\": " + std::to_string(result.mesh.triangle_count()) + ",\n";
@@ -292,11 +317,12 @@ int run_extract(const std::vector<std::string>& args) {
             std::cout << "plain Marching Cubes, grid units:\n";
             print_quality_summary(std::cout, result.quality_before_warp);
             std::cout << "warp (epsilon " << a.epsilon << ", eta " << a.eta << "): " << clusters
-                      << " corner clusters collapsed, " << w.clusters_refused << " refused (" << w.vertices_pushed
-                      << " vertices moved along their edge), " << w.bubbles_dropped << " bubbles dropped; "
-                      << w.altitude_collapses << " altitudes flattened (" << w.altitude_refused << " refused); "
-                      << w.final_collapses << " final collapses; repair " << w.repair_flips << " flips, "
-                      << w.repair_collapses << " collapses, " << w.repair_moves << " moves\n";
+                      << " corner clusters collapsed, " << w.clusters_refused << " refused ("
+                      << w.vertices_pushed << " vertices moved along their edge), " << w.bubbles_dropped
+                      << " bubbles dropped; " << w.altitude_collapses << " altitudes flattened ("
+                      << w.altitude_refused << " refused); " << w.final_collapses
+                      << " final collapses; repair " << w.repair_flips << " flips, " << w.repair_collapses
+                      << " collapses, " << w.repair_moves << " moves\n";
             std::cout << "warped, grid units:\n";
         } else {
             std::cout << "quality in grid units:\n";
@@ -305,7 +331,8 @@ int run_extract(const std::vector<std::string>& args) {
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
                   << " (measured max B " << result.quality.B_max << ")\n";
         if (result.anisotropic) {
-            std::cout << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
+            std::cout
+                << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
             print_quality_summary(std::cout, result.quality_world);
         }
         std::cout << "time: read " << read_s;
@@ -320,15 +347,20 @@ int run_quality(const std::vector<std::string>& args) {
     std::string path;
     bool json = false;
     for (const std::string& arg : args) {
-        if (arg == "--json") json = true;
-        else if (!arg.empty() && arg[0] == '-') bad_option("unknown option '" + arg + "' (see warpcubes --help)");
-        else if (path.empty()) path = arg;
-        else bad_option("unexpected argument '" + arg + "'");
+        if (arg == "--json")
+            json = true;
+        else if (!arg.empty() && arg[0] == '-')
+            bad_option("unknown option '" + arg + "' (see warpcubes --help)");
+        else if (path.empty())
+            path = arg;
+        else
+            bad_option("unexpected argument '" + arg + "'");
     }
     if (path.empty()) bad_option("quality: missing MESH");
     const Mesh mesh = read_mesh(path);
     const QualityReport report = measure_quality(mesh);
-    if (json) std::cout << quality_to_json(report) << "\n";
+    if (json)
+        std::cout << quality_to_json(report) << "\n";
     else {
         std::cout << path << ":\n";
         print_quality_summary(std::cout, report);
@@ -337,7 +369,8 @@ int run_quality(const std::vector<std::string>& args) {
 }
 
 int run_fields() {
-    for (const FieldInfo& f : builtin_fields()) std::cout << f.name << "  (iso " << f.iso << ")  " << f.description << "\n";
+    for (const FieldInfo& f : builtin_fields())
+        std::cout << f.name << "  (iso " << f.iso << ")  " << f.description << "\n";
     return 0;
 }
 

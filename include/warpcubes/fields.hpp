@@ -34,9 +34,9 @@ double field_iso(const std::string& spec);
 
 /// Samples f(x, y, z) at world positions origin + index * spacing into a volume of `type`
 /// (values rounded and clamped for integer types).
-Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> origin, std::array<double, 3> spacing,
-                       const std::function<double(double, double, double)>& f, ScalarType type = ScalarType::f32,
-                       unsigned threads = 0);
+Volume sample_function(std::array<std::size_t, 3> dims, std::array<double, 3> origin,
+                       std::array<double, 3> spacing, const std::function<double(double, double, double)>& f,
+                       ScalarType type = ScalarType::f32, unsigned threads = 0);
 
 /// A smooth random field: a sum of `count` Gaussians of random centres, widths and signs in [0, 1]^3,
 /// deterministic for a seed. Positive values mark the inside at iso 0.

@@ -61,18 +61,25 @@ private:
 };
 
 /// Calls `fn(const T* samples)` with the volume's samples typed as their C++ type.
-template <class Fn>
-decltype(auto) visit_samples(const Volume& volume, Fn&& fn) {
+template <class Fn> decltype(auto) visit_samples(const Volume& volume, Fn&& fn) {
     const void* p = volume.data();
     switch (volume.type()) {
-    case ScalarType::u8: return fn(static_cast<const std::uint8_t*>(p));
-    case ScalarType::i8: return fn(static_cast<const std::int8_t*>(p));
-    case ScalarType::u16: return fn(static_cast<const std::uint16_t*>(p));
-    case ScalarType::i16: return fn(static_cast<const std::int16_t*>(p));
-    case ScalarType::u32: return fn(static_cast<const std::uint32_t*>(p));
-    case ScalarType::i32: return fn(static_cast<const std::int32_t*>(p));
-    case ScalarType::f32: return fn(static_cast<const float*>(p));
-    case ScalarType::f64: break;
+    case ScalarType::u8:
+        return fn(static_cast<const std::uint8_t*>(p));
+    case ScalarType::i8:
+        return fn(static_cast<const std::int8_t*>(p));
+    case ScalarType::u16:
+        return fn(static_cast<const std::uint16_t*>(p));
+    case ScalarType::i16:
+        return fn(static_cast<const std::int16_t*>(p));
+    case ScalarType::u32:
+        return fn(static_cast<const std::uint32_t*>(p));
+    case ScalarType::i32:
+        return fn(static_cast<const std::int32_t*>(p));
+    case ScalarType::f32:
+        return fn(static_cast<const float*>(p));
+    case ScalarType::f64:
+        break;
     }
     return fn(static_cast<const double*>(p));
 }

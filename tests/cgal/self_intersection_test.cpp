@@ -285,7 +285,8 @@ TEST_F(SelfIntersection, WarpedBuiltInFields) {
 // methods produce thousands of intersecting pairs on such data; the warp must produce none.
 TEST_F(SelfIntersection, WarpedRealScans) {
     const char* const brain = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den";
-    const char* const t1 = "/usr/share/doc/insighttoolkit5-examples/examples/Data/KmeansTest_T1UCharRaw.nii.gz";
+    const char* const t1 =
+        "/usr/share/doc/insighttoolkit5-examples/examples/Data/KmeansTest_T1UCharRaw.nii.gz";
     bool any = false;
     if (std::FILE* f = std::fopen(brain, "rb")) {
         std::fclose(f);
@@ -302,8 +303,11 @@ TEST_F(SelfIntersection, WarpedRealScans) {
         const std::string header = ::testing::TempDir() + "/t1.nhdr";
         std::FILE* h = std::fopen(header.c_str(), "w");
         ASSERT_NE(h, nullptr);
-        std::fprintf(h, "NRRD0004\ntype: short\ndimension: 3\nsizes: 128 128 62\nspacings: 2 2 3\nendian: little\n"
-                        "encoding: gzip\nbyte skip: 352\ndata file: %s\n", t1);
+        std::fprintf(
+            h,
+            "NRRD0004\ntype: short\ndimension: 3\nsizes: 128 128 62\nspacings: 2 2 3\nendian: little\n"
+            "encoding: gzip\nbyte skip: 352\ndata file: %s\n",
+            t1);
         std::fclose(h);
         check_warped(read_volume(header), 45.0, "KmeansTest_T1 iso 45");
         any = true;

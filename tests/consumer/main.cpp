@@ -9,6 +9,7 @@ int main() {
     warpcubes::ExtractOptions options;
     const warpcubes::Mesh mesh = warpcubes::marching_cubes(v, options);
     const warpcubes::QualityReport q = warpcubes::measure_quality(mesh);
-    std::printf("%zu triangles, chi %lld\n", mesh.triangle_count(), static_cast<long long>(q.euler_characteristic));
+    std::printf("%zu triangles, chi %lld\n", mesh.triangle_count(),
+                static_cast<long long>(q.euler_characteristic));
     return mesh.empty() || q.euler_characteristic != 2;
 }
