@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
             }
             const QualityReport q = measure_quality(warped, threads);
             std::printf(
-                "| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.6f |\n", name,
+                "| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.9g |\n", name,
                 res, threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
                 best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
                 best_stats.repair_s, warped.triangle_count(), q.B_max);
