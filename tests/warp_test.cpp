@@ -33,7 +33,7 @@ class CorpusReport : public ::testing::Environment {
 public:
     void TearDown() override {
         if (corpus.inputs == 0) return;
-        std::printf("warp corpus: %d inputs, max B %.6f, min angle %.4f deg, shortest edge %.6f\n",
+        std::printf("warp corpus: %d inputs, max B %.9g, min angle %.6f deg, shortest edge %.6f\n",
                     corpus.inputs, corpus.worst_b, corpus.worst_angle, corpus.shortest);
     }
 };
