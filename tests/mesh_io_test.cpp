@@ -1,6 +1,8 @@
 // Mesh writers and readers: round trips through every format, hand-made files in the forms other
 // tools write, malformed input and atomic writing.
 #include <gtest/gtest.h>
+
+#include "input_error.hpp"
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -71,28 +73,6 @@ std::vector<std::string> folder_entries(const fs::path& folder) {
     std::sort(names.begin(), names.end());
     return names;
 }
-
-std::string input_error(const std::string& path, const std::function<void()>& fn) {
-    try {
-        fn();
-    } catch (const InputError& e) {
-        const std::string msg = e.what();
-        EXPECT_EQ(msg.rfind(path + ": ", 0), 0u) << msg;
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-        return msg;
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "expected InputError, got: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "expected InputError for " << path;
-    return {};
-}
-
-#define EXPECT_INPUT_ERROR(path, statement, fragment)                                                        \
-    do {                                                                                                     \
-        const std::string message_ = input_error(path, [&] { (void)(statement); });                          \
-        EXPECT_NE(message_.find(fragment), std::string::npos) << "message: " << message_;                    \
-    } while (0)
 
 /// A unit cube scaled by awkward factors: closed, 8 distinct positions, 12 outward triangles.
 Mesh cube_mesh() {

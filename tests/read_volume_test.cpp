@@ -1,6 +1,8 @@
 // Volume readers: NRRD, NPY, raw and dispatch by extension. Every fixture is written by the test into
 // a fresh temporary folder.
 #include <gtest/gtest.h>
+
+#include "input_error.hpp"
 #include <unistd.h>
 #include <zlib.h>
 
@@ -107,29 +109,6 @@ template <class T> std::string encode(const std::vector<T>& values, bool big_end
     }
     return out;
 }
-
-/// Runs `fn`, expects InputError, checks the one-line "PATH: ..." form, and returns the message.
-std::string input_error(const std::string& path, const std::function<void()>& fn) {
-    try {
-        fn();
-    } catch (const InputError& e) {
-        const std::string msg = e.what();
-        EXPECT_EQ(msg.rfind(path + ": ", 0), 0u) << msg;
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-        return msg;
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "expected InputError, got: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "expected InputError for " << path;
-    return {};
-}
-
-#define EXPECT_INPUT_ERROR(path, statement, fragment)                                                        \
-    do {                                                                                                     \
-        const std::string message_ = input_error(path, [&] { (void)(statement); });                          \
-        EXPECT_NE(message_.find(fragment), std::string::npos) << "message: " << message_;                    \
-    } while (0)
 
 constexpr std::size_t nx = 3, ny = 4, nz = 5, n_samples = nx * ny * nz;
 
