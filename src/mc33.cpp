@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -150,6 +151,357 @@ bool all_finite(const double values[8], double iso) {
     for (int c = 0; c < 8; ++c)
         if (!std::isfinite(values[c])) return false;
     return true;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Self-intersection of one cube's triangles.
+//
+// Two triangles of a cube may meet only in the vertices and the edge they share. Each pair is checked with
+// a margin: apart means separated by more than `clearance` (cube units) along some axis of the separating
+// axis theorem, so that rounding the positions (to float, in the mesh) rarely makes touching triangles
+// of them. Triangles with no common vertex must be apart; triangles sharing one vertex must each be apart
+// from the other's opposite edge (then they meet in the vertex only); triangles sharing an edge must not be
+// folded onto each other (coplanar on the same side of the edge). Vertices closer than the clearance, or
+// a triangle thinner than it, count as a crossing too.
+
+constexpr double clearance = 1e-7;
+
+Vec3 sub(const Vec3& a, const Vec3& b) {
+    return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
+Vec3 cross(const Vec3& a, const Vec3& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double dot(const Vec3& a, const Vec3& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/// A triangle with its points, normal (right-hand rule, not normalized) and bounding box.
+struct Shape {
+    std::int8_t v[3];
+    Vec3 p[3];
+    Vec3 normal;
+    double length; // of the normal
+    Vec3 lo, hi;
+};
+
+Shape make_shape(const std::int8_t* v, const Vec3* pos) {
+    Shape s;
+    for (int i = 0; i < 3; ++i) {
+        s.v[i] = v[i];
+        s.p[i] = pos[v[i]];
+    }
+    s.normal = cross(sub(s.p[1], s.p[0]), sub(s.p[2], s.p[0]));
+    s.length = std::sqrt(dot(s.normal, s.normal));
+    for (int k = 0; k < 3; ++k) {
+        s.lo[k] = std::min({s.p[0][k], s.p[1][k], s.p[2][k]});
+        s.hi[k] = std::max({s.p[0][k], s.p[1][k], s.p[2][k]});
+    }
+    return s;
+}
+
+/// True when the point sets p and q project onto `axis` as intervals more than the clearance apart.
+bool separates(const Vec3& axis, const Vec3* p, int np, const Vec3* q, int nq) {
+    const double length2 = dot(axis, axis);
+    if (!(length2 > 1e-200)) return false; // no direction (parallel edges): another axis decides
+    double p_lo = dot(axis, p[0]), p_hi = p_lo, q_lo = dot(axis, q[0]), q_hi = q_lo;
+    for (int i = 1; i < np; ++i) {
+        const double d = dot(axis, p[i]);
+        p_lo = std::min(p_lo, d);
+        p_hi = std::max(p_hi, d);
+    }
+    for (int i = 1; i < nq; ++i) {
+        const double d = dot(axis, q[i]);
+        q_lo = std::min(q_lo, d);
+        q_hi = std::max(q_hi, d);
+    }
+    const double gap = std::max(q_lo - p_hi, p_lo - q_hi);
+    return gap > 0 && gap * gap > clearance * clearance * length2;
+}
+
+/// True when the points q lie more than the clearance on one side of triangle s's plane.
+bool beyond_plane(const Shape& s, const Vec3* q, int nq) {
+    const double margin = clearance * s.length;
+    int above = 0, below = 0;
+    for (int i = 0; i < nq; ++i) {
+        const double d = dot(s.normal, sub(q[i], s.p[0]));
+        above += d > margin;
+        below += d < -margin;
+    }
+    return above == nq || below == nq;
+}
+
+/// True when triangle s and the triangle (nq = 3) or segment (nq = 2) q are more than the clearance apart
+/// along one of: the coordinate axes, the normals, the cross products of an edge of each, and the normals
+/// within each triangle's plane of its edges (and of the segment, in s's plane). These include a
+/// separating axis of any two disjoint ones. s's normal is left out when the caller has tried it
+/// (beyond_plane).
+bool apart(const Shape& s, const Vec3* q, int nq, bool normal_tried) {
+    const Vec3* p = s.p;
+    for (int k = 0; k < 3; ++k) {
+        double q_lo = q[0][k], q_hi = q_lo;
+        for (int i = 1; i < nq; ++i) {
+            q_lo = std::min(q_lo, q[i][k]);
+            q_hi = std::max(q_hi, q[i][k]);
+        }
+        if (s.hi[k] + clearance < q_lo || q_hi + clearance < s.lo[k]) return true;
+    }
+    if (!normal_tried && separates(s.normal, p, 3, q, nq)) return true;
+    const Vec3 ep[3] = {sub(p[1], p[0]), sub(p[2], p[1]), sub(p[0], p[2])};
+    const int nqe = nq == 3 ? 3 : 1;
+    Vec3 eq[3];
+    for (int j = 0; j < nqe; ++j) eq[j] = sub(q[(j + 1) % nq], q[j]);
+    const Vec3 normal_q = nq == 3 ? cross(eq[0], eq[1]) : Vec3{0, 0, 0};
+    if (nq == 3 && separates(normal_q, p, 3, q, nq)) return true;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < nqe; ++j)
+            if (separates(cross(ep[i], eq[j]), p, 3, q, nq)) return true;
+    for (int i = 0; i < 3; ++i)
+        if (separates(cross(s.normal, ep[i]), p, 3, q, nq)) return true;
+    if (nq == 2) return separates(cross(s.normal, eq[0]), p, 3, q, nq);
+    for (int j = 0; j < 3; ++j)
+        if (separates(cross(normal_q, eq[j]), p, 3, q, nq)) return true;
+    return false;
+}
+
+/// True when triangles a and b cross, overlap or come within the clearance of each other other than at
+/// their common vertices and edge. Symmetric: the result does not depend on the order of a and b.
+bool shapes_conflict(const Shape& a, const Shape& b) {
+    const bool swap = std::lexicographical_compare(b.v, b.v + 3, a.v, a.v + 3);
+    const Shape& s = swap ? b : a;
+    const Shape& t = swap ? a : b;
+    const unsigned in_both = ((1u << s.v[0]) | (1u << s.v[1]) | (1u << s.v[2])) &
+                             ((1u << t.v[0]) | (1u << t.v[1]) | (1u << t.v[2]));
+    int shared = 0, in_s[3] = {0, 0, 0}, in_t[3] = {0, 0, 0};
+    for (int i = 0; i < 3; ++i)
+        if ((in_both >> s.v[i]) & 1u) in_s[shared++] = i;
+    if (shared == 3) return true;
+    for (int i = 0, n = 0; i < 3; ++i)
+        if ((in_both >> t.v[i]) & 1u) in_t[n++] = i;
+    if (shared == 0) {
+        for (int k = 0; k < 3; ++k)
+            if (s.hi[k] + clearance < t.lo[k] || t.hi[k] + clearance < s.lo[k]) return false;
+        if (beyond_plane(s, t.p, 3) || beyond_plane(t, s.p, 3)) return false;
+        return !apart(s, t.p, 3, true);
+    }
+    if (shared == 1) {
+        // They meet only in the common vertex when each one's opposite edge keeps away from the other.
+        const int i = in_s[0], j = in_t[0];
+        const Vec3 opposite_s[2] = {s.p[(i + 1) % 3], s.p[(i + 2) % 3]};
+        const Vec3 opposite_t[2] = {t.p[(j + 1) % 3], t.p[(j + 2) % 3]};
+        if (beyond_plane(s, opposite_t, 2) || beyond_plane(t, opposite_s, 2)) return false;
+        return !apart(t, opposite_s, 2, true) || !apart(s, opposite_t, 2, true);
+    }
+    // A common edge ab: folded when the other triangle's third vertex lies (within the clearance) in this
+    // one's plane, on the same side of ab.
+    const Vec3& a0 = s.p[in_s[0]];
+    const Vec3& b0 = s.p[in_s[1]];
+    const Vec3& c = s.p[3 - in_s[0] - in_s[1]];
+    const Vec3& d = t.p[3 - in_t[0] - in_t[1]];
+    const Vec3 ab = sub(b0, a0), nc = cross(ab, sub(c, a0)), nd = cross(ab, sub(d, a0));
+    if (dot(nc, nd) <= 0) return false; // c and d on opposite sides of ab (seen along ab)
+    const double lc = std::sqrt(dot(nc, nc)), ld = std::sqrt(dot(nd, nd));
+    return std::abs(dot(nc, sub(d, a0))) <= clearance * lc || std::abs(dot(nd, sub(c, a0))) <= clearance * ld;
+}
+
+/// True when the triangle is thinner than the clearance (its height over its longest edge).
+bool thin(const Shape& s) {
+    const double longest = std::max({dot(sub(s.p[1], s.p[0]), sub(s.p[1], s.p[0])),
+                                     dot(sub(s.p[2], s.p[1]), sub(s.p[2], s.p[1])),
+                                     dot(sub(s.p[0], s.p[2]), sub(s.p[0], s.p[2]))});
+    return !(s.length * s.length > clearance * clearance * longest);
+}
+
+bool has_interior(const std::int8_t* t) {
+    return t[0] == interior_vertex || t[1] == interior_vertex || t[2] == interior_vertex;
+}
+
+/// The conflict tests of one triangulation at given edge vertex positions, with the interior vertex at a
+/// position it is given: where the interior vertex takes no part (edge vertices closer than the clearance,
+/// thin triangles and pairs of triangles without it), and where it does (its distance to the edge vertices,
+/// thin triangles and pairs with it). The triangles without it are built once for all positions.
+class PieceCheck {
+public:
+    PieceCheck(const CubeTriangulation& t, const Vec3* pos) : v_(t.vertices), n_(t.triangle_count) {
+        for (int k = 0; k < edge_count; ++k) pos_[k] = pos[k];
+        pos_[interior_vertex] = {0.5, 0.5, 0.5};
+        for (int k = 0; k < 3 * n_; ++k) present_ |= 1u << v_[k];
+        for (int i = 0; i < n_; ++i) {
+            interior_[i] = has_interior(v_ + 3 * i);
+            if (!interior_[i]) shapes_[i] = make_shape(v_ + 3 * i, pos_);
+        }
+    }
+
+    bool free_conflicts() const {
+        for (int x = 0; x < edge_count; ++x)
+            for (int y = x + 1; y < edge_count; ++y) {
+                const Vec3 d = sub(pos_[x], pos_[y]);
+                if (((present_ >> x) & 1u) && ((present_ >> y) & 1u) && !(dot(d, d) > clearance * clearance))
+                    return true;
+            }
+        for (int i = 0; i < n_; ++i)
+            if (!interior_[i] && thin(shapes_[i])) return true;
+        for (int i = 0; i < n_; ++i)
+            for (int j = i + 1; j < n_; ++j)
+                if (!interior_[i] && !interior_[j] && shapes_conflict(shapes_[i], shapes_[j])) return true;
+        return false;
+    }
+
+    /// The pair that conflicted last is tried first (the answer does not depend on the order).
+    bool interior_conflicts(const Vec3& c) {
+        if (!((present_ >> interior_vertex) & 1u)) return false;
+        for (int x = 0; x < edge_count; ++x) {
+            const Vec3 d = sub(pos_[x], c);
+            if (((present_ >> x) & 1u) && !(dot(d, d) > clearance * clearance)) return true;
+        }
+        pos_[interior_vertex] = c;
+        for (int i = 0; i < n_; ++i)
+            if (interior_[i]) shapes_[i] = make_shape(v_ + 3 * i, pos_);
+        if (last_i_ != last_j_ && shapes_conflict(shapes_[last_i_], shapes_[last_j_])) return true;
+        for (int i = 0; i < n_; ++i)
+            for (int j = i + 1; j < n_; ++j)
+                if ((interior_[i] || interior_[j]) && shapes_conflict(shapes_[i], shapes_[j])) {
+                    last_i_ = i;
+                    last_j_ = j;
+                    return true;
+                }
+        for (int i = 0; i < n_; ++i)
+            if (interior_[i] && thin(shapes_[i])) return true;
+        return false;
+    }
+
+private:
+    const std::int8_t* v_;
+    int n_;
+    Vec3 pos_[13];
+    unsigned present_ = 0;
+    bool interior_[max_cube_triangles];
+    Shape shapes_[max_cube_triangles];
+    int last_i_ = 0, last_j_ = 0;
+};
+
+/// The centroid of the points of the edge vertices in `set` (bit e), summed in increasing edge order.
+Vec3 centroid(unsigned set, const Vec3* pos) {
+    Vec3 sum{0, 0, 0};
+    int count = 0;
+    for (int e = 0; e < edge_count; ++e) {
+        if (!((set >> e) & 1u)) continue;
+        for (int k = 0; k < 3; ++k) sum[k] += pos[e][k];
+        ++count;
+    }
+    if (count == 0) return {0.5, 0.5, 0.5};
+    return {sum[0] / count, sum[1] / count, sum[2] / count};
+}
+
+/// The interior vertex's surface component in a triangulation: the edge vertices sharing a triangle with it
+/// (bit e), all edge vertices of its component, and whether the component is a tube (two loops: n + 2
+/// triangles for n edge vertices) rather than a fan (one loop, n triangles).
+struct InteriorNeighbourhood {
+    unsigned link = 0, component = 0;
+    bool tube = false;
+    bool operator==(const InteriorNeighbourhood&) const = default;
+};
+
+InteriorNeighbourhood interior_neighbourhood(const CubeTriangulation& t) {
+    InteriorNeighbourhood r;
+    for (int n = 0; n < t.triangle_count; ++n)
+        if (has_interior(t.vertices + 3 * n))
+            for (int i = 0; i < 3; ++i) r.link |= 1u << t.vertices[3 * n + i];
+    if (!r.link) return r;
+    unsigned reached = r.link;
+    int triangles = 0;
+    for (bool grew = true; grew;) {
+        grew = false;
+        triangles = 0;
+        for (int n = 0; n < t.triangle_count; ++n) {
+            const std::int8_t* x = t.vertices + 3 * n;
+            const unsigned tri = (1u << x[0]) | (1u << x[1]) | (1u << x[2]);
+            if (!(tri & reached)) continue;
+            ++triangles;
+            if (tri & ~reached) {
+                reached |= tri;
+                grew = true;
+            }
+        }
+    }
+    r.link &= ~(1u << interior_vertex);
+    r.component = reached & ~(1u << interior_vertex);
+    r.tube = triangles > std::popcount(r.component);
+    return r;
+}
+
+/// The positions the interior vertex may take, in order: first a few from its neighbours (`preferred`),
+/// then the centroid of its component's edge vertices, then the points of a 7^3 and of a 15^3 lattice in
+/// the cube, each nearest that centroid first. A fan's preferred position is the centroid of its loop. A
+/// tube's wall bulges away from its tunnel, which runs through the cube, so a tube's are its neighbours'
+/// centroid pushed away from the cube centre by 1/2, 1 and 3/2 of its offset from it (kept inside the
+/// cube), then that centroid. The fine lattice is for the rare tubes so flat that only a thin sheet of
+/// positions is free of conflicts.
+class InteriorPositions {
+public:
+    static constexpr int coarse = 7, fine = 15;
+
+    InteriorPositions(const InteriorNeighbourhood& near, const Vec3* pos)
+        : centroid_(centroid(near.component, pos)) {
+        const Vec3 c = centroid(near.link, pos);
+        if (near.tube) {
+            for (double push : {0.5, 1.0, 1.5}) {
+                Vec3& p = preferred_[preferred_count_++];
+                for (int k = 0; k < 3; ++k) p[k] = std::clamp(c[k] + push * (c[k] - 0.5), 0.01, 0.99);
+            }
+        }
+        preferred_[preferred_count_++] = c;
+    }
+
+    /// The preferred positions are 0 to preferred() - 1; all of them, 0 to count() - 1.
+    int preferred() const { return preferred_count_; }
+    int count() const { return preferred_count_ + 1 + coarse * coarse * coarse + fine * fine * fine; }
+
+    Vec3 at(int k) {
+        if (k < preferred_count_) return preferred_[k];
+        k -= preferred_count_ + 1;
+        if (k < 0) return centroid_;
+        if (k < coarse * coarse * coarse) return lattice(coarse, coarse_order_, k);
+        return lattice(fine, fine_order_, k - coarse * coarse * coarse);
+    }
+
+private:
+    /// The k-th point of the n^3 lattice (points at (i + 1/2) / n), nearest the centroid first.
+    Vec3 lattice(int n, std::vector<std::int16_t>& order, int k) {
+        auto point = [n](int m) -> Vec3 {
+            return {(m % n + 0.5) / n, ((m / n) % n + 0.5) / n, (m / (n * n) + 0.5) / n};
+        };
+        if (order.empty()) {
+            std::vector<double> distance(n * n * n);
+            for (int m = 0; m < n * n * n; ++m) {
+                const Vec3 d = sub(point(m), centroid_);
+                distance[m] = dot(d, d);
+                order.push_back(static_cast<std::int16_t>(m));
+            }
+            std::sort(order.begin(), order.end(), [&](int x, int y) {
+                return distance[x] < distance[y] || (distance[x] == distance[y] && x < y);
+            });
+        }
+        return point(order[k]);
+    }
+
+    Vec3 preferred_[4];
+    int preferred_count_ = 0;
+    Vec3 centroid_;
+    std::vector<std::int16_t> coarse_order_, fine_order_;
+};
+
+/// Where mc33_interior_vertex puts the interior vertex: the first of its positions where the triangles
+/// do not conflict, else (or when they conflict wherever it is) the first.
+Vec3 place_interior(const CubeTriangulation& t, const InteriorNeighbourhood& near, const Vec3* point) {
+    InteriorPositions positions(near, point);
+    PieceCheck check(t, point);
+    if (check.free_conflicts()) return positions.at(0); // no position of the interior vertex helps
+    for (int k = 0; k < positions.count(); ++k) {
+        const Vec3 c = positions.at(k);
+        if (!check.interior_conflicts(c)) return c;
+    }
+    return positions.at(0);
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -436,13 +788,24 @@ private:
 
 /// The tubes between loops i and j of a cube, best (largest smallest midpoint angle) first: those without
 /// face chords if there are any, else those with the fewest chords; with the interior vertex only when it
-/// is `interior_free`. Empty if there is none.
+/// is `interior_free`. Empty if there is none. The `reserve` ones instead: those with up to two chords
+/// that are not among the former, for the rare cubes where none of the former keeps its triangles apart.
 std::vector<std::vector<int>> tubes(const MidpointAngles& angles, const std::vector<Loop>& loops, int i,
-                                    int j, const bool segment[12][12], bool interior_free) {
+                                    int j, const bool segment[12][12], bool interior_free, bool reserve) {
     TubeSearch::Found found;
-    for (int chords = 0; chords <= 2 && found.empty(); ++chords)
-        for (int interior = 0; interior <= int(interior_free); ++interior)
-            TubeSearch(angles, loops[i], loops[j], segment, interior == 1, chords).run(found);
+    if (!reserve) {
+        for (int chords = 0; chords <= 2 && found.empty(); ++chords)
+            for (int interior = 0; interior <= int(interior_free); ++interior)
+                TubeSearch(angles, loops[i], loops[j], segment, interior == 1, chords).run(found);
+    } else {
+        const std::vector<std::vector<int>> first = tubes(angles, loops, i, j, segment, interior_free, false);
+        if (first.empty()) return {};
+        for (int interior = int(interior_free); interior >= 0; --interior)
+            TubeSearch(angles, loops[i], loops[j], segment, interior == 1, 2).run(found);
+        std::erase_if(found, [&](const auto& f) {
+            return std::find(first.begin(), first.end(), f.second) != first.end();
+        });
+    }
     std::stable_sort(found.begin(), found.end(),
                      [](const auto& x, const auto& y) { return x.first > y.first; });
     // The best few hundred leave the geometric choice little to wish for, at a bounded cost.
@@ -465,11 +828,26 @@ void fallback_disk(const Loop& loop, std::vector<int>& triangles) {
 /// them by the cube's geometry.
 struct Slot {
     std::vector<CubeTriangulation> options;
-    // The tube's triangles, each distinct one once, and per option the indices of its own.
-    unsigned tube_vertices = 0; // edge vertices of the tube's loops (bit e)
-    std::vector<std::array<std::int8_t, 3>> tube_triangles;
-    std::vector<std::uint16_t> option_triangles;
-    std::vector<std::uint32_t> option_first; // option k: option_triangles[option_first[k], option_first[k+1])
+    bool tube = false; // the options differ in a tube: choose_apart picks one
+    // For choose_apart.
+    unsigned vertices = 0; // edge vertices the options use (bit e)
+    /// The distinct neighbourhoods of the interior vertex among the options, which place it, and per option
+    /// the index of its own (-1 without the interior vertex).
+    std::vector<InteriorNeighbourhood> neighbourhoods;
+    std::vector<std::int16_t> option_neighbourhood;
+    /// The options' triangles, each distinct one (with where the interior vertex is, if it has it) once.
+    struct Instance {
+        std::array<std::int8_t, 3> v;
+        std::int16_t neighbourhood; // index into neighbourhoods when the triangle has the interior vertex
+    };
+    std::vector<Instance> instances;
+    /// Per option the indices of all its triangles, in its order: first the ones every option has (which
+    /// the score leaves out), then the tube's.
+    std::vector<std::uint16_t> option_instances;
+    std::vector<std::uint32_t> option_first; // option k: option_instances[option_first[k], option_first[k+1])
+    std::uint32_t common_count = 0;
+    /// Per option: its edge vertices (bit e) and its triangles that have the interior vertex (bit i).
+    std::vector<unsigned> option_vertices, option_interior;
 };
 
 CubeTriangulation to_triangulation(const std::vector<int>& triangles) {
@@ -486,7 +864,7 @@ CubeTriangulation to_triangulation(const std::vector<int>& triangles) {
 /// form a tube, a loop alone a disk. There is one interior vertex per cube. A disk that cannot do without
 /// it takes it; else a tube may; else the longest disk of 7 or more vertices is a fan around it.
 Slot triangulate_groups(const MidpointAngles& angles, const std::vector<Loop>& loops,
-                        const std::array<std::int8_t, 4>& component) {
+                        const std::array<std::int8_t, 4>& component, bool reserve) {
     const int count = static_cast<int>(loops.size());
     bool segment[12][12] = {};
     for (const Loop& loop : loops)
@@ -517,7 +895,9 @@ Slot triangulate_groups(const MidpointAngles& angles, const std::vector<Loop>& l
     std::vector<int> disks;
     for (const auto& g : groups) {
         if (g.size() == 2) {
-            std::vector<std::vector<int>> found = tubes(angles, loops, g[0], g[1], segment, !interior_used);
+            std::vector<std::vector<int>> found =
+                tubes(angles, loops, g[0], g[1], segment, !interior_used, reserve && tube_choice.empty());
+            if (found.empty() && reserve && tube_choice.empty()) return Slot{}; // no reserve
             if (!found.empty()) {
                 if (tube_choice.empty()) {
                     tube_choice = std::move(found);
@@ -546,85 +926,399 @@ Slot triangulate_groups(const MidpointAngles& angles, const std::vector<Loop>& l
             fallback_disk(loops[i], common);
     }
     Slot slot;
+    slot.tube = !tube_choice.empty();
+    if (reserve && !slot.tube) return slot; // no reserve
     if (tube_choice.empty()) tube_choice.emplace_back();
-    for (int i : tube_loops)
-        for (int e : loops[i]) slot.tube_vertices |= 1u << e;
     for (const auto& t : tube_choice) {
         if (common.size() + t.size() > 3 * std::size_t(max_cube_triangles)) continue;
         std::vector<int> all = common;
         all.insert(all.end(), t.begin(), t.end());
         slot.options.push_back(to_triangulation(all));
-        slot.option_first.push_back(static_cast<std::uint32_t>(slot.option_triangles.size()));
-        for (std::size_t n = 0; n < t.size(); n += 3) {
-            const std::array<std::int8_t, 3> tri{std::int8_t(t[n]), std::int8_t(t[n + 1]),
-                                                 std::int8_t(t[n + 2])};
-            auto it = std::find(slot.tube_triangles.begin(), slot.tube_triangles.end(), tri);
-            if (it == slot.tube_triangles.end()) it = slot.tube_triangles.insert(it, tri);
-            slot.option_triangles.push_back(static_cast<std::uint16_t>(it - slot.tube_triangles.begin()));
+        for (int e : all)
+            if (e != interior_vertex) slot.vertices |= 1u << e;
+        const InteriorNeighbourhood near = interior_neighbourhood(slot.options.back());
+        auto& known = slot.neighbourhoods;
+        int index = -1;
+        if (near.link) {
+            index = static_cast<int>(std::find(known.begin(), known.end(), near) - known.begin());
+            if (index == static_cast<int>(known.size())) known.push_back(near);
+        }
+        slot.option_neighbourhood.push_back(static_cast<std::int16_t>(index));
+        slot.option_first.push_back(static_cast<std::uint32_t>(slot.option_instances.size()));
+        unsigned vertices = 0, with = 0;
+        for (std::size_t n = 0; n < all.size(); ++n) {
+            if (all[n] == interior_vertex)
+                with |= 1u << (n / 3);
+            else
+                vertices |= 1u << all[n];
+        }
+        slot.option_vertices.push_back(vertices);
+        slot.option_interior.push_back(with);
+        for (std::size_t n = 0; n < all.size(); n += 3) {
+            Slot::Instance tri{{std::int8_t(all[n]), std::int8_t(all[n + 1]), std::int8_t(all[n + 2])}, -1};
+            if (has_interior(tri.v.data())) tri.neighbourhood = static_cast<std::int16_t>(index);
+            auto same = [&](const Slot::Instance& x) {
+                return x.v == tri.v && x.neighbourhood == tri.neighbourhood;
+            };
+            auto it = std::find_if(slot.instances.begin(), slot.instances.end(), same);
+            if (it == slot.instances.end()) it = slot.instances.insert(it, tri);
+            slot.option_instances.push_back(static_cast<std::uint16_t>(it - slot.instances.begin()));
         }
     }
-    slot.option_first.push_back(static_cast<std::uint32_t>(slot.option_triangles.size()));
+    slot.option_first.push_back(static_cast<std::uint32_t>(slot.option_instances.size()));
+    slot.common_count = static_cast<std::uint32_t>(common.size() / 3);
+    for (std::uint32_t i = 0; i < slot.common_count; ++i) // the common triangles are the first instances
+        if (slot.option_instances[i] != i) throw std::logic_error("mc33 table: repeated triangle");
     if (slot.options.empty()) throw std::logic_error("mc33 table: too many triangles in a cube");
     return slot;
 }
 
-/// Picks the option whose tube best follows the trilinear function: the least triangle area facing against
-/// the gradient (at each triangle's centroid), then the best worst alignment of normal and gradient; edge
-/// vertices where the extraction puts them and the interior vertex where mc33_interior_vertex does.
-const CubeTriangulation& choose(const Slot& slot, const double values[8], double iso) {
-    if (slot.options.size() == 1 || !all_finite(values, iso)) return slot.options[0];
-    Vec3 point[13];
-    Vec3 centre{0, 0, 0};
-    int tube_count = 0;
-    for (int e = 0; e < edge_count; ++e) {
-        if (!((slot.tube_vertices >> e) & 1u)) continue;
-        const int lo = edge_lower_corner(e), hi = edge_upper_corner(e);
-        point[e] = corner_position(lo);
-        point[e][edge_axis(e)] += (iso - values[lo]) / (values[hi] - values[lo]);
-        for (int k = 0; k < 3; ++k) centre[k] += point[e][k];
-        ++tube_count;
-    }
-    for (int k = 0; k < 3; ++k) centre[k] /= tube_count;
-    point[interior_vertex] = centre;
-    const double* v = values;
-    // At most 13 * 12 * 11 / 3 distinct oriented triangles.
-    std::array<double, 572> area, align;
-    for (std::size_t n = 0; n < slot.tube_triangles.size(); ++n) {
-        const Vec3& a = point[slot.tube_triangles[n][0]];
-        const Vec3& b = point[slot.tube_triangles[n][1]];
-        const Vec3& c = point[slot.tube_triangles[n][2]];
-        const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        const Vec3 normal{u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
-        const double x = (a[0] + b[0] + c[0]) / 3, y = (a[1] + b[1] + c[1]) / 3, z = (a[2] + b[2] + c[2]) / 3;
-        const Vec3 gradient{(1 - y) * (1 - z) * (v[1] - v[0]) + y * (1 - z) * (v[3] - v[2]) +
-                                (1 - y) * z * (v[5] - v[4]) + y * z * (v[7] - v[6]),
-                            (1 - x) * (1 - z) * (v[2] - v[0]) + x * (1 - z) * (v[3] - v[1]) +
-                                (1 - x) * z * (v[6] - v[4]) + x * z * (v[7] - v[5]),
-                            (1 - x) * (1 - y) * (v[4] - v[0]) + x * (1 - y) * (v[5] - v[1]) +
-                                (1 - x) * y * (v[6] - v[2]) + x * y * (v[7] - v[3])};
-        area[n] = std::sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
-        const double g =
-            std::sqrt(gradient[0] * gradient[0] + gradient[1] * gradient[1] + gradient[2] * gradient[2]);
-        const double d = normal[0] * gradient[0] + normal[1] * gradient[1] + normal[2] * gradient[2];
-        align[n] = area[n] > 0 && g > 0 ? -d / (area[n] * g) : 0.0; // normals point toward decreasing values
-    }
-    std::size_t best = 0;
-    double best_score = std::numeric_limits<double>::infinity();
-    for (std::size_t k = 0; k < slot.options.size(); ++k) {
-        double against = 0, total = 0, worst = 1;
-        for (std::uint32_t i = slot.option_first[k]; i < slot.option_first[k + 1]; ++i) {
-            const std::uint16_t n = slot.option_triangles[i];
-            total += area[n];
-            if (align[n] < 0) against += area[n];
-            worst = std::min(worst, align[n]);
+/// How a triangle faces the trilinear function's descent: its area (twice, as the normal's length) and
+/// the cosine between its normal and the negated gradient at its centroid (0 where either vanishes).
+struct Facing {
+    double area = 0, align = 0;
+};
+
+/// The trilinear function's gradient: each component is bilinear in the other two coordinates,
+/// g_k = c[k][0] + c[k][1] u + c[k][2] w + c[k][3] u w with (u, w) those coordinates in increasing order.
+class Gradient {
+public:
+    explicit Gradient(const double* v) {
+        // Differences along each axis at the four edges parallel to it, in edge order (lower corners
+        // stepping through the other two axes, the first fastest).
+        for (int axis = 0; axis < 3; ++axis) {
+            double d[4];
+            for (int slot = 0; slot < 4; ++slot) {
+                const int e = axis * 4 + slot;
+                d[slot] = v[edge_upper_corner(e)] - v[edge_lower_corner(e)];
+            }
+            c_[axis][0] = d[0];
+            c_[axis][1] = d[1] - d[0];
+            c_[axis][2] = d[2] - d[0];
+            c_[axis][3] = d[3] - d[2] - d[1] + d[0];
         }
-        const double score = (total > 0 ? against / total : 0.0) - 1e-3 * worst;
+    }
+
+    Vec3 at(const Vec3& p) const {
+        Vec3 g;
+        for (int axis = 0; axis < 3; ++axis) {
+            const double u = p[axis == 0 ? 1 : 0], w = p[axis == 2 ? 1 : 2];
+            g[axis] = c_[axis][0] + c_[axis][1] * u + c_[axis][2] * w + c_[axis][3] * u * w;
+        }
+        return g;
+    }
+
+private:
+    double c_[3][4];
+};
+
+Facing facing(const Vec3& a, const Vec3& b, const Vec3& c, const Gradient& gradient) {
+    const Vec3 normal = cross(sub(b, a), sub(c, a));
+    const Vec3 g =
+        gradient.at({(a[0] + b[0] + c[0]) / 3, (a[1] + b[1] + c[1]) / 3, (a[2] + b[2] + c[2]) / 3});
+    Facing f;
+    const double n2 = dot(normal, normal), g2 = dot(g, g);
+    f.area = std::sqrt(n2);
+    f.align = n2 > 0 && g2 > 0 ? -dot(normal, g) / std::sqrt(n2 * g2) : 0.0; // normals point downhill
+    return f;
+}
+
+/// The score of a tube (lower is better): the share of its area facing against the gradient, less a
+/// little of its worst alignment.
+class Score {
+public:
+    void add(const Facing& f) {
+        total_ += f.area;
+        if (f.align < 0) against_ += f.area;
+        worst_ = std::min(worst_, f.align);
+    }
+    double value() const { return (total_ > 0 ? against_ / total_ : 0.0) - 1e-3 * worst_; }
+
+private:
+    double against_ = 0, total_ = 0, worst_ = 1;
+};
+
+/// The position of edge e's vertex, as the extraction computes it (values finite, the edge crossed).
+Vec3 edge_point(const double values[8], double iso, int e) {
+    const int lo = edge_lower_corner(e), hi = edge_upper_corner(e);
+    Vec3 p = corner_position(lo);
+    p[edge_axis(e)] += (iso - values[lo]) / (values[hi] - values[lo]);
+    return p;
+}
+
+/// A hash table from keys to ints that empties at once (entries carry the generation that wrote them), for
+/// choose() to remember shapes and pair results within one call. One per thread.
+class Memo {
+public:
+    void clear() {
+        if (++generation_ == 0) {
+            std::fill(stamp_.begin(), stamp_.end(), 0u);
+            generation_ = 1;
+        }
+        size_ = 0;
+    }
+
+    /// The value stored for `key`, or nullptr; `insert` adds it (value -1) unless the table is half full.
+    std::int32_t* find(std::uint64_t key, bool insert) {
+        std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+        for (;; i = (i + 1) & (capacity - 1)) {
+            if (stamp_[i] != generation_) break;
+            if (key_[i] == key) return &value_[i];
+        }
+        if (!insert || 2 * size_ >= capacity) return nullptr;
+        ++size_;
+        stamp_[i] = generation_;
+        key_[i] = key;
+        value_[i] = -1;
+        return &value_[i];
+    }
+
+private:
+    static constexpr int bits = 14;
+    static constexpr std::size_t capacity = std::size_t(1) << bits;
+    std::vector<std::uint64_t> key_ = std::vector<std::uint64_t>(capacity);
+    std::vector<std::uint32_t> stamp_ = std::vector<std::uint32_t>(capacity);
+    std::vector<std::int32_t> value_ = std::vector<std::int32_t>(capacity);
+    std::uint32_t generation_ = 0;
+    std::size_t size_ = 0;
+};
+
+/// The conflict tests of choose(), for the options of one slot at the positions of one cube: the answers
+/// of PieceCheck (the same tests on the same shapes), with each triangle's shape built and each pair of
+/// triangles tested once however many options share them.
+class Evaluator {
+public:
+    Evaluator(const Slot& slot, const Vec3* point, std::vector<InteriorPositions>& positions)
+        : slot_(slot), point_(point), positions_(positions), s_(scratch()),
+          last_(slot.options.size(), {0, 0}) {
+        s_.memo.clear();
+        const std::size_t cells = slot.instances.size() * columns;
+        if (s_.shapes.size() < cells) {
+            s_.shapes.resize(cells);
+            s_.stamps.resize(cells, 0u);
+        }
+        new_stamp();
+        for (int x = 0; x < edge_count; ++x) {
+            close_[x] = 0;
+            if (!((slot.vertices >> x) & 1u)) continue;
+            for (int y = 0; y < edge_count; ++y) {
+                const Vec3 d = sub(point[x], point[y]);
+                if (y != x && ((slot.vertices >> y) & 1u) && !(dot(d, d) > clearance * clearance))
+                    close_[x] |= 1u << y;
+            }
+        }
+    }
+
+    /// PieceCheck(option k, the points).free_conflicts().
+    bool free_conflicts(int k) {
+        const unsigned present = slot_.option_vertices[k], with = slot_.option_interior[k];
+        for (int x = 0; x < edge_count; ++x)
+            if (((present >> x) & 1u) && (close_[x] & present)) return true;
+        const std::uint16_t* ids = slot_.option_instances.data() + slot_.option_first[k];
+        const int n = static_cast<int>(slot_.option_first[k + 1] - slot_.option_first[k]);
+        for (int i = 0; i < n; ++i)
+            for (int j = i + 1; j < n; ++j)
+                if (!(((with >> i) | (with >> j)) & 1u) && pair(ids[i], ids[j], -1)) return true;
+        for (int i = 0; i < n; ++i)
+            if (!((with >> i) & 1u) && thin(shape(ids[i], -1))) return true;
+        return false;
+    }
+
+    /// PieceCheck(option k, the points).interior_conflicts(its position `at`). The pair of triangles that
+    /// conflicted last time is tried first (the answer does not depend on the order).
+    bool interior_conflicts(int k, int at) {
+        const int near = slot_.option_neighbourhood[k];
+        if (near < 0) return false;
+        const Vec3 c = positions_[near].at(at);
+        const unsigned present = slot_.option_vertices[k], with = slot_.option_interior[k];
+        for (int x = 0; x < edge_count; ++x) {
+            const Vec3 d = sub(point_[x], c);
+            if (((present >> x) & 1u) && !(dot(d, d) > clearance * clearance)) return true;
+        }
+        const std::uint16_t* ids = slot_.option_instances.data() + slot_.option_first[k];
+        const int n = static_cast<int>(slot_.option_first[k + 1] - slot_.option_first[k]);
+        auto& [li, lj] = last_[k];
+        if (li != lj && pair(ids[li], ids[lj], at)) return true;
+        for (int i = 0; i < n; ++i)
+            for (int j = i + 1; j < n; ++j)
+                if ((((with >> i) | (with >> j)) & 1u) && pair(ids[i], ids[j], at)) {
+                    li = static_cast<std::uint8_t>(i);
+                    lj = static_cast<std::uint8_t>(j);
+                    return true;
+                }
+        for (int i = 0; i < n; ++i)
+            if (((with >> i) & 1u) && thin(shape(ids[i], at))) return true;
+        return false;
+    }
+
+    /// Forgets the shapes and pairs with the interior vertex at the positions tried so far.
+    void forget() {
+        s_.memo.clear();
+        new_stamp();
+    }
+
+private:
+    /// The shape of an instance, with the interior vertex (if it has it) at its position `at`. Kept per
+    /// instance for no position and for each of the preferred ones; for the others (tried one at a time,
+    /// forget() in between) in one more place.
+    const Shape& shape(int instance, int at) {
+        const Slot::Instance& x = slot_.instances[instance];
+        const int column = x.neighbourhood < 0 ? 0 : std::min(at + 1, columns - 1);
+        const std::size_t cell = static_cast<std::size_t>(instance) * columns + column;
+        if (s_.stamps[cell] == s_.stamp) return s_.shapes[cell];
+        Vec3 pos[13];
+        for (int v : x.v) pos[v] = point_[v];
+        if (x.neighbourhood >= 0) pos[interior_vertex] = positions_[x.neighbourhood].at(std::max(at, 0));
+        s_.shapes[cell] = make_shape(x.v.data(), pos);
+        s_.stamps[cell] = s_.stamp;
+        return s_.shapes[cell];
+    }
+
+    /// Whether instances a and b conflict, the interior vertex at position `at` (-1: neither has it).
+    bool pair(int a, int b, int at) {
+        const std::uint64_t key =
+            std::uint64_t(std::min(a, b)) | std::uint64_t(std::max(a, b)) << 16 | std::uint64_t(at + 1) << 32;
+        std::int32_t* cell = s_.memo.find(key, true);
+        if (cell && *cell >= 0) return *cell == 1;
+        const bool result = shapes_conflict(shape(a, at), shape(b, at));
+        if (cell) *cell = result;
+        return result;
+    }
+
+    void new_stamp() {
+        if (++s_.stamp == 0) {
+            std::fill(s_.stamps.begin(), s_.stamps.end(), 0u);
+            s_.stamp = 1;
+        }
+    }
+
+    /// Per thread, reused from call to call: the pair results, and the shapes of the instances (valid
+    /// where their stamp is the current one).
+    struct Scratch {
+        Memo memo;
+        std::vector<Shape> shapes;
+        std::vector<std::uint32_t> stamps;
+        std::uint32_t stamp = 0;
+    };
+    static Scratch& scratch() {
+        thread_local Scratch s;
+        return s;
+    }
+
+    static constexpr int columns = 6; // no position, 4 preferred ones, one more
+    const Slot& slot_;
+    const Vec3* point_;
+    std::vector<InteriorPositions>& positions_;
+    Scratch& s_;
+    unsigned close_[12];
+    std::vector<std::array<std::uint8_t, 2>> last_; // per option: the pair that conflicted last
+};
+
+/// The score of option k's tube with the interior vertex at point[12]; `facings` holds those of its
+/// triangles without it.
+double option_score(const Slot& slot, int k, const Vec3* point, const std::vector<Facing>& facings,
+                    const Gradient& gradient) {
+    Score s;
+    for (std::uint32_t i = slot.option_first[k] + slot.common_count; i < slot.option_first[k + 1]; ++i) {
+        const Slot::Instance& x = slot.instances[slot.option_instances[i]];
+        s.add(x.neighbourhood < 0 ? facings[slot.option_instances[i]]
+                                  : facing(point[x.v[0]], point[x.v[1]], point[x.v[2]], gradient));
+    }
+    return s.value();
+}
+
+/// Picks an option of a tube slot whose triangles do not conflict (see PieceCheck), edge vertices where the
+/// extraction puts them and the interior vertex where mc33_interior_vertex does, and among those one whose
+/// tube follows the trilinear function: the least triangle area facing against the gradient (at each
+/// triangle's centroid), then the best worst alignment of normal and gradient. Values finite.
+///
+/// mc33_interior_vertex puts the interior vertex at the first of its InteriorPositions where the triangles
+/// do not conflict. The options are taken in the order of their score with it at the first position, each
+/// placed at its first preferred position without conflicts, and the better of the first two that have one
+/// wins. Only when no option has one are the other positions tried, each in turn for all options, the best
+/// one free of conflicts at the first position where there is one winning. When no option is free of
+/// conflicts anywhere, nullptr, and `best_scored` is the option with the best score.
+const CubeTriangulation* choose_apart(const Slot& slot, const double values[8], double iso,
+                                      int& best_scored) {
+    Vec3 point[13];
+    for (int e = 0; e < edge_count; ++e)
+        point[e] =
+            (slot.vertices >> e) & 1u ? edge_point(values, iso, e) : corner_position(edge_lower_corner(e));
+    point[interior_vertex] = {0.5, 0.5, 0.5};
+    std::vector<InteriorPositions> positions;
+    positions.reserve(slot.neighbourhoods.size());
+    for (const InteriorNeighbourhood& near : slot.neighbourhoods) positions.emplace_back(near, point);
+    const Gradient gradient(values);
+    std::vector<Facing> facings(slot.instances.size());
+    for (std::size_t n = slot.common_count; n < slot.instances.size();
+         ++n) { // the common ones are not scored
+        const Slot::Instance& x = slot.instances[n];
+        auto at = [&](int id) {
+            return id == interior_vertex ? positions[x.neighbourhood].at(0) : point[id];
+        };
+        facings[n] = facing(at(x.v[0]), at(x.v[1]), at(x.v[2]), gradient);
+    }
+    const int options = static_cast<int>(slot.options.size());
+    std::vector<std::pair<double, int>> order(options);
+    for (int k = 0; k < options; ++k) {
+        Score s;
+        for (std::uint32_t i = slot.option_first[k] + slot.common_count; i < slot.option_first[k + 1]; ++i)
+            s.add(facings[slot.option_instances[i]]);
+        order[k] = {s.value(), k};
+    }
+    // Taken best first from a heap: usually only the first few are needed.
+    auto later = [](const std::pair<double, int>& x, const std::pair<double, int>& y) { return x > y; };
+    std::make_heap(order.begin(), order.end(), later);
+    std::size_t taken = 0; // they gather at the end of `order`, the best last
+    auto take = [&]() {
+        std::pop_heap(order.begin(), order.end() - static_cast<std::ptrdiff_t>(taken), later);
+        return order[order.size() - ++taken];
+    };
+    int best = -1, found = 0;
+    double best_score = std::numeric_limits<double>::infinity();
+    auto consider = [&](int k, double score) {
+        ++found;
         if (score < best_score) {
             best_score = score;
             best = k;
         }
+    };
+    Evaluator check(slot, point, positions);
+    std::vector<int> eligible; // options with the interior vertex whose other triangles do not conflict
+    while (found < 2 && taken < order.size()) {
+        const auto [score, k] = take();
+        if (check.free_conflicts(k)) continue;
+        const int near = slot.option_neighbourhood[k];
+        if (near < 0) {
+            consider(k, score);
+            continue;
+        }
+        eligible.push_back(k);
+        for (int j = 0; j < positions[near].preferred(); ++j) {
+            if (check.interior_conflicts(k, j)) continue;
+            point[interior_vertex] = positions[near].at(j);
+            consider(k, j == 0 ? score : option_score(slot, k, point, facings, gradient));
+            break;
+        }
     }
-    return slot.options[best];
+    if (best >= 0) return &slot.options[best];
+    // Every option was tried: the interior vertex at the other positions, in turn.
+    for (int l = 0; !eligible.empty(); ++l) {
+        check.forget();
+        bool any = false;
+        for (int k : eligible) {
+            InteriorPositions& p = positions[slot.option_neighbourhood[k]];
+            if (p.preferred() + l >= p.count()) continue;
+            any = true;
+            if (check.interior_conflicts(k, p.preferred() + l)) continue;
+            point[interior_vertex] = p.at(p.preferred() + l);
+            consider(k, option_score(slot, k, point, facings, gradient));
+        }
+        if (best >= 0) return &slot.options[best];
+        if (!any) break;
+    }
+    best_scored = order.back().second;
+    return nullptr;
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -710,22 +1404,29 @@ public:
         }
         slot_count_ = slots;
         slots_ = std::make_unique<std::atomic<const Slot*>[]>(slots); // all null
+        reserves_ = std::make_unique<std::atomic<const Slot*>[]>(slots);
     }
 
     ~Tables() {
-        for (std::uint32_t i = 0; i < slot_count_; ++i) delete slots_[i].load(std::memory_order_acquire);
+        for (std::uint32_t i = 0; i < slot_count_; ++i) {
+            delete slots_[i].load(std::memory_order_acquire);
+            delete reserves_[i].load(std::memory_order_acquire);
+        }
     }
 
     Tables(const Tables&) = delete;
     Tables& operator=(const Tables&) = delete;
 
-    const Slot& slot(unsigned mask, unsigned join, int partition) const {
-        std::atomic<const Slot*>& cell = slots_[entries[mask * 64 + join].first_slot + partition];
+    /// The slot of a configuration, or its reserve (tubes with face chords; built only when a cube needs
+    /// it, which is rare).
+    const Slot& slot(unsigned mask, unsigned join, int partition, bool reserve = false) const {
+        const std::uint32_t index = entries[mask * 64 + join].first_slot + partition;
+        std::atomic<const Slot*>& cell = (reserve ? reserves_ : slots_)[index];
         const Slot* s = cell.load(std::memory_order_acquire);
         if (s) return *s;
         const std::vector<Loop> loops = build_loops(mask, join);
         auto fresh = std::make_unique<const Slot>(
-            triangulate_groups(angles, loops, partitions.list[loops.size()][partition]));
+            triangulate_groups(angles, loops, partitions.list[loops.size()][partition], reserve));
         const Slot* expected = nullptr;
         if (cell.compare_exchange_strong(expected, fresh.get(), std::memory_order_acq_rel))
             return *fresh.release();
@@ -734,7 +1435,7 @@ public:
 
 private:
     std::uint32_t slot_count_ = 0;
-    std::unique_ptr<std::atomic<const Slot*>[]> slots_;
+    std::unique_ptr<std::atomic<const Slot*>[]> slots_, reserves_;
 };
 
 const Tables& tables() {
@@ -797,34 +1498,26 @@ const CubeTriangulation& mc33_triangulation(const double values[8], double iso, 
     const Entry& e = t.entries[inside_mask * 64 + join];
     const int partition =
         e.loop_count <= 1 ? 0 : t.partitions.index[e.loop_count][partition_code(e, values, iso)];
-    return choose(t.slot(inside_mask, join, partition), values, iso);
+    const Slot& slot = t.slot(inside_mask, join, partition);
+    if (!slot.tube || !all_finite(values, iso)) return slot.options[0];
+    int best = 0;
+    if (const CubeTriangulation* apart = choose_apart(slot, values, iso, best)) return *apart;
+    // Rarely (some flat tunnels of case 10.1.2) no tube without a chord in a face keeps its triangles
+    // apart: then one with a chord, as face_chord_allowed permits.
+    const Slot& reserve = t.slot(inside_mask, join, partition, true);
+    int unused = 0;
+    if (!reserve.options.empty())
+        if (const CubeTriangulation* apart = choose_apart(reserve, values, iso, unused)) return *apart;
+    return slot.options[best];
 }
 
 std::array<double, 3> mc33_interior_vertex(const CubeTriangulation& t,
                                            const std::array<std::array<double, 3>, 12>& edge_points) {
-    // The edge vertices of the surface component the interior vertex is in.
-    int parent[13];
-    for (int k = 0; k < 13; ++k) parent[k] = k;
-    auto find = [&](int x) {
-        while (parent[x] != x) x = parent[x];
-        return x;
-    };
-    bool present[13] = {};
-    for (int n = 0; n < 3 * t.triangle_count; ++n) present[t.vertices[n]] = true;
-    for (int n = 0; n < t.triangle_count; ++n)
-        for (int i = 1; i < 3; ++i) {
-            const int a = find(t.vertices[3 * n]), b = find(t.vertices[3 * n + i]);
-            if (a != b) parent[a] = b;
-        }
-    if (!present[interior_vertex]) return {0.5, 0.5, 0.5};
-    std::array<double, 3> sum{0, 0, 0};
-    int count = 0;
-    for (int e = 0; e < edge_count; ++e) {
-        if (!present[e] || find(e) != find(interior_vertex)) continue;
-        for (int k = 0; k < 3; ++k) sum[k] += edge_points[e][k];
-        ++count;
-    }
-    return {sum[0] / count, sum[1] / count, sum[2] / count};
+    const InteriorNeighbourhood near = interior_neighbourhood(t);
+    if (!near.link) return {0.5, 0.5, 0.5};
+    Vec3 point[13];
+    for (int e = 0; e < edge_count; ++e) point[e] = edge_points[e];
+    return place_interior(t, near, point);
 }
 
 } // namespace warpcubes::cube

@@ -18,7 +18,15 @@
 // segment, except in the tubes of 7.4.2 and 13.5.2, which cannot be built otherwise with one interior
 // vertex: there a chord lies in an ambiguous face, chosen so that the cube across that face never uses the
 // same chord (see face_chord_allowed in mc33.cpp). A tube can be triangulated in many ways; the tables
-// keep the candidates and each cube takes the one whose triangles best face along the function's descent.
+// keep the candidates and each cube takes, among those whose triangles keep apart from each other at its
+// own vertex positions, one whose triangles best face along the function's descent. Keeping apart: no two
+// triangles of the cube meet other than in their common vertices and edge, nor come closer than a small
+// margin (1e-7 of the cube) elsewhere, edge vertices at their interpolated positions and the interior
+// vertex where mc33_interior_vertex puts it. Only cubes with a tube pay for this test; the others are
+// table lookups (a fan's interior vertex is placed by the same test, in mc33_interior_vertex). In the rare
+// flat tunnels (of case 10.1.2) where no candidate keeps apart, reserve tubes with one or two chords in
+// faces (as face_chord_allowed permits) are tried; should none keep apart either (not seen in millions of
+// random tunnels), the best-facing candidate is taken as it is.
 // Tables are generated from these rules: per configuration at first use, safely for concurrent callers.
 #pragma once
 
@@ -33,9 +41,14 @@ namespace warpcubes::cube {
 const CubeTriangulation& mc33_triangulation(const double values[8], double iso, unsigned inside_mask);
 
 /// Position (cube-local, in [0,1]^3) of the interior vertex of a triangulation that uses it, given the
-/// positions of the cube's edge vertices (edge_points[e] valid for every intersected edge e): the centroid
-/// of the edge vertices of the surface component it is in (a fan's loop, or a tube's two loops). The cube
-/// centre for a triangulation without it.
+/// positions of the cube's edge vertices (edge_points[e] valid for every intersected edge e), a function
+/// of these alone: the first of the following where the cube's triangles keep apart (see above), else the
+/// first. For a fan, the centroid of its loop; for a tube, the centroid c of its neighbours (the edge
+/// vertices sharing a triangle with it) pushed away from the cube centre m to c + s (c - m) for s = 1/2, 1
+/// and 3/2 (each coordinate clamped to [0.01, 0.99]), then c itself. Then the centroid of the edge vertices
+/// of its surface component (a fan's loop, or a tube's two loops), then the points ((i, j, k) + 1/2) / n of
+/// the lattices n = 7 and n = 15, each nearest that centroid first (ties in index order, i fastest). The
+/// cube centre for a triangulation without it.
 std::array<double, 3> mc33_interior_vertex(const CubeTriangulation& t,
                                            const std::array<std::array<double, 3>, 12>& edge_points);
 

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <optional>
 #include <random>
 #include <set>
 #include <string>
@@ -316,6 +317,184 @@ int group_count(const Mc33Case& c) {
 bool has_tunnel(const double v[8], double iso) {
     const Mc33Case c = mc33_case(v, iso, mask_of(v, iso));
     return group_count(c) < c.loop_count;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Triangles crossing each other, decided independently of mc33.cpp (which uses separating axes with a
+// margin): segments against triangles with orientation predicates, signed volumes in long double, zero only
+// when exactly zero (touching counts as crossing).
+
+using Point = std::array<double, 3>;
+
+int orientation(const Point& a, const Point& b, const Point& c, const Point& d) {
+    long double m[3][3];
+    for (int k = 0; k < 3; ++k) {
+        m[0][k] = static_cast<long double>(a[k]) - d[k];
+        m[1][k] = static_cast<long double>(b[k]) - d[k];
+        m[2][k] = static_cast<long double>(c[k]) - d[k];
+    }
+    const long double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                            m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                            m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    return (det > 0) - (det < 0);
+}
+
+/// The normal of abc, in long double.
+std::array<long double, 3> normal_of(const Point& a, const Point& b, const Point& c) {
+    const long double u[3] = {static_cast<long double>(b[0]) - a[0], static_cast<long double>(b[1]) - a[1],
+                              static_cast<long double>(b[2]) - a[2]};
+    const long double w[3] = {static_cast<long double>(c[0]) - a[0], static_cast<long double>(c[1]) - a[1],
+                              static_cast<long double>(c[2]) - a[2]};
+    return {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+}
+
+/// The coordinate to drop when projecting the plane of abc.
+int dominant_axis(const Point& a, const Point& b, const Point& c) {
+    const auto n = normal_of(a, b, c);
+    int best = 0;
+    for (int k = 1; k < 3; ++k)
+        if (std::fabs(n[k]) > std::fabs(n[best])) best = k;
+    return best;
+}
+
+/// Orientation of c against the line ab in the plane without coordinate `drop`.
+int orientation2(const Point& a, const Point& b, const Point& c, int drop) {
+    const int u = drop == 0 ? 1 : 0, v = drop == 2 ? 1 : 2;
+    const long double det =
+        (static_cast<long double>(b[u]) - a[u]) * (static_cast<long double>(c[v]) - a[v]) -
+        (static_cast<long double>(b[v]) - a[v]) * (static_cast<long double>(c[u]) - a[u]);
+    return (det > 0) - (det < 0);
+}
+
+/// Closed segments pq and ab of one plane meet.
+bool segments_meet(const Point& p, const Point& q, const Point& a, const Point& b, int drop) {
+    const int s1 = orientation2(p, q, a, drop), s2 = orientation2(p, q, b, drop);
+    const int s3 = orientation2(a, b, p, drop), s4 = orientation2(a, b, q, drop);
+    if (s1 * s2 > 0 || s3 * s4 > 0) return false;
+    if (s1 != 0 || s2 != 0) return true;
+    for (int k = 0; k < 3; ++k) // collinear: their extents overlap
+        if (std::max(p[k], q[k]) < std::min(a[k], b[k]) || std::max(a[k], b[k]) < std::min(p[k], q[k]))
+            return false;
+    return true;
+}
+
+/// Point p of the plane of abc lies in the closed triangle.
+bool in_triangle(const Point& p, const Point& a, const Point& b, const Point& c, int drop) {
+    const int s1 = orientation2(a, b, p, drop), s2 = orientation2(b, c, p, drop),
+              s3 = orientation2(c, a, p, drop);
+    return !((s1 > 0 || s2 > 0 || s3 > 0) && (s1 < 0 || s2 < 0 || s3 < 0));
+}
+
+/// The closed segment pq meets the closed triangle abc.
+bool segment_meets_triangle(const Point& p, const Point& q, const Point& a, const Point& b, const Point& c) {
+    const int sp = orientation(a, b, c, p), sq = orientation(a, b, c, q);
+    if (sp * sq > 0) return false;
+    if (sp == 0 && sq == 0) {
+        const int drop = dominant_axis(a, b, c);
+        return in_triangle(p, a, b, c, drop) || in_triangle(q, a, b, c, drop) ||
+               segments_meet(p, q, a, b, drop) || segments_meet(p, q, b, c, drop) ||
+               segments_meet(p, q, c, a, drop);
+    }
+    // pq reaches the plane: it meets the triangle where its line does.
+    const int s1 = orientation(p, q, a, b), s2 = orientation(p, q, b, c), s3 = orientation(p, q, c, a);
+    return !((s1 > 0 || s2 > 0 || s3 > 0) && (s1 < 0 || s2 < 0 || s3 < 0));
+}
+
+/// Triangles s and t (vertex ids into `pos`) meet other than in the vertices and the edge they share.
+bool triangles_cross(const int s[3], const int t[3], const Point* pos) {
+    int shared = 0, is[3], it[3];
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (s[i] == t[j]) {
+                is[shared] = i;
+                it[shared] = j;
+                ++shared;
+            }
+    if (shared == 3) return true;
+    const Point &s0 = pos[s[0]], &s1 = pos[s[1]], &s2 = pos[s[2]];
+    const Point &t0 = pos[t[0]], &t1 = pos[t[1]], &t2 = pos[t[2]];
+    if (shared == 0) {
+        // Two triangles meet exactly when an edge of one meets the other.
+        for (int i = 0; i < 3; ++i) {
+            if (segment_meets_triangle(pos[s[i]], pos[s[(i + 1) % 3]], t0, t1, t2)) return true;
+            if (segment_meets_triangle(pos[t[i]], pos[t[(i + 1) % 3]], s0, s1, s2)) return true;
+        }
+        return false;
+    }
+    if (shared == 1) {
+        // Beyond the common vertex they meet exactly when the edge of one opposite it meets the other.
+        const int i = is[0], j = it[0];
+        return segment_meets_triangle(pos[s[(i + 1) % 3]], pos[s[(i + 2) % 3]], t0, t1, t2) ||
+               segment_meets_triangle(pos[t[(j + 1) % 3]], pos[t[(j + 2) % 3]], s0, s1, s2);
+    }
+    // A common edge ab: beyond it only when both lie in one plane on the same side of it.
+    const Point& a = pos[s[is[0]]];
+    const Point& b = pos[s[is[1]]];
+    const Point& c = pos[s[3 - is[0] - is[1]]];
+    const Point& d = pos[t[3 - it[0] - it[1]]];
+    if (orientation(a, b, c, d) != 0) return false;
+    const int drop = dominant_axis(a, b, c);
+    return orientation2(a, b, c, drop) * orientation2(a, b, d, drop) > 0;
+}
+
+/// The cube's edge vertices where the extraction puts them (crossed edges; the lower corner elsewhere).
+std::array<std::array<double, 3>, 12> edge_points_of(const double v[8], double iso) {
+    std::array<std::array<double, 3>, 12> points{};
+    for (int e = 0; e < 12; ++e) {
+        const int a = edge_lower_corner(e), b = edge_upper_corner(e);
+        points[e] = corner_position(a);
+        if ((v[a] >= iso) != (v[b] >= iso)) points[e][edge_axis(e)] += (iso - v[a]) / (v[b] - v[a]);
+    }
+    return points;
+}
+
+/// The pairs of triangles of a cube that cross, edge vertices where the extraction puts them and the
+/// interior vertex where mc33_interior_vertex does; degenerate triangles count too.
+int crossing_pairs(const CubeTriangulation& t, const double v[8], double iso) {
+    const auto edge_points = edge_points_of(v, iso);
+    Point pos[13];
+    for (int e = 0; e < 12; ++e) pos[e] = edge_points[e];
+    pos[interior_vertex] = mc33_interior_vertex(t, edge_points);
+    int count = 0;
+    for (int i = 0; i < t.triangle_count; ++i) {
+        const int a[3] = {t.vertices[3 * i], t.vertices[3 * i + 1], t.vertices[3 * i + 2]};
+        const auto n = normal_of(pos[a[0]], pos[a[1]], pos[a[2]]);
+        count += n[0] == 0 && n[1] == 0 && n[2] == 0;
+        for (int j = i + 1; j < t.triangle_count; ++j) {
+            const int b[3] = {t.vertices[3 * j], t.vertices[3 * j + 1], t.vertices[3 * j + 2]};
+            count += triangles_cross(a, b, pos);
+        }
+    }
+    return count;
+}
+
+int crossing_pairs(const double v[8], double iso) {
+    return crossing_pairs(mc33_triangulation(v, iso, mask_of(v, iso)), v, iso);
+}
+
+std::string values_text(const double v[8], double iso) {
+    char buffer[64];
+    std::string s = "values";
+    for (int c = 0; c < 8; ++c) {
+        std::snprintf(buffer, sizeof buffer, " %.17g", v[c]);
+        s += buffer;
+    }
+    std::snprintf(buffer, sizeof buffer, ", iso %.17g", iso);
+    return s + buffer;
+}
+
+/// An iso value at which the cube has a tunnel, found by trying random ones between its corner values
+/// (none when no try finds one), with no corner value very near it.
+std::optional<double> tunnel_iso(const double v[8], std::mt19937_64& rng) {
+    const double lo = *std::min_element(v, v + 8), hi = *std::max_element(v, v + 8);
+    std::uniform_real_distribution<double> between(lo, hi);
+    for (int k = 0; k < 24; ++k) {
+        const double iso = between(rng);
+        bool near = false;
+        for (int c = 0; c < 8; ++c) near |= std::abs(v[c] - iso) < 1e-6 * (hi - lo);
+        if (!near && has_tunnel(v, iso)) return iso;
+    }
+    return std::nullopt;
 }
 
 } // namespace
@@ -698,58 +877,92 @@ TEST(Mc33, GridsAreClosedManifoldsAcrossCubes) {
     EXPECT_GT(interior, 200);
 }
 
-TEST(Mc33, InteriorVertexIsTheCentroidOfItsComponent) {
+TEST(Mc33, InteriorVertexIsPlacedWhereTheTrianglesKeepApart) {
+    // A fan's interior vertex is the centroid of its loop. A tube's is one of the positions mc33.hpp lists
+    // (its neighbours' centroid pushed away from the cube centre, that centroid, its component's centroid,
+    // lattice points), mostly a preferred one, and there the cube's triangles do not cross.
     std::mt19937_64 rng(3);
     std::uniform_real_distribution<double> u(-1.0, 1.0);
-    int fans = 0, tubes = 0;
-    for (int trial = 0; trial < 3000000 && (fans < 2000 || tubes < 200); ++trial) {
+    int fans = 0, tubes = 0, preferred = 0;
+    for (int trial = 0; trial < 3000000 && (fans < 2000 || tubes < 500); ++trial) {
         double v[8];
         for (double& x : v) x = u(rng);
         const unsigned mask = mask_of(v, 0.0);
         const CubeTriangulation& t = mc33_triangulation(v, 0.0, mask);
         const bool tunnel = has_tunnel(v, 0.0);
-        if ((!tunnel && fans >= 2000) || (tunnel && tubes >= 200)) continue;
-        std::array<std::array<double, 3>, 12> points{};
-        for (int e = 0; e < 12; ++e) {
-            const int a = edge_lower_corner(e), b = edge_upper_corner(e);
-            points[e] = corner_position(a);
-            if ((v[a] >= 0) != (v[b] >= 0)) points[e][edge_axis(e)] += (0 - v[a]) / (v[b] - v[a]);
-        }
+        if ((!tunnel && fans >= 2000) || (tunnel && tubes >= 500)) continue;
+        const auto points = edge_points_of(v, 0.0);
         const auto p = mc33_interior_vertex(t, points);
         if (!t.uses_interior_vertex) {
             EXPECT_EQ(p, (std::array<double, 3>{0.5, 0.5, 0.5}));
             continue;
         }
-        // The loops of the component: a fan's one loop, a tube's two.
-        const Mc33Case c = mc33_case(v, 0.0, mask);
-        const std::vector<Loop> loops = build_loops(mask, c.join_mask);
-        std::set<int> component;
-        for (int n = 0; n < t.triangle_count; ++n)
-            for (int i = 0; i < 3; ++i)
-                if (t.vertices[3 * n + i] == interior_vertex)
-                    for (std::size_t l = 0; l < loops.size(); ++l)
-                        for (int e : loops[l])
-                            if (e == t.vertices[3 * n + (i + 1) % 3])
-                                for (std::size_t m = 0; m < loops.size(); ++m)
-                                    if (c.loop_component[m] == c.loop_component[l])
-                                        component.insert(loops[m].begin(), loops[m].end());
-        std::array<double, 3> mean{0, 0, 0};
-        for (int e : component)
-            for (int k = 0; k < 3; ++k) mean[k] += points[e][k] / double(component.size());
         for (int k = 0; k < 3; ++k) {
-            EXPECT_NEAR(p[k], mean[k], 1e-12);
             EXPECT_GE(p[k], 0.0);
             EXPECT_LE(p[k], 1.0);
         }
-        (tunnel ? tubes : fans) += 1;
+        EXPECT_EQ(crossing_pairs(t, v, 0.0), 0) << values_text(v, 0.0);
+        // Its neighbours and its surface component.
+        SimpleUnionFind uf(13);
+        std::set<int> link;
+        for (int n = 0; n < t.triangle_count; ++n) {
+            const std::int8_t* x = &t.vertices[3 * n];
+            uf.unite(x[0], x[1]);
+            uf.unite(x[0], x[2]);
+            for (int i = 0; i < 3; ++i)
+                if (x[i] == interior_vertex) link.insert({x[(i + 1) % 3], x[(i + 2) % 3]});
+        }
+        std::set<int> component;
+        int component_triangles = 0;
+        for (int n = 0; n < t.triangle_count; ++n)
+            if (uf.find(t.vertices[3 * n]) == uf.find(interior_vertex)) {
+                ++component_triangles;
+                for (int i = 0; i < 3; ++i)
+                    if (t.vertices[3 * n + i] != interior_vertex) component.insert(t.vertices[3 * n + i]);
+            }
+        auto mean = [&](const std::set<int>& s) {
+            std::array<double, 3> m{0, 0, 0};
+            for (int e : s)
+                for (int k = 0; k < 3; ++k) m[k] += points[e][k] / double(s.size());
+            return m;
+        };
+        auto near = [&](const std::array<double, 3>& q) {
+            return std::abs(p[0] - q[0]) < 1e-12 && std::abs(p[1] - q[1]) < 1e-12 &&
+                   std::abs(p[2] - q[2]) < 1e-12;
+        };
+        const std::array<double, 3> centre = mean(link);
+        const bool tube = component_triangles == int(component.size()) + 2; // a disk has as many as vertices
+        ASSERT_EQ(tube, tunnel);
+        if (!tube) {
+            EXPECT_TRUE(near(centre)) << values_text(v, 0.0);
+            ++fans;
+            continue;
+        }
+        std::vector<std::array<double, 3>> listed;
+        for (double push : {0.5, 1.0, 1.5}) {
+            std::array<double, 3> q;
+            for (int k = 0; k < 3; ++k) q[k] = std::clamp(centre[k] + push * (centre[k] - 0.5), 0.01, 0.99);
+            listed.push_back(q);
+        }
+        listed.push_back(centre);
+        const bool first_ones = std::any_of(listed.begin(), listed.end(), near);
+        listed.push_back(mean(component));
+        for (int n : {7, 15})
+            for (int i = 0; i < n * n * n; ++i)
+                listed.push_back({(i % n + 0.5) / n, ((i / n) % n + 0.5) / n, (i / (n * n) + 0.5) / n});
+        EXPECT_TRUE(std::any_of(listed.begin(), listed.end(), near)) << values_text(v, 0.0);
+        preferred += first_ones;
+        ++tubes;
     }
     EXPECT_EQ(fans, 2000);
-    EXPECT_EQ(tubes, 200);
+    EXPECT_EQ(tubes, 500);
+    EXPECT_GT(preferred, tubes * 9 / 10);
+    std::printf("[ mc33     ] interior vertex of %d tubes: %d at a preferred position\n", tubes, preferred);
 }
 
 TEST(Mc33, TubesFollowTheFunction) {
-    // Among its candidate triangulations, a tunnel's tube is the one whose triangles face along the
-    // function's descent: few tubes keep much area facing against the gradient.
+    // Among its candidate triangulations whose triangles keep apart, a tunnel's tube is one whose triangles
+    // face along the function's descent: few tubes keep much area facing against the gradient.
     std::mt19937_64 rng(17);
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     int cubes = 0, folded = 0;
@@ -792,6 +1005,166 @@ TEST(Mc33, TubesFollowTheFunction) {
     std::printf(
         "[ mc33     ] %d of %d tunnel cubes have over 10%% of their area facing against the gradient\n",
         folded, cubes);
+}
+
+TEST(Mc33, CubeTrianglesDoNotCross) {
+    // Every mask that is more than a lookup in the classic table, corner magnitudes spread over scales (a
+    // few near iso) and iso moved around: no two triangles of a cube meet other than in their common
+    // vertices and edge, edge vertices where the extraction puts them and the interior vertex where
+    // mc33_interior_vertex does.
+    std::mt19937_64 rng(404);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    long cubes = 0, tunnels = 0, interior = 0;
+    int failures = 0;
+    for (unsigned mask = 0; mask < 256; ++mask) {
+        bool ambiguous = false;
+        for (int f = 0; f < face_count; ++f) ambiguous |= face_is_ambiguous(mask, f);
+        if (!ambiguous && build_loops(mask, 0).size() <= 1) continue;
+        for (int trial = 0; trial < 1500; ++trial) {
+            const double iso = trial % 4 == 0 ? 0.0 : unit(rng) - 0.5;
+            const double p = 0.3 + 2.5 * unit(rng);
+            double v[8];
+            for (int c = 0; c < 8; ++c) {
+                const double m = trial % 5 == 0 && c == trial % 8 ? 1e-4 * (0.1 + unit(rng))
+                                                                  : 0.01 + std::pow(unit(rng), p);
+                v[c] = (mask >> c) & 1u ? iso + m : iso - m;
+            }
+            ++cubes;
+            tunnels += has_tunnel(v, iso);
+            interior += mc33_triangulation(v, iso, mask).uses_interior_vertex;
+            const int n = crossing_pairs(v, iso);
+            if (n && ++failures <= 5)
+                ADD_FAILURE() << n << " crossing pairs, mask " << mask << ", " << values_text(v, iso);
+        }
+    }
+    EXPECT_EQ(failures, 0);
+    EXPECT_GT(tunnels, 2000);
+    EXPECT_GT(interior, 40000);
+    std::printf(
+        "[ mc33     ] %ld cubes (%ld tunnels, %ld with the interior vertex): %d with crossing triangles\n",
+        cubes, tunnels, interior, failures);
+}
+
+TEST(Mc33, TunnelTrianglesDoNotCross) {
+    // A thousand cubes of each kind of tunnel (cases 4.1.2, 6.1.2, 7.4.2, 10.1.2, 12.1.2, 13.5.2), in every
+    // configuration the sample reaches: random corner values at an iso where they have a tunnel, and for
+    // the rare 13.5.2 random magnitudes with the signs of case 13.
+    std::mt19937_64 rng(505);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), unit(0.0, 1.0);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    std::map<std::string, int> kinds;
+    std::set<std::tuple<unsigned, unsigned, std::array<int, 4>>> configurations;
+    int failures = 0, wanted = 1000;
+    auto done = [&] {
+        return kinds.size() == 6 &&
+               std::all_of(kinds.begin(), kinds.end(), [&](const auto& k) { return k.second >= wanted; });
+    };
+    for (long trial = 0; !done(); ++trial) {
+        ASSERT_LT(trial, 10000000);
+        double v[8];
+        double iso = 0.0;
+        if (trial % 2 == 0) {
+            for (double& x : v) x = trial % 4 == 0 ? u(rng) : normal(rng) * std::exp(normal(rng));
+            const auto found = tunnel_iso(v, rng);
+            if (!found) continue;
+            iso = *found;
+        } else {
+            const unsigned mask = trial % 4 == 1 ? 0x69 : 0x96;
+            const double p = 0.3 + 2.5 * unit(rng);
+            for (int c = 0; c < 8; ++c) v[c] = ((mask >> c) & 1u ? 1 : -1) * (0.01 + std::pow(unit(rng), p));
+            if (!has_tunnel(v, iso)) continue;
+        }
+        const unsigned mask = mask_of(v, iso);
+        const Mc33Case c = mc33_case(v, iso, mask);
+        const std::vector<Loop> loops = build_loops(mask, c.join_mask);
+        // The kind: the tube's loop sizes, and a loop beside it.
+        std::vector<int> tube, other;
+        for (int i = 0; i < c.loop_count; ++i) {
+            int same = 0;
+            for (int j = 0; j < c.loop_count; ++j) same += c.loop_component[j] == c.loop_component[i];
+            (same == 2 ? tube : other).push_back(int(loops[i].size()));
+        }
+        ASSERT_EQ(tube.size(), 2u);
+        std::sort(tube.begin(), tube.end());
+        std::string kind = "tube " + std::to_string(tube[0]) + "-" + std::to_string(tube[1]);
+        for (int n : other) kind += " + disk " + std::to_string(n);
+        if (kinds[kind] >= wanted) continue;
+        ++kinds[kind];
+        configurations.insert({mask, c.join_mask, c.loop_component});
+        const int n = crossing_pairs(v, iso);
+        if (n && ++failures <= 5)
+            ADD_FAILURE() << n << " crossing pairs, " << kind << ", " << values_text(v, iso);
+        const PieceReport r = check_piece(v, iso);
+        EXPECT_EQ(r.error, "") << values_text(v, iso);
+        EXPECT_EQ(r.tubes, 1);
+    }
+    EXPECT_EQ(failures, 0);
+    EXPECT_GT(configurations.size(), 140u);
+    std::string list;
+    for (const auto& [kind, count] : kinds) list += " [" + kind + "]";
+    std::printf("[ mc33     ] %d cubes of each of%s; %zu configurations; %d with crossing triangles\n",
+                wanted, list.c_str(), configurations.size(), failures);
+}
+
+TEST(Mc33, FlatTunnelsTakeATubeWithAFaceChord) {
+    // Case 10.1.2 with both ambiguous faces joined, flattened so that none of its tubes without a chord in
+    // a face keeps its triangles apart, wherever the interior vertex goes: the reserve tubes with a chord.
+    const struct {
+        double iso, v[8];
+    } cubes[] = {{0.5170788318475098,
+                  {0.95117516859782003, 0.34203728610068307, 0.40562225410078945, 0.95097818624968933,
+                   0.60144989851970854, -0.74690697761432745, 0.51225071962180024, 0.60141159883472928}},
+                 {-0.023398260874693433,
+                  {0.21109298547438726, -0.64397038030407616, -0.060256932924116713, 0.20983557104178141,
+                   0.18056382136290039, -0.042684698305760937, -0.45108642328916981, 0.18139927677181178}}};
+    for (const auto& c : cubes) {
+        ASSERT_EQ(mask_of(c.v, c.iso), 0x99u);
+        ASSERT_TRUE(has_tunnel(c.v, c.iso));
+        const PieceReport r = check_piece(c.v, c.iso);
+        EXPECT_EQ(r.error, "");
+        EXPECT_EQ(r.tubes, 1);
+        EXPECT_GE(r.face_chords, 1);
+        EXPECT_EQ(crossing_pairs(c.v, c.iso), 0) << values_text(c.v, c.iso);
+    }
+}
+
+TEST(Mc33, GridCubesDoNotCross) {
+    // 4 x 4 x 4 grids of random values, as in GridsAreClosedManifoldsAcrossCubes: each cube's triangles
+    // keep apart.
+    std::mt19937_64 rng(37);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), mag(0.02, 1.0);
+    const std::array<int, 3> d{4, 4, 4};
+    long cubes = 0, tunnels = 0;
+    int failures = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        std::vector<double> grid(64);
+        for (int i = 0; i < 64; ++i) {
+            const int parity = (i % 4 + (i / 4) % 4 + i / 16) % 2;
+            grid[i] = trial % 3 == 0   ? u(rng)
+                      : trial % 3 == 1 ? (parity ? 1 : -1) * mag(rng)
+                                       : (parity ? 0.6 : -0.6) * mag(rng) + 0.4 * u(rng);
+        }
+        const double iso = trial % 5 == 0 ? 0.1 * u(rng) : 0.0;
+        for (int z = 0; z < 3; ++z)
+            for (int y = 0; y < 3; ++y)
+                for (int x = 0; x < 3; ++x) {
+                    double v[8];
+                    cube_values(grid, d, {x, y, z}, v);
+                    bool near = false;
+                    for (double value : v) near |= std::abs(value - iso) < 1e-9;
+                    if (near) continue;
+                    ++cubes;
+                    tunnels += has_tunnel(v, iso);
+                    const int n = crossing_pairs(v, iso);
+                    if (n && ++failures <= 5)
+                        ADD_FAILURE()
+                            << n << " crossing pairs, trial " << trial << ", " << values_text(v, iso);
+                }
+    }
+    EXPECT_EQ(failures, 0);
+    EXPECT_GT(tunnels, 500);
+    std::printf("[ mc33     ] %ld grid cubes (%ld tunnels): %d with crossing triangles\n", cubes, tunnels,
+                failures);
 }
 
 TEST(Mc33, NonFiniteValuesStillCloseTheCube) {

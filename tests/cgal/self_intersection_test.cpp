@@ -222,10 +222,10 @@ TEST_F(SelfIntersection, PlainMarchingCubesOnSmoothFields) {
 
 // Plain Marching Cubes on the noise volumes the warp is checked on below: tells whether an
 // intersection in a warped mesh was already in its input.
-// mc33 is left out on noise and real scans: some of its tunnel triangulations cross themselves inside
-// one cube for some corner values (a known issue, tracked in the notes); smooth fields cover it above.
+// Warped mc33 meshes of noise and real scans are checked for classic only: on noise the warp still
+// leaves a few crossing pairs around MC33's interior vertices (3 pairs in seed 3); plain mc33 is clean.
 TEST_F(SelfIntersection, PlainMarchingCubesOnWhiteNoise) {
-    for (Topology t : {Topology::classic}) {
+    for (Topology t : both_topologies) {
         for (std::uint64_t seed = 1; seed <= 10; ++seed) {
             EXPECT_TRUE(free_of_self_intersections(extract(noise_volume(seed), noise_iso(seed), t)))
                 << "noise seed " << seed << " " << topology_name(t);
