@@ -273,24 +273,9 @@ public:
         return static_cast<float>(real(t));
     }
     std::int64_t integer(PlyType t) {
-        switch (t) {
-        case PlyType::i8:
-            return load<std::int8_t>();
-        case PlyType::u8:
-            return load<std::uint8_t>();
-        case PlyType::i16:
-            return load<std::int16_t>();
-        case PlyType::u16:
-            return load<std::uint16_t>();
-        case PlyType::i32:
-            return load<std::int32_t>();
-        case PlyType::u32:
-            return load<std::uint32_t>();
-        case PlyType::f32:
-        case PlyType::f64:
-            break;
-        }
-        throw_input_error(path_, "ply list counts and face indices must be integers");
+        if (t == PlyType::f32 || t == PlyType::f64)
+            throw_input_error(path_, "ply list counts and face indices must be integers");
+        return static_cast<std::int64_t>(real(t)); // every integer type up to 32 bits is exact in a double
     }
     void skip(std::size_t n) {
         if (remaining() < n) throw_input_error(path_, "truncated ply data");

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "input_error.hpp"
+#include "test_files.hpp"
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -31,35 +32,8 @@ using warpcubes::Mesh;
 using warpcubes::MeshWriteOptions;
 using warpcubes::RuntimeError;
 
-class TempDir {
-public:
-    TempDir() {
-        static std::atomic<int> counter{0};
-        path_ = fs::temp_directory_path() /
-                ("warpcubes_mesh_io_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path_);
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::permissions(path_, fs::perms::owner_all, fs::perm_options::add, ec);
-        for (const auto& entry : fs::recursive_directory_iterator(path_, ec)) {
-            fs::permissions(entry.path(), fs::perms::owner_all, fs::perm_options::add, ec);
-        }
-        fs::remove_all(path_, ec);
-    }
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-    const fs::path& path() const { return path_; }
-
-private:
-    fs::path path_;
-};
-
-void write_file(const std::string& path, const std::string& bytes) {
-    std::ofstream out(path, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    ASSERT_TRUE(out.good()) << path;
-}
+using warpcubes::testing::TempDir;
+using warpcubes::testing::write_file;
 
 std::string read_file(const std::string& path) {
     std::ifstream in(path, std::ios::binary);

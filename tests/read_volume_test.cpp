@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "input_error.hpp"
+#include "test_files.hpp"
 #include <unistd.h>
 #include <zlib.h>
 
@@ -27,32 +28,8 @@ using warpcubes::InputError;
 using warpcubes::ScalarType;
 using warpcubes::Volume;
 
-class TempDir {
-public:
-    TempDir() {
-        static std::atomic<int> counter{0};
-        path_ = fs::temp_directory_path() /
-                ("warpcubes_read_volume_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path_);
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-    const fs::path& path() const { return path_; }
-
-private:
-    fs::path path_;
-};
-
-void write_file(const std::string& path, const std::string& bytes) {
-    fs::create_directories(fs::path(path).parent_path());
-    std::ofstream out(path, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    ASSERT_TRUE(out.good()) << path;
-}
+using warpcubes::testing::TempDir;
+using warpcubes::testing::write_file;
 
 /// gzip-wrapped deflate of `data`.
 std::string gzip(const std::string& data) {
