@@ -33,8 +33,20 @@ inline double norm(const Vec3& a) {
     return std::sqrt(dot(a, a));
 }
 /// Rounds to the float positions the mesh is written with, so every check sees the output geometry.
+/// The empty asm keeps each float in a register: g++ 12 at -O3 otherwise vectorises the first two
+/// lanes of this double -> float -> double round trip into a plain copy, and the checks would judge
+/// positions that differ from the ones written (seen as B up to 1.5000016 after warping).
+inline double round_to_float(double x) {
+    float f = static_cast<float>(x);
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+    asm("" : "+x"(f));
+#elif defined(__GNUC__)
+    asm("" : "+r"(f));
+#endif
+    return static_cast<double>(f);
+}
 inline Vec3 to_float_grid(const Vec3& p) {
-    return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
+    return {round_to_float(p[0]), round_to_float(p[1]), round_to_float(p[2])};
 }
 
 /// B = circumradius / shortest edge of a triangle (infinity when degenerate).

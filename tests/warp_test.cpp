@@ -9,6 +9,7 @@
 #include <string>
 
 #include "test_volumes.hpp"
+#include "warp_mesh.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
 #include "warpcubes/quality.hpp"
@@ -226,6 +227,19 @@ TEST(Warp, BuiltInFieldsBothTopologies) {
                              std::string(name) + (t == Topology::mc33 ? " mc33" : " classic"));
         }
     }
+}
+
+// The checks judge positions rounded to the floats the mesh is written with. g++ 12 at -O3 once
+// turned that rounding into a copy for two of the three coordinates, and tangle at 128 then came out
+// with B = 1.5000016 although every check had passed.
+TEST(Warp, ChecksSeeTheFloatPositionsThatAreWritten) {
+    volatile double x = 27.979611110783967, y = 1.1, z = 2.2;
+    const detail::Vec3 r = detail::to_float_grid({x, y, z});
+    EXPECT_EQ(r[0], double(27.979611110783967f));
+    EXPECT_EQ(r[1], double(1.1f));
+    EXPECT_EQ(r[2], double(2.2f));
+    const Volume v = make_field("tangle", 128);
+    expect_guarantee(extract_and_warp(v, field_iso("tangle")), "tangle 128");
 }
 
 TEST(Warp, SameMeshForEveryThreadCount) {
