@@ -264,8 +264,10 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         const int axis = static_cast<int>(m.grid_edge(v) % 3);
         const double c = std::round(p[axis]);
         if (!(std::abs(p[axis] - c) < epsilon)) continue;
+        // z, y, x from the high bits down: sorted keys visit the corners in the order Marching Cubes
+        // wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
         std::uint64_t key = 0;
-        for (int a = 0; a < 3; ++a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
+        for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
         near.push_back({key, v});
     }
     std::sort(near.begin(), near.end());
@@ -276,7 +278,7 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         while (j < near.size() && near[j].corner == near[i].corner) ++j;
         if (j - i >= 2) {
             const std::uint64_t key = near[i].corner;
-            const int colour = int((key >> 42) & 1) | int((key >> 21) & 1) << 1 | int(key & 1) << 2;
+            const int colour = int(key & 1) | int((key >> 21) & 1) << 1 | int((key >> 42) & 1) << 2;
             groups[colour].push_back({i, j});
         }
         i = j;
@@ -293,8 +295,8 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
                     std::vector<std::uint32_t> verts;
                     for (std::size_t n = i; n < j; ++n) verts.push_back(near[n].vertex);
                     const std::uint64_t key = near[i].corner;
-                    const Vec3 corner{double(key >> 42), double((key >> 21) & 0x1FFFFF),
-                                      double(key & 0x1FFFFF)};
+                    const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
+                                      double(key >> 42)};
                     collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
                 }
             }
