@@ -12,6 +12,7 @@
 
 #include "cube_geometry.hpp"
 #include "cube_tables.hpp"
+#include "huge_pages.hpp"
 #include "mc33.hpp"
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
@@ -79,6 +80,9 @@ public:
         const std::size_t vertices = vertex_offset_[nz_];
         if (vertices >= std::numeric_limits<std::uint32_t>::max())
             throw RuntimeError("mesh too large: more than 2^32 - 1 vertices");
+        detail::reserve_huge(mesh.positions, 3 * vertices);
+        detail::reserve_huge(mesh.vertex_grid_edge, vertices);
+        detail::reserve_huge(mesh.triangles, 3 * triangle_offset_[nz_]);
         mesh.positions.resize(3 * vertices);
         mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);

@@ -2,6 +2,7 @@
 
 #include <cstring>
 
+#include "huge_pages.hpp"
 #include "warpcubes/error.hpp"
 
 namespace warpcubes {
@@ -72,7 +73,9 @@ bool parse_scalar_type(const std::string& name, ScalarType& type) {
 
 Volume::Volume(ScalarType type, std::array<std::size_t, 3> dims) : type_(type), dims_(dims) {
     const std::size_t bytes = sample_count() * scalar_size(type);
-    std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes > 0 ? bytes : 1]());
+    std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes > 0 ? bytes : 1]);
+    detail::advise_huge_pages(storage.get(), bytes);
+    std::memset(storage.get(), 0, bytes > 0 ? bytes : 1);
     data_ = storage.get();
     owned_ = std::shared_ptr<void>(storage, storage.get());
 }

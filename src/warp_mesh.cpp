@@ -1,4 +1,5 @@
 #include "warp_mesh.hpp"
+#include "huge_pages.hpp"
 
 #include <algorithm>
 #include <limits>
@@ -109,22 +110,34 @@ double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsi
 
 WarpMesh::WarpMesh(const Mesh& mesh) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
+    const std::size_t room = nt + nt / 4 + 16, pool_room = 3 * (nt / 4 + 16);
+    reserve_huge(pos_, nv);
+    reserve_huge(original_, nv);
+    reserve_huge(grid_edge_, nv);
+    reserve_huge(tri_, room);
+    reserve_huge(alive_, room);
+    reserve_huge(pool_tri_, pool_room);
+    reserve_huge(pool_next_, pool_room);
+    reserve_huge(csr_start_, nv + 1);
+    reserve_huge(csr_tri_, 3 * nt);
+    reserve_huge(extra_head_, nv);
+    reserve_huge(ring_next_, nv);
     pos_.resize(nv);
     for (std::size_t v = 0; v < nv; ++v)
         pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
-    original_ = pos_;
+    original_.assign(pos_.begin(), pos_.end());
     if (nv > 0) {
         lo_ = hi_ = pos_[0];
         for (const Vec3& p : pos_)
             for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], p[a]), hi_[a] = std::max(hi_[a], p[a]);
     }
-    grid_edge_ = mesh.vertex_grid_edge;
+    grid_edge_.assign(mesh.vertex_grid_edge.begin(), mesh.vertex_grid_edge.end());
     grid_edge_.resize(nv, no_grid_edge);
     // Room for the triangles the passes add (a few percent), so appending never moves the arrays.
-    tri_.reserve(nt + nt / 4 + 16);
-    alive_.reserve(nt + nt / 4 + 16);
-    pool_tri_.reserve(3 * (nt / 4 + 16));
-    pool_next_.reserve(3 * (nt / 4 + 16));
+    tri_.reserve(room);
+    alive_.reserve(room);
+    pool_tri_.reserve(pool_room);
+    pool_next_.reserve(pool_room);
     tri_.resize(nt);
     alive_.assign(nt, 1);
     csr_start_.assign(nv + 1, 0);

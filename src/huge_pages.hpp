@@ -1,0 +1,23 @@
+// Large flat arrays on transparent huge pages. A page fault costs far more than filling the page, and
+// a 2 MiB page takes one fault where 4 KiB pages take 512; the mesh arrays are written once, front to
+// back, so they lose nothing by it.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+namespace warpcubes::detail {
+
+/// Asks the kernel to back the whole 2 MiB pages inside [data, data + bytes) with huge pages. Call it
+/// before the memory is first touched; it does nothing for ranges under 4 MiB or where unsupported.
+void advise_huge_pages(void* data, std::size_t bytes);
+
+/// Allocates room for `n` elements of an empty vector and advises huge pages for it, so that the
+/// resize() which follows faults the memory in 2 MiB pages.
+template <class T> void reserve_huge(std::vector<T>& v, std::size_t n) {
+    if (!v.empty() || v.capacity() >= n) return;
+    v.reserve(n);
+    advise_huge_pages(v.data(), n * sizeof(T));
+}
+
+} // namespace warpcubes::detail
