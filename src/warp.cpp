@@ -333,6 +333,17 @@ Altitude altitude(const WarpMesh& m, std::uint32_t t) {
     return best;
 }
 
+/// False when triangle t's altitude onto its longest edge is certainly at least eta (no square roots;
+/// the apex over the longest edge always projects inside it, so the altitude is 2 area / longest).
+bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
+    const auto& tv = m.tri(t);
+    const Vec3 &a = m.pos(tv[0]), &b = m.pos(tv[1]), &c = m.pos(tv[2]);
+    const Vec3 ab = b - a, bc = c - b, ca = a - c;
+    const double longest = std::max({dot(ab, ab), dot(bc, bc), dot(ca, ca)});
+    const Vec3 n = cross(ab, ca);
+    return dot(n, n) < eta * eta * longest * (1 + 1e-9);
+}
+
 void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
     WarpScratch s;
     // One sweep over the triangles that exist when it starts: triangles it creates are left to the
@@ -340,6 +351,7 @@ void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
     const auto count = static_cast<std::uint32_t>(m.triangle_count());
     for (std::uint32_t t = 0; t < count; ++t) {
         if (!m.alive(t)) continue;
+        if (!may_be_flat(m, t, eta)) continue;
         const Altitude alt = altitude(m, t);
         if (!(alt.height < eta)) continue;
         if (m.try_flatten(t, alt.apex, alt.foot, s))
@@ -368,7 +380,9 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
             const auto& tv = m.tri(t);
             for (int e = 0; e < 3; ++e) {
                 const std::uint32_t a = tv[e], b = tv[(e + 1) % 3];
-                const double len = detail::norm(m.pos(a) - m.pos(b));
+                const Vec3 d = m.pos(a) - m.pos(b);
+                if (!(dot(d, d) < epsilon * epsilon * (1 + 1e-9))) continue;
+                const double len = detail::norm(d);
                 if (len < epsilon) edges.push_back({len, std::min(a, b), std::max(a, b)});
             }
         }
@@ -484,7 +498,9 @@ void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
         for (std::uint32_t t = 0; t < count; ++t) {
             if (!m.alive(t)) continue;
             const auto tv = m.tri(t);
-            if (!(triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b)) continue;
+            if (!may_exceed_bound(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) ||
+                !(triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b))
+                continue;
             enum class Op { none, flip, collapse, move } op = Op::none;
             double best_gain = 0, best_after = 0;
             int best_slot = 0;

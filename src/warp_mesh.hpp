@@ -55,6 +55,19 @@ double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
 /// when B > 1.5 or an edge is shorter than epsilon.
 double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon);
 
+/// A filter for triangle_badness(a, b, c, epsilon) > 1.5 without square roots, for sweeps over every
+/// triangle: false only when the triangle is certainly within the bound (B <= 1.5 and every edge at
+/// least epsilon, with a margin for rounding); true means "check exactly".
+inline bool may_exceed_bound(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon) {
+    const Vec3 ab = b - a, bc = c - b, ca = a - c;
+    const double la = dot(bc, bc), lb = dot(ca, ca), lc = dot(ab, ab);
+    const double shortest = std::min(la, std::min(lb, lc));
+    if (!(shortest >= epsilon * epsilon * (1 + 1e-9))) return true;
+    const Vec3 n = cross(ab, ca);
+    // B = la lb lc / (4 area shortest) with 2 area = |n|, in squares: B^2 = la lb lc / (4 |n|^2 shortest).
+    return la * lb * lc > 9.0 * dot(n, n) * shortest * (1 - 1e-9);
+}
+
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
 /// Per-thread scratch space for the checks below.
