@@ -25,14 +25,14 @@ bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p
 // less than once. A fan that passes this cannot overlap itself, which the per-triangle check alone does not
 // ensure.
 bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, std::size_t count,
-                  const std::vector<Vec3>& pos, const Vec3& normal, bool closed) {
+                  const std::vector<Float3>& pos, const Vec3& normal, bool closed) {
     const double n_len = norm(normal);
     if (!(n_len > 0)) return false;
     const Vec3 n = (1.0 / n_len) * normal;
     const double min_cos = 0.17364817766693; // cos 80 degrees
     double winding = 0;
     for (std::size_t i = 0; i < count; ++i) {
-        const Vec3 u = pos[link[i][0]] - centre, w = pos[link[i][1]] - centre;
+        const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
         const Vec3 c = cross(u, w);
         const double c_len = norm(c);
         if (!(c_len > 0) || dot(c, n) <= min_cos * c_len) return false;
@@ -46,13 +46,13 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
 // Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
 // by its projection, and a change must keep it embedded.
 bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip,
-                 const std::vector<std::array<std::uint32_t, 3>>& tri, const std::vector<Vec3>& pos,
+                 const std::vector<std::array<std::uint32_t, 3>>& tri, const std::vector<Float3>& pos,
                  const Vec3& normal) {
     const double n_len = norm(normal);
     if (!(n_len > 0)) return false;
     for (std::uint32_t t : tris) {
         if (t == skip) continue;
-        const Vec3 c = normal_of(pos[tri[t][0]], pos[tri[t][1]], pos[tri[t][2]]);
+        const Vec3 c = normal_of(widen(pos[tri[t][0]]), widen(pos[tri[t][1]]), widen(pos[tri[t][2]]));
         if (dot(c, normal) <= 0.17364817766693 * norm(c) * n_len) return false;
     }
     return true;
@@ -127,9 +127,10 @@ WarpMesh::WarpMesh(const Mesh& mesh) {
         pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
     original_.assign(pos_.begin(), pos_.end());
     if (nv > 0) {
-        lo_ = hi_ = pos_[0];
-        for (const Vec3& p : pos_)
-            for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], p[a]), hi_[a] = std::max(hi_[a], p[a]);
+        lo_ = hi_ = pos(0);
+        for (const Float3& p : pos_)
+            for (int a = 0; a < 3; ++a)
+                lo_[a] = std::min(lo_[a], double(p[a])), hi_[a] = std::max(hi_[a], double(p[a]));
     }
     grid_edge_.assign(mesh.vertex_grid_edge.begin(), mesh.vertex_grid_edge.end());
     grid_edge_.resize(nv, no_grid_edge);
@@ -307,20 +308,20 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // share, and there must be one.
     if (was_boundary) {
         unsigned shared = 7;
-        for (std::uint32_t b : s.tmp) shared &= border_axes(pos_[b]);
+        for (std::uint32_t b : s.tmp) shared &= border_axes(pos(b));
         if (shared == 0) return CollapseCheck::boundary;
         for (int axis = 0; axis < 3; ++axis) {
             if (!((shared >> axis) & 1)) continue;
-            const double plane = pos_[s.tmp[0]][axis];
+            const double plane = pos(s.tmp[0])[axis];
             for (std::uint32_t b : s.tmp)
-                if (pos_[b][axis] != plane) return CollapseCheck::boundary;
+                if (pos(b)[axis] != plane) return CollapseCheck::boundary;
             if (target[axis] != plane) return CollapseCheck::boundary;
         }
     }
     // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
     Vec3 fan_normal{0, 0, 0};
     for (std::uint32_t t : s.tris)
-        fan_normal = fan_normal + normal_of(pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]);
+        fan_normal = fan_normal + normal_of(pos(tri_[t][0]), pos(tri_[t][1]), pos(tri_[t][2]));
     if (faces_along(s.tris, no_vertex, tri_, pos_, fan_normal)) {
         if (!fan_embedded(target, link.data(), link.size(), pos_, fan_normal, !path))
             return CollapseCheck::fold;
@@ -333,8 +334,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         for (std::size_t i = 0; i < link.size(); ++i) {
             made[i] = {keep, link[i][0], link[i][1]};
             pts[i][0] = target;
-            pts[i][1] = pos_[link[i][0]];
-            pts[i][2] = pos_[link[i][1]];
+            pts[i][1] = pos(link[i][0]);
+            pts[i][2] = pos(link[i][1]);
         }
         if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
             return CollapseCheck::fold;
@@ -345,7 +346,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         for (int i = 0; i < 3; ++i)
             if (in_k(tv[i])) ++inside, slot = i;
         if (inside != 1) continue;
-        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         const Vec3 before = normal_of(p[0], p[1], p[2]);
         p[slot] = target;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;
@@ -375,8 +376,8 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     if (!any_left) return no_vertex;
     for (int i = 0; i < count; ++i)
         if (k[i] != keep) std::swap(ring_next_[keep], ring_next_[k[i]]);
-    if (pos_[keep] != target) grid_edge_[keep] = no_grid_edge;
-    pos_[keep] = target;
+    if (pos(keep) != target) grid_edge_[keep] = no_grid_edge;
+    pos_[keep] = narrow(target);
     return keep;
 }
 
@@ -395,7 +396,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         const int i = tv[0] == moved ? 0 : tv[1] == moved ? 1 : 2;
         if (count == 64) return true;
         link[count++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
-        fan_normal = fan_normal + normal_of(pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]);
+        fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
     }
     const bool closed = skip == no_vertex && !is_boundary_vertex(moved, s.tmp);
     if (faces_along(scratch, skip, tri_, pos_, fan_normal)) {
@@ -409,7 +410,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         for (std::uint32_t t : scratch) {
             if (t == skip) continue;
             made[n] = tri_[t];
-            for (int i = 0; i < 3; ++i) pts[n][i] = tri_[t][i] == moved ? to : pos_[tri_[t][i]];
+            for (int i = 0; i < 3; ++i) pts[n][i] = tri_[t][i] == moved ? to : pos(tri_[t][i]);
             ++n;
         }
         if (crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
@@ -417,7 +418,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
         const auto& tv = tri_[t];
-        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         const Vec3 before = normal_of(p[0], p[1], p[2]);
         for (int i = 0; i < 3; ++i)
             if (tv[i] == moved) p[i] = to;
@@ -438,7 +439,7 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     near.erase(std::unique(near.begin(), near.end()), near.end());
     for (std::uint32_t t : near) {
         if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
-        const Vec3 q[3] = {pos_[tri_[t][0]], pos_[tri_[t][1]], pos_[tri_[t][2]]};
+        const Vec3 q[3] = {pos(tri_[t][0]), pos(tri_[t][1]), pos(tri_[t][2])};
         for (std::size_t i = 0; i < count; ++i)
             if (triangles_cross(pts[i], tris[i].data(), q, tri_[t].data())) return true;
     }
@@ -468,7 +469,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
         alive_[t] = 0;
-        pos_[v] = foot;
+        pos_[v] = narrow(foot);
         grid_edge_[v] = no_grid_edge;
         return true;
     }
@@ -477,18 +478,18 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
-        const unsigned faces = border_axes(pos_[v]);
+        const unsigned faces = border_axes(pos(v));
         for (int axis = 0; axis < 3; ++axis)
-            if (((faces >> axis) & 1) && foot[axis] != pos_[v][axis]) return false;
+            if (((faces >> axis) & 1) && foot[axis] != pos(v)[axis]) return false;
     }
     // The triangle across (b, a, o) becomes (b, v, o) and (v, a, o).
-    const Vec3 before = normal_of(pos_[b], pos_[a], pos_[o]);
-    if (turned(before, normal_of(pos_[b], foot, pos_[o]), pos_[b], foot, pos_[o]) ||
-        turned(before, normal_of(foot, pos_[a], pos_[o]), foot, pos_[a], pos_[o]))
+    const Vec3 before = normal_of(pos(b), pos(a), pos(o));
+    if (turned(before, normal_of(pos(b), foot, pos(o)), pos(b), foot, pos(o)) ||
+        turned(before, normal_of(foot, pos(a), pos(o)), foot, pos(a), pos(o)))
         return false;
     alive_[t] = 0;
     alive_[across] = 0;
-    pos_[v] = foot;
+    pos_[v] = narrow(foot);
     grid_edge_[v] = no_grid_edge;
     add_triangle(b, v, o);
     add_triangle(v, a, o);
@@ -504,16 +505,16 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
     const auto ov = tri_[across];
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     if (o == v || adjacent(v, o, s.tmp)) return false;
-    const Vec3 n1 = normal_of(pos_[a], pos_[b], pos_[v]), n2 = normal_of(pos_[b], pos_[a], pos_[o]);
+    const Vec3 n1 = normal_of(pos(a), pos(b), pos(v)), n2 = normal_of(pos(b), pos(a), pos(o));
     const double l1 = norm(n1), l2 = norm(n2);
     if (!(l1 > 0) || !(l2 > 0) || dot(n1, n2) < min_normal_cos * l1 * l2) return false;
-    const Vec3 m1 = normal_of(pos_[v], pos_[a], pos_[o]), m2 = normal_of(pos_[v], pos_[o], pos_[b]);
+    const Vec3 m1 = normal_of(pos(v), pos(a), pos(o)), m2 = normal_of(pos(v), pos(o), pos(b));
     const Vec3 avg = (1.0 / l1) * n1 + (1.0 / l2) * n2;
     if (dot(m1, avg) <= 0 || dot(m2, avg) <= 0) return false;
-    before = std::max(triangle_badness(pos_[a], pos_[b], pos_[v], epsilon),
-                      triangle_badness(pos_[b], pos_[a], pos_[o], epsilon));
-    after = std::max(triangle_badness(pos_[v], pos_[a], pos_[o], epsilon),
-                     triangle_badness(pos_[v], pos_[o], pos_[b], epsilon));
+    before = std::max(triangle_badness(pos(a), pos(b), pos(v), epsilon),
+                      triangle_badness(pos(b), pos(a), pos(o), epsilon));
+    after = std::max(triangle_badness(pos(v), pos(a), pos(o), epsilon),
+                     triangle_badness(pos(v), pos(o), pos(b), epsilon));
     return true;
 }
 
@@ -544,7 +545,7 @@ double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* 
     double worst = 0;
     for (std::uint32_t t : s.tris) {
         const auto& tv = tri_[t];
-        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         if (target) {
             int inside = 0;
             for (int i = 0; i < 3; ++i)
@@ -581,7 +582,7 @@ double WarpMesh::star_badness(std::uint32_t v, const Vec3& wanted, double epsilo
     double worst = 0;
     for (std::uint32_t t : s.tris) {
         const auto& tv = tri_[t];
-        Vec3 p[3] = {pos_[tv[0]], pos_[tv[1]], pos_[tv[2]]};
+        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         for (int i = 0; i < 3; ++i)
             if (tv[i] == v) p[i] = at;
         worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
@@ -606,7 +607,7 @@ void WarpMesh::write(Mesh& mesh) const {
     for (std::size_t v = 0; v < pos_.size(); ++v) {
         const std::uint32_t n = remap[v];
         if (n == no_vertex) continue;
-        for (int a = 0; a < 3; ++a) mesh.positions[3 * std::size_t(n) + a] = static_cast<float>(pos_[v][a]);
+        for (int a = 0; a < 3; ++a) mesh.positions[3 * std::size_t(n) + a] = pos_[v][a];
         mesh.vertex_grid_edge[n] = grid_edge_[v];
     }
     mesh.triangles.resize(3 * live);

@@ -45,6 +45,14 @@ inline double round_to_float(double x) {
 #endif
     return static_cast<double>(f);
 }
+/// Positions as stored: the floats the mesh is written with.
+using Float3 = std::array<float, 3>;
+inline Vec3 widen(const Float3& p) {
+    return {p[0], p[1], p[2]};
+}
+inline Float3 narrow(const Vec3& p) {
+    return {static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])};
+}
 inline Vec3 to_float_grid(const Vec3& p) {
     return {round_to_float(p[0]), round_to_float(p[1]), round_to_float(p[2])};
 }
@@ -84,9 +92,9 @@ public:
 
     std::size_t vertex_count() const { return pos_.size(); }
     std::size_t triangle_count() const { return tri_.size(); }
-    const Vec3& pos(std::uint32_t v) const { return pos_[v]; }
-    const Vec3& original_pos(std::uint32_t v) const { return original_[v]; }
-    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = to_float_grid(p); }
+    Vec3 pos(std::uint32_t v) const { return widen(pos_[v]); }
+    Vec3 original_pos(std::uint32_t v) const { return widen(original_[v]); }
+    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = narrow(p); }
     const std::array<std::uint32_t, 3>& tri(std::uint32_t t) const { return tri_[t]; }
     bool alive(std::uint32_t t) const { return alive_[t] != 0; }
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
@@ -158,7 +166,7 @@ private:
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
 
-    std::vector<Vec3> pos_, original_;
+    std::vector<Float3> pos_, original_;
     Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
     std::vector<std::uint64_t> grid_edge_;
     std::vector<std::array<std::uint32_t, 3>> tri_;
