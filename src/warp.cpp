@@ -1,7 +1,8 @@
 // The warping phase, as four named passes over a WarpMesh:
 //   short_edges        - per grid corner, collapse the cluster of edges shorter than epsilon (paper 2.1);
-//                        corners of one parity class are at least two cells apart, so each class runs in
-//                        parallel and the result is the same as a serial sweep in class order;
+//                        corners are swept in z-major order in slabs of four layers; slabs of one parity
+//                        are too far apart to meet, so they run in parallel and the result is the same
+//                        as a serial sweep of the even slabs, then the odd ones;
 //   altitudes          - flatten triangles whose altitude to the longest edge is below eta (paper 2.2);
 //   final_short_edges  - collapse the short edges the altitude pass left, shortest first (paper 2.3);
 //   repair             - flip edges of triangles still over the bound B > 1.5 where that helps.
@@ -271,33 +272,52 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         near.push_back({key, v});
     }
     std::sort(near.begin(), near.end());
-    // Groups of at least two vertices, by colour (coordinate parities).
-    std::vector<std::pair<std::size_t, std::size_t>> groups[8];
+    // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
+    // A collapse at a corner reads the mesh within two cells of it and writes within one, so corners
+    // of two even (or two odd) slabs never meet: the even slabs run in parallel, then the odd ones,
+    // each slab in order, and the result does not depend on the thread count.
+    constexpr std::uint64_t corner_slab = 4;
+    std::vector<std::pair<std::size_t, std::size_t>> groups;
+    std::vector<std::size_t> slab_start[2]; // per parity: first group of each slab, then the end
+    std::uint64_t current_slab = ~std::uint64_t{0};
     for (std::size_t i = 0; i < near.size();) {
         std::size_t j = i;
         while (j < near.size() && near[j].corner == near[i].corner) ++j;
         if (j - i >= 2) {
-            const std::uint64_t key = near[i].corner;
-            const int colour = int(key & 1) | int((key >> 21) & 1) << 1 | int((key >> 42) & 1) << 2;
-            groups[colour].push_back({i, j});
+            const std::uint64_t slab = (near[i].corner >> 42) / corner_slab;
+            if (slab != current_slab) {
+                current_slab = slab;
+                slab_start[slab & 1].push_back(groups.size());
+            }
+            groups.push_back({i, j});
         }
         i = j;
     }
+    // Each slab's groups end where the next slab (of either parity) begins.
+    std::vector<std::size_t> all_starts;
+    for (const auto& starts : slab_start) all_starts.insert(all_starts.end(), starts.begin(), starts.end());
+    std::sort(all_starts.begin(), all_starts.end());
+    all_starts.push_back(groups.size());
+    auto slab_end = [&](std::size_t start) {
+        return *std::upper_bound(all_starts.begin(), all_starts.end(), start);
+    };
     const unsigned workers = detail::resolve_threads(threads);
     std::vector<CornerResult> results(workers);
     std::vector<WarpScratch> scratch(workers);
-    for (const auto& list : groups) {
-        const std::size_t chunks = std::min<std::size_t>(workers, list.size());
+    for (const auto& starts : slab_start) {
+        const std::size_t chunks = std::min<std::size_t>(workers, starts.size());
         detail::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t c0, std::size_t c1) {
             for (std::size_t c = c0; c < c1; ++c) {
-                for (std::size_t g = list.size() * c / chunks; g < list.size() * (c + 1) / chunks; ++g) {
-                    const auto [i, j] = list[g];
-                    std::vector<std::uint32_t> verts;
-                    for (std::size_t n = i; n < j; ++n) verts.push_back(near[n].vertex);
-                    const std::uint64_t key = near[i].corner;
-                    const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
-                                      double(key >> 42)};
-                    collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
+                for (std::size_t n = starts.size() * c / chunks; n < starts.size() * (c + 1) / chunks; ++n) {
+                    for (std::size_t g = starts[n], end = slab_end(starts[n]); g < end; ++g) {
+                        const auto [i, j] = groups[g];
+                        std::vector<std::uint32_t> verts;
+                        for (std::size_t v = i; v < j; ++v) verts.push_back(near[v].vertex);
+                        const std::uint64_t key = near[i].corner;
+                        const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
+                                          double(key >> 42)};
+                        collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
+                    }
                 }
             }
         });

@@ -30,17 +30,33 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
     if (!(n_len > 0)) return false;
     const Vec3 n = (1.0 / n_len) * normal;
     const double min_cos = 0.17364817766693; // cos 80 degrees
-    double winding = 0;
     for (std::size_t i = 0; i < count; ++i) {
         const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
         const Vec3 c = cross(u, w);
         const double c_len = norm(c);
         if (!(c_len > 0) || dot(c, n) <= min_cos * c_len) return false;
-        winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
+    }
+    // Every wedge now turns the same way, by less than a half turn. A closed fan winds around the centre
+    // a whole number of times, once exactly when no wedge but the two beside it reaches the direction
+    // of its first link vertex (touching counts as reaching).
+    if (closed) {
+        const std::uint32_t first = link[0][0];
+        const Vec3 d = widen(pos[first]) - centre;
+        for (std::size_t i = 0; i < count; ++i) {
+            if (link[i][0] == first || link[i][1] == first) continue;
+            const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
+            if (dot(cross(u, d), n) >= 0 && dot(cross(d, w), n) >= 0) return false;
+        }
+        return true;
     }
     // An open fan (at the volume border) must not wrap around onto itself either.
-    const double turn = 2.0 * 3.14159265358979323846;
-    return closed ? std::abs(winding - turn) < 1.0 : winding < turn - 0.3;
+    double winding = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+        const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
+        const Vec3 c = cross(u, w);
+        winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
+    }
+    return winding < 2.0 * 3.14159265358979323846 - 0.3;
 }
 
 // Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
