@@ -36,6 +36,18 @@ if(WARPCUBES_SANITIZE)
 endif()
 set_target_properties(warpcubes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# ---- TIFF stacks ----
+# libtiff (Debian: libtiff-dev) is optional; without it read_tiff throws "built without TIFF support".
+find_package(TIFF QUIET)
+if(TIFF_FOUND)
+  target_link_libraries(warpcubes PRIVATE TIFF::TIFF)
+  target_compile_definitions(warpcubes PRIVATE WARPCUBES_HAVE_TIFF=1)
+  set(WARPCUBES_HAVE_TIFF 1)
+else()
+  message(STATUS "libtiff not found: TIFF stacks are not supported")
+  set(WARPCUBES_HAVE_TIFF 0)
+endif()
+
 add_executable(warpcubes_cli apps/warpcubes/main.cpp)
 set_target_properties(warpcubes_cli PROPERTIES OUTPUT_NAME warpcubes)
 target_compile_options(warpcubes_cli PRIVATE -Wall -Wextra)

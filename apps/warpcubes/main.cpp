@@ -29,7 +29,7 @@ const char* const usage_text =
     R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
-  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy, or raw)
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk .tif[f] .npy, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off)
   warpcubes fields                                 list the built-in fields

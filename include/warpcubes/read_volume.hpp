@@ -1,4 +1,4 @@
-// Reading volumes from NRRD, NumPy .npy and headerless raw files.
+// Reading volumes from NRRD, NIfTI, MetaImage, VTK legacy, TIFF, NumPy .npy and headerless raw files.
 #pragma once
 
 #include <array>
@@ -34,8 +34,38 @@ Volume read_npy(const std::string& path);
 /// header_bytes + samples * sample size bytes.
 Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 
+/// Reads a single-file NIfTI-1 or NIfTI-2 volume (.nii, or .nii.gz gzip-compressed), either byte
+/// order; 3D, or 4D and up with every extent past the third equal to 1. Types u8 i8 u16 i16 u32 i32
+/// f32 f64. Geometry comes from the sform (sform_code > 0), else the qform (qform_code > 0), else
+/// pixdim alone; it must be axis-aligned (a diagonal affine, negative entries allowed, giving negative
+/// spacings). World coordinates are the file's (RAS, in millimetres; metre and micron units are
+/// converted). A scl_slope that is finite and non-zero (and not the identity 1, 0) gives an f32
+/// volume holding slope * value + scl_inter.
+Volume read_nifti(const std::string& path);
+
+/// Reads a MetaImage volume: .mhd with ElementDataFile naming a file, a LIST of files or a numbered
+/// "name%03d.raw first last step" pattern, or .mha with ElementDataFile = LOCAL. NDims 3; MET_UCHAR,
+/// MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE; either byte order;
+/// CompressedData (zlib); HeaderSize (-1: the data are the last bytes of the file). The origin is
+/// Offset (or Origin, Position); TransformMatrix must be axis-aligned (-1 entries flip an axis).
+Volume read_metaimage(const std::string& path);
+
+/// Reads a VTK legacy file (.vtk) holding DATASET STRUCTURED_POINTS with one scalar point array
+/// (SCALARS name type [1]), BINARY (big-endian) or ASCII. DIMENSIONS, SPACING (or ASPECT_RATIO) and
+/// ORIGIN give the geometry.
+Volume read_vtk(const std::string& path);
+
+/// Reads a multi-page TIFF stack (.tif, .tiff) with libtiff: page k is slice z = k, all pages the
+/// same size, one channel of 8, 16 or 32-bit integers or 32/64-bit floats, in strips, with any
+/// compression libtiff was built with. Spacing is 1 / XResolution and 1 / YResolution (inch and
+/// centimetre units converted to millimetres unless an ImageJ description gives its own unit) and z
+/// from an ImageJ description's "spacing="; 1 otherwise. The origin is 0. Throws InputError when the
+/// library was built without libtiff.
+Volume read_tiff(const std::string& path);
+
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
-/// .npy -> read_npy. Anything else throws InputError.
+/// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .vtk ->
+/// read_vtk, .tif and .tiff -> read_tiff. Anything else throws InputError.
 Volume read_volume(const std::string& path);
 
 } // namespace warpcubes

@@ -1,0 +1,95 @@
+#include "reader_util.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include "file_util.hpp"
+
+namespace warpcubes::detail {
+
+std::string_view trim_blanks(std::string_view s) {
+    auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
+    while (!s.empty() && blank(s.front())) s.remove_prefix(1);
+    while (!s.empty() && blank(s.back())) s.remove_suffix(1);
+    return s;
+}
+
+std::vector<std::string_view> blank_words(std::string_view s) {
+    std::vector<std::string_view> words;
+    std::size_t i = 0;
+    auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
+    while (i < s.size()) {
+        while (i < s.size() && blank(s[i])) ++i;
+        const std::size_t start = i;
+        while (i < s.size() && !blank(s[i])) ++i;
+        if (i > start) words.push_back(s.substr(start, i - start));
+    }
+    return words;
+}
+
+bool parse_number(std::string_view s, double& value) {
+    s = trim_blanks(s);
+    if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+    if (s.empty()) return false;
+    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
+    return ec == std::errc() && end == s.data() + s.size();
+}
+
+bool parse_integer(std::string_view s, long long& value) {
+    s = trim_blanks(s);
+    if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+    if (s.empty()) return false;
+    const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
+    return ec == std::errc() && end == s.data() + s.size();
+}
+
+bool equals_ignoring_case(std::string_view a, std::string_view b) {
+    return a.size() == b.size() && to_lower(a) == to_lower(b);
+}
+
+bool path_ends_with(const std::string& path, std::string_view suffix) {
+    const std::string lower = to_lower(path);
+    return lower.size() >= suffix.size() &&
+           lower.compare(lower.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void check_signed_geometry(const std::string& prefix, const std::array<double, 3>& spacing,
+                           const std::array<double, 3>& origin) {
+    check_geometry(prefix, {std::abs(spacing[0]), std::abs(spacing[1]), std::abs(spacing[2])}, origin);
+}
+
+std::array<double, 3> axis_aligned_spacing(const std::string& prefix, const double (&columns)[3][3]) {
+    std::array<double, 3> spacing{};
+    for (int axis = 0; axis < 3; ++axis) {
+        const double* c = columns[axis];
+        for (int row = 0; row < 3; ++row) {
+            if (!std::isfinite(c[row])) throw_input_error(prefix, "orientation matrix must be finite");
+        }
+        const double length = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        for (int row = 0; row < 3; ++row) {
+            if (row != axis && std::abs(c[row]) > 1e-6 * length) {
+                throw_input_error(prefix, "oblique orientation not supported (index axis " +
+                                              std::to_string(axis) + " is not along world axis " +
+                                              std::to_string(axis) + ")");
+            }
+        }
+        spacing[static_cast<std::size_t>(axis)] = c[axis];
+    }
+    return spacing;
+}
+
+Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
+    Volume out(ScalarType::f32, volume.dims());
+    float* dst = static_cast<float*>(out.mutable_data());
+    visit_samples(volume, [&](const auto* src) {
+        for (std::size_t n = 0, count = volume.sample_count(); n < count; ++n)
+            dst[n] = static_cast<float>(slope * static_cast<double>(src[n]) + intercept);
+    });
+    out.spacing = volume.spacing;
+    out.origin = volume.origin;
+    out.description = volume.description;
+    return out;
+}
+
+} // namespace warpcubes::detail
