@@ -17,6 +17,11 @@ if(DEBIAN_PYTHON3)
   add_test(NAME VtkFlyingEdgesCrossCheck
            COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/vtk_crosscheck.py $<TARGET_FILE:warpcubes_cli>)
   set_tests_properties(VtkFlyingEdgesCrossCheck PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  # ---- volume format round trips ----
+  # NIfTI (nibabel), VTK legacy and MetaImage (python3-vtk9) and TIFF (python3-tifffile) against NRRD.
+  add_test(NAME FormatRoundTrip
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/format_roundtrip.py $<TARGET_FILE:warpcubes_cli>)
+  set_tests_properties(FormatRoundTrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
 
 add_test(NAME InstalledPackageConsumer
