@@ -223,7 +223,11 @@ Volume read_tiff(const std::string& path) {
     std::size_t pages = 1;
     std::uint64_t stored = first.stored_bytes;
     bool compressed = first.compressed;
-    while (TIFFReadDirectory(tif)) {
+    // A next-page offset that leads nowhere is damage, not the end of the stack.
+    while (!TIFFLastDirectory(tif)) {
+        if (!TIFFReadDirectory(tif)) {
+            reader.fail("truncated or corrupt: cannot read page " + std::to_string(pages));
+        }
         if (++pages > max_pages) reader.fail("too many pages");
         const Page p = reader.page(pages - 1);
         if (p.width != first.width || p.height != first.height) {
