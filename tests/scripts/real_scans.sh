@@ -14,11 +14,12 @@ ct=/usr/share/doc/invesalius-examples/examples/Cranium.inv3
 den=/usr/share/doc/libvolpack1-dev/examples/brainsmall.den
 
 cases=()
-# NIfTI-1 files are a 352-byte header and the samples: a detached NRRD header reads them in place.
+# ch2 is read as NIfTI directly: its sform gives 1 mm spacing and the origin.
 if [ -f "$ch2" ]; then
-    printf 'NRRD0004\ntype: uint8\ndimension: 3\nsizes: 181 217 181\nspacings: 1 1 1\nencoding: gzip\nbyte skip: 352\ndata file: %s\n' "$ch2" >"$work/ch2.nhdr"
-    cases+=("ch2-skin|$work/ch2.nhdr --iso 50")
+    cases+=("ch2-skin|$ch2 --iso 50")
 fi
+# This T1's sform swaps the y and z axes, which the NIfTI reader refuses (permuted orientation); a
+# detached NRRD header reads the samples in place, in index space with the header's pixdim.
 if [ -f "$itk" ]; then
     printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 128 128 62\nspacings: 2 2 3\nendian: little\nencoding: gzip\nbyte skip: 352\ndata file: %s\n' "$itk" >"$work/t1.nhdr"
     cases+=("t1-anisotropic|$work/t1.nhdr --iso 45")
@@ -68,5 +69,75 @@ print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s
 sys.exit(1 if problems else 0)
 PY
 done
+# NIfTI geometry: the mesh lies in the world box the header gives (nibabel reads the header
+# independently), and spans the thresholded region's extent there, so the spacing and origin are
+# honoured (plain Marching Cubes for the small scans: warping may drop small bubbles at the
+# extremes); a permuted orientation is refused.
+nibdata=/usr/lib/python3/dist-packages/nibabel/tests/data
+geometry=()
+[ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-skin.ply")
+for f in anatomical.nii reoriented_anat_moved.nii; do
+    [ -f "$nibdata/$f" ] && geometry+=("$f|$nibdata/$f|auto|$work/$f.ply")
+done
+if [ ${#geometry[@]} -gt 0 ] && /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
+    for g in "${geometry[@]}"; do
+        IFS='|' read -r name file iso ply <<<"$g"
+        if [ ! -f "$ply" ]; then
+            isoargs=()
+            [ "$iso" != auto ] && isoargs=(--iso "$iso")
+            if ! "$cli" extract "$file" "${isoargs[@]}" --no-warp -o "$ply" --quiet; then
+                echo "FAIL geometry $name: warpcubes exited non-zero"
+                failed=$((failed + 1))
+                continue
+            fi
+        fi
+        if /usr/bin/python3 - "$file" "$ply" "$iso" "$name" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
+import sys
+import nibabel as nib
+import numpy as np
+path, ply, iso, name = sys.argv[1:5]
+img = nib.load(path)
+data = np.asarray(img.dataobj, dtype=np.float64)
+if iso == "auto":
+    iso = (np.nanmin(data) + np.nanmax(data)) / 2
+else:
+    iso = float(iso)
+a = img.affine
+spacing = np.diag(a)[:3]
+origin = a[:3, 3]
+dims = np.array(data.shape[:3])
+blob = open(ply, "rb").read()
+end = blob.index(b"end_header\n") + len(b"end_header\n")
+nv = int([l.split()[2] for l in blob[:end].decode().splitlines() if l.startswith("element vertex")][0])
+v = np.frombuffer(blob, "<f4", 3 * nv, end).reshape(nv, 3).astype(np.float64)
+inside = np.argwhere(data >= iso)
+lo_i, hi_i = inside.min(0), inside.max(0)
+problems = []
+box = np.sort(np.stack([origin, origin + (dims - 1) * spacing]), axis=0)
+if (v.min(0) < box[0] - 1e-3).any() or (v.max(0) > box[1] + 1e-3).any():
+    problems.append("mesh leaves the header's world box")
+# Each extreme inside voxel has a surface vertex within one voxel of it.
+region = np.sort(np.stack([origin + lo_i * spacing, origin + hi_i * spacing]), axis=0)
+step = np.abs(spacing)
+if (np.abs(v.min(0) - region[0]) > step + 1e-3).any() or (np.abs(v.max(0) - region[1]) > step + 1e-3).any():
+    problems.append(f"mesh box {v.min(0)}..{v.max(0)} is not the region's {region[0]}..{region[1]}")
+print(("ok  " if not problems else "FAIL"), "geometry", name, "dims", dims.tolist(), "spacing", spacing.tolist(),
+      "origin", origin.tolist(), "world box", np.round(box, 3).tolist(), "; ".join(problems))
+sys.exit(1 if problems else 0)
+PY
+    done
+fi
+if [ -f "$itk" ]; then
+    if msg=$("$cli" extract "$itk" -o "$work/refused.ply" --quiet 2>&1); then
+        echo "FAIL $itk: a permuted sform was accepted"
+        failed=$((failed + 1))
+    elif [[ "$msg" != *"oblique orientation not supported"* ]] || [ -e "$work/refused.ply" ]; then
+        echo "FAIL $itk: unexpected refusal: $msg"
+        failed=$((failed + 1))
+    else
+        echo "ok   t1 with permuted sform refused: $msg"
+        passed=$((passed + 1))
+    fi
+fi
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]
