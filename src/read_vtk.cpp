@@ -50,6 +50,21 @@ public:
         }
         file_.fail(std::string("truncated: missing ") + what);
     }
+    /// True when the text that follows, after blank lines, starts with `keyword` (any case).
+    bool starts_with_keyword(std::string_view keyword) {
+        std::size_t p = pos_;
+        while (p < text_.size() &&
+               (text_[p] == ' ' || text_[p] == '\t' || text_[p] == '\r' || text_[p] == '\n'))
+            ++p;
+        if (text_.size() - p < keyword.size()) return false;
+        if (!detail::equals_ignoring_case(std::string_view(text_).substr(p, keyword.size()), keyword))
+            return false;
+        for (std::size_t i = pos_; i < p; ++i) {
+            if (text_[i] == '\n') ++line_number_;
+        }
+        pos_ = p;
+        return true;
+    }
     /// Offset of the first byte after the last line read.
     std::uint64_t offset() const { return pos_; }
     std::size_t line_number() const { return line_number_; }
@@ -227,19 +242,13 @@ Volume read_vtk(const std::string& path) {
         file.fail("POINT_DATA " + std::to_string(point_count) + " does not match DIMENSIONS (" +
                   std::to_string(count) + " points)");
     }
-    // An optional LOOKUP_TABLE line precedes the values.
+    // An optional LOOKUP_TABLE line precedes the values. It is looked for without reading a whole
+    // line, since binary samples need not contain a newline.
     std::uint64_t data_start = reader.offset();
-    {
-        const std::uint64_t before = reader.offset();
-        std::string_view next_line;
-        if (reader.next(next_line)) {
-            const auto w = blank_words(next_line);
-            if (!w.empty() && equals_ignoring_case(w[0], "LOOKUP_TABLE")) {
-                data_start = reader.offset();
-            } else {
-                data_start = before;
-            }
-        }
+    if (reader.starts_with_keyword("LOOKUP_TABLE")) {
+        std::string_view table_line;
+        reader.next(table_line);
+        data_start = reader.offset();
     }
 
     const std::uint64_t available = file.size() > data_start ? file.size() - data_start : 0;

@@ -539,6 +539,21 @@ TEST_F(VtkReader, AsciiAspectRatioAndNoLookupTable) {
     for (std::size_t i = 0; i < n_samples; ++i) ASSERT_EQ(s.value(i), static_cast<double>(i) - 30);
 }
 
+TEST_F(VtkReader, BinaryWithoutLookupTableAndNoNewlineInTheSamples) {
+    // Over a megabyte of samples with no newline byte: the header must not be looked for in them.
+    const std::string path = dir.file("big.vtk");
+    const std::size_t n = 128 * 128 * 80;
+    std::string samples(n, 'A');
+    for (std::size_t i = 0; i < n; i += 1000) samples[i] = 'B';
+    write_file(path,
+               "# vtk DataFile Version 3.0\nbig\nBINARY\nDATASET STRUCTURED_POINTS\nDIMENSIONS 128 128 80\n"
+               "POINT_DATA " +
+                   std::to_string(n) + "\nSCALARS v unsigned_char\n" + samples);
+    const Volume v = warpcubes::read_vtk(path);
+    ASSERT_EQ(v.sample_count(), n);
+    EXPECT_EQ(std::memcmp(v.data(), samples.data(), n), 0);
+}
+
 TEST_F(VtkReader, MalformedFiles) {
     const std::string path = dir.file("bad.vtk");
     auto expect_error = [&](const std::string& bytes, const char* fragment) {
