@@ -881,7 +881,7 @@ TEST_F(ReadVolume, DispatchesByExtension) {
 }
 
 TEST_F(ReadVolume, UnknownExtensionAsksForRawOptions) {
-    for (const char* name : {"vol.raw", "vol", "vol.nii", ".npy"}) {
+    for (const char* name : {"vol.raw", "vol", "vol.nii.bz2", ".npy"}) {
         const std::string path = dir.file(name);
         write_file(path, std::string(60, '\0'));
         EXPECT_INPUT_ERROR(path, warpcubes::read_volume(path),
