@@ -8,6 +8,7 @@ NRRD file: same vertex count, positions within 1e-4 world units, same triangles.
 Usage: format_roundtrip.py WARPCUBES. Exit 77 (skipped) when numpy, or all of nibabel, vtk and
 tifffile, are missing."""
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -202,5 +203,6 @@ if tifffile is not None:
     tifffile.imwrite(p, INT, compression="zlib")
     compare("tifffile int16 deflate stack", p, mesh(p_ref, "49.5"), iso="49.5")
 
+shutil.rmtree(work, ignore_errors=True)
 print(f"{passed} passed, {failures} failed")
 sys.exit(1 if failures else 0)
