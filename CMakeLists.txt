@@ -55,6 +55,48 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/warpcubesConfigVersion.cm
 install(FILES ${PROJECT_BINARY_DIR}/warpcubesConfig.cmake ${PROJECT_BINARY_DIR}/warpcubesConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/warpcubes)
 
+# ---- Python module ----------------------------------------------------------------------------
+# The extension module `warpcubes` (python/), built for Debian's /usr/bin/python3 by default (another
+# python3 may come first on PATH) when its headers (python3-dev) and pybind11 (pybind11-dev) are found.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter the module is built for")
+endif()
+find_package(Python3 QUIET COMPONENTS Interpreter Development.Module)
+if(Python3_FOUND)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(Python3_FOUND AND pybind11_FOUND)
+  set(WARPCUBES_PYTHON_DEFAULT ON)
+else()
+  set(WARPCUBES_PYTHON_DEFAULT OFF)
+endif()
+option(WARPCUBES_BUILD_PYTHON "Build the Python module (needs python3-dev and pybind11-dev)" ${WARPCUBES_PYTHON_DEFAULT})
+if(WARPCUBES_BUILD_PYTHON AND NOT (Python3_FOUND AND pybind11_FOUND))
+  message(STATUS "Python 3 development files or pybind11 not found: the Python module is skipped")
+  set(WARPCUBES_BUILD_PYTHON OFF)
+elseif(NOT WARPCUBES_BUILD_PYTHON)
+  message(STATUS "WARPCUBES_BUILD_PYTHON is OFF: the Python module is skipped")
+endif()
+if(WARPCUBES_BUILD_PYTHON)
+  pybind11_add_module(warpcubes_python MODULE python/warpcubes_module.cpp python/numpy_volume.cpp
+                      python/surface.cpp)
+  set_target_properties(warpcubes_python PROPERTIES OUTPUT_NAME warpcubes
+                        LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
+  target_compile_options(warpcubes_python PRIVATE -Wall -Wextra)
+  target_compile_definitions(warpcubes_python PRIVATE WARPCUBES_VERSION="${PROJECT_VERSION}")
+  target_link_libraries(warpcubes_python PRIVATE warpcubes)
+  # PREFIX/lib/python3.X/dist-packages on Debian (the interpreter's platlib relative to its prefix; Debian's
+  # "local/" is dropped), which /usr/bin/python3 searches when PREFIX is /usr/local.
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c
+    "import sysconfig; p = sysconfig.get_path('platlib', vars={'base': '', 'platbase': ''}).lstrip('/'); print(p[6:] if p.startswith('local/') else p)"
+    OUTPUT_VARIABLE WARPCUBES_PYTHON_PLATLIB OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(WARPCUBES_PYTHON_INSTALL_DIR "${WARPCUBES_PYTHON_PLATLIB}" CACHE STRING
+      "Where the Python module is installed, relative to the install prefix")
+  install(TARGETS warpcubes_python LIBRARY DESTINATION ${WARPCUBES_PYTHON_INSTALL_DIR})
+  message(STATUS "Python module: built for ${Python3_EXECUTABLE}, installed to PREFIX/${WARPCUBES_PYTHON_INSTALL_DIR}")
+endif()
+# ---- end Python module ------------------------------------------------------------------------
+
 if(WARPCUBES_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -1,0 +1,57 @@
+// The isosurface as scikit-image's marching_cubes returns it, computed without Python objects
+// (callable with the GIL released).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "warpcubes/extract.hpp"
+#include "warpcubes/volume.hpp"
+
+namespace warpcubes::python {
+
+struct SurfaceOptions {
+    double level = 0.0;
+    /// Per volume axis.
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    bool warp = true;
+    double epsilon = 0.4;
+    double eta = 0.35;
+    /// 'ascent': normals toward increasing values; 'descent' (false): toward decreasing values.
+    bool ascent = false;
+    bool allow_degenerate = false;
+    Topology topology = Topology::classic;
+    unsigned threads = 0;
+};
+
+/// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.
+struct Surface {
+    std::vector<float> verts;
+    std::vector<std::int32_t> faces;
+    std::vector<float> normals;
+    std::vector<float> values;
+    /// True when Marching Cubes found no crossing at all.
+    bool no_crossing = false;
+};
+
+/// Marching Cubes (then warping, when asked) on `volume`. Positions are index * spacing. Faces are wound
+/// as scikit-image winds them in volume axis order: counter-clockwise seen from the side of increasing
+/// values for 'descent', of decreasing values for 'ascent'. Normals are the trilinear gradient's
+/// direction (negated for 'descent'); values the trilinear interpolant at each vertex. Without
+/// allow_degenerate, vertices at the same position in a triangle are merged and the triangles that
+/// collapse are dropped (as scikit-image does).
+Surface extract_surface(const Volume& volume, const SurfaceOptions& options);
+
+/// Merges the vertices that make a triangle degenerate (two corners at exactly the same position) and
+/// drops the triangles that repeat a vertex afterwards. Vertices merged away are removed (the smallest
+/// index of a merged group stays); the others keep their order.
+void remove_degenerate_faces(std::vector<float>& positions, std::vector<std::uint32_t>& triangles);
+
+/// The trilinear interpolant of the volume at each index-space position (clamped to the grid).
+std::vector<float> interpolate_values(const Volume& volume, const std::vector<float>& index_positions);
+
+/// Reverses the order of the coordinates of every vertex: (x, y, z) -> (z, y, x).
+void reverse_coordinates(std::vector<float>& xyz);
+
+} // namespace warpcubes::python
