@@ -89,20 +89,22 @@ NumpyVolume numpy_volume(const py::handle& object) {
             throw py::value_error("volume: unsupported dtype " + py::str(a.dtype()).cast<std::string>() +
                                   " (expected an integer, float or bool array)");
         }
-        a = np.attr("ascontiguousarray")(a, py::arg("dtype") = target);
+        a = np.attr("array")(a, py::arg("dtype") = target, py::arg("order") = "K");
         library_type(a.dtype(), type);
         v.copied = true;
     } else if (!native_byte_order(a.dtype())) {
-        a = np.attr("ascontiguousarray")(a, py::arg("dtype") = a.dtype().attr("newbyteorder")("="));
+        a = np.attr("array")(a, py::arg("dtype") = a.dtype().attr("newbyteorder")("="), py::arg("order") = "K");
         v.copied = true;
     }
     auto flag = [&](int bit) { return (py::detail::array_proxy(a.ptr())->flags & bit) != 0; };
     using api = py::detail::npy_api;
     if (!flag(api::NPY_ARRAY_ALIGNED_) ||
         (!flag(api::NPY_ARRAY_C_CONTIGUOUS_) && !flag(api::NPY_ARRAY_F_CONTIGUOUS_))) {
-        a = np.attr("array")(a, py::arg("order") = "C", py::arg("copy") = true);
+        a = np.attr("array")(a, py::arg("order") = "K", py::arg("copy") = true);
         v.copied = true;
     }
+    if (!flag(api::NPY_ARRAY_C_CONTIGUOUS_) && !flag(api::NPY_ARRAY_F_CONTIGUOUS_))
+        a = np.attr("ascontiguousarray")(a); // axes in memory in neither order, e.g. transposed (1, 0, 2)
     // A Fortran-ordered array is x-fastest as it is; a C-ordered one is, with its axes reversed.
     v.axes_reversed = !flag(api::NPY_ARRAY_F_CONTIGUOUS_);
     const std::array<std::size_t, 3> shape{static_cast<std::size_t>(a.shape(0)),

@@ -27,7 +27,8 @@ struct NumpyVolume {
 /// Views `object` (anything numpy.asarray accepts) as a Volume. Throws pybind11::value_error for
 /// anything that is not a 3-d array of at least 2x2x2 samples with a numeric dtype. u1 i1 u2 i2 u4 i4 f4
 /// f8 and bool (as u1) in C or Fortran order are viewed without a copy; i8 u8 are copied as f8, f2 as
-/// f4. Needs the GIL.
+/// f4. A copy keeps the input's axis order in memory (numpy's order='K'), so it meshes as a contiguous
+/// array of the same order would. Needs the GIL.
 NumpyVolume numpy_volume(const pybind11::handle& object);
 
 /// Smallest and largest sample, NaNs ignored; {NaN, NaN} when every sample is NaN. Does not need the
