@@ -45,3 +45,21 @@ add_test(NAME RealScans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/real_scans.s
 set_tests_properties(RealScans PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
 add_test(NAME CiRunsTheReadmeTestCommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/ci_matches_readme.sh ${PROJECT_SOURCE_DIR})
+
+# ---- Python module tests ------------------------------------------------------------------------
+# Run by the interpreter the module was built for (Debian's /usr/bin/python3), importing the module
+# from the build tree. They exit 77 (skipped) without numpy; the scikit-image comparisons are
+# skipped one by one without python3-skimage.
+if(TARGET warpcubes_python)
+  foreach(WARPCUBES_PY_TEST marching_cubes module)
+    add_test(NAME Python_${WARPCUBES_PY_TEST}
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${WARPCUBES_PY_TEST}.py)
+    set_tests_properties(Python_${WARPCUBES_PY_TEST} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                         ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:warpcubes_python>")
+  endforeach()
+  add_test(NAME Python_install
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_install.py ${CMAKE_COMMAND}
+                   ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/python_install_work)
+  set_tests_properties(Python_install PROPERTIES TIMEOUT 300)
+endif()
+# ---- end Python module tests --------------------------------------------------------------------
