@@ -93,7 +93,8 @@ NumpyVolume numpy_volume(const py::handle& object) {
         library_type(a.dtype(), type);
         v.copied = true;
     } else if (!native_byte_order(a.dtype())) {
-        a = np.attr("array")(a, py::arg("dtype") = a.dtype().attr("newbyteorder")("="), py::arg("order") = "K");
+        a = np.attr("array")(a, py::arg("dtype") = a.dtype().attr("newbyteorder")("="),
+                             py::arg("order") = "K");
         v.copied = true;
     }
     auto flag = [&](int bit) { return (py::detail::array_proxy(a.ptr())->flags & bit) != 0; };

@@ -81,7 +81,8 @@ std::vector<float> interpolate_values(const Volume& volume, const std::vector<fl
                 const double w = (di ? frac[0] : 1.0 - frac[0]) * (dj ? frac[1] : 1.0 - frac[1]) *
                                  (dk ? frac[2] : 1.0 - frac[2]);
                 if (w == 0.0) continue; // keeps an infinite corner of weight 0 out of the sum
-                sum += w * static_cast<double>(s[cell[0] + di + d[0] * (cell[1] + dj + d[1] * (cell[2] + dk))]);
+                sum +=
+                    w * static_cast<double>(s[cell[0] + di + d[0] * (cell[1] + dj + d[1] * (cell[2] + dk))]);
             }
             values[v] = static_cast<float>(sum);
         }

@@ -36,7 +36,8 @@ std::array<double, 3> parse_spacing(const py::handle& spacing) {
     } catch (const py::cast_error&) {
         throw py::value_error("spacing: expected three numbers");
     }
-    if (s.size() != 3) throw py::value_error("spacing: expected three numbers, got " + std::to_string(s.size()));
+    if (s.size() != 3)
+        throw py::value_error("spacing: expected three numbers, got " + std::to_string(s.size()));
     for (double h : s)
         if (!(h > 0) || !std::isfinite(h)) throw py::value_error("spacing: expected positive finite numbers");
     return {s[0], s[1], s[2]};
@@ -53,8 +54,9 @@ double choose_level(const std::optional<double>& level, const std::array<double,
     if (std::isnan(l)) throw py::value_error("level: NaN is not a valid level");
     if (l < range[0] || l > range[1]) {
         throw py::value_error("level: " + py::repr(py::float_(l)).cast<std::string>() +
-                              " is outside the data range [" + py::repr(py::float_(range[0])).cast<std::string>() +
-                              ", " + py::repr(py::float_(range[1])).cast<std::string>() + "]");
+                              " is outside the data range [" +
+                              py::repr(py::float_(range[0])).cast<std::string>() + ", " +
+                              py::repr(py::float_(range[1])).cast<std::string>() + "]");
     }
     return l;
 }
@@ -67,14 +69,15 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     if (method != "lewiner" && method != "lorensen")
         throw py::value_error("method: expected 'lewiner' or 'lorensen', got '" + method + "'");
     if (gradient_direction != "descent" && gradient_direction != "ascent") {
-        throw py::value_error("gradient_direction: expected 'descent' or 'ascent', got '" + gradient_direction +
-                              "'");
+        throw py::value_error("gradient_direction: expected 'descent' or 'ascent', got '" +
+                              gradient_direction + "'");
     }
     if (topology != "classic" && topology != "mc33")
         throw py::value_error("topology: expected 'classic' or 'mc33', got '" + topology + "'");
     if (step_size < 1) throw py::value_error("step_size: must be at least 1");
     if (threads < 0) throw py::value_error("threads: must be 0 (all) or positive");
-    if (!(epsilon > 0 && epsilon < 0.5)) throw py::value_error("epsilon: expected a value in (0, 0.5) grid units");
+    if (!(epsilon > 0 && epsilon < 0.5))
+        throw py::value_error("epsilon: expected a value in (0, 0.5) grid units");
     if (!(eta > 0 && eta < 1)) throw py::value_error("eta: expected a value in (0, 1) grid units");
 
     SurfaceOptions options;
@@ -113,12 +116,14 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
         // Back to array axis order: a mirror, so the winding is reversed too.
         reverse_coordinates(surface.verts);
         reverse_coordinates(surface.normals);
-        for (std::size_t t = 0; t < surface.faces.size(); t += 3) std::swap(surface.faces[t + 1], surface.faces[t + 2]);
+        for (std::size_t t = 0; t < surface.faces.size(); t += 3)
+            std::swap(surface.faces[t + 1], surface.faces[t + 2]);
     }
     const auto nv = static_cast<py::ssize_t>(surface.values.size());
     const auto nf = static_cast<py::ssize_t>(surface.faces.size() / 3);
-    return py::make_tuple(to_numpy(std::move(surface.verts), {nv, 3}), to_numpy(std::move(surface.faces), {nf, 3}),
-                          to_numpy(std::move(surface.normals), {nv, 3}), to_numpy(std::move(surface.values), {nv}));
+    return py::make_tuple(
+        to_numpy(std::move(surface.verts), {nv, 3}), to_numpy(std::move(surface.faces), {nf, 3}),
+        to_numpy(std::move(surface.normals), {nv, 3}), to_numpy(std::move(surface.values), {nv}));
 }
 
 py::dict view_info(const py::object& volume) {
@@ -134,9 +139,11 @@ py::dict view_info(const py::object& volume) {
 
 Mesh mesh_from_arrays(const py::object& verts, const py::object& faces) {
     auto v = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(verts);
-    if (!v || v.ndim() != 2 || v.shape(1) != 3) throw py::value_error("verts: expected an (N, 3) array of numbers");
+    if (!v || v.ndim() != 2 || v.shape(1) != 3)
+        throw py::value_error("verts: expected an (N, 3) array of numbers");
     auto f = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(faces);
-    if (!f || f.ndim() != 2 || f.shape(1) != 3) throw py::value_error("faces: expected an (M, 3) array of integers");
+    if (!f || f.ndim() != 2 || f.shape(1) != 3)
+        throw py::value_error("faces: expected an (M, 3) array of integers");
     Mesh mesh;
     mesh.positions.assign(v.data(), v.data() + v.size());
     mesh.triangles.resize(static_cast<std::size_t>(f.size()));
@@ -223,8 +230,9 @@ py::tuple read_volume_py(const std::string& path) {
 } // namespace
 
 PYBIND11_MODULE(warpcubes, m) {
-    m.doc() = "Marching Cubes with a warping phase that bounds triangle shape (B = circumradius / shortest edge "
-              "<= 1.5), with scikit-image's marching_cubes interface.";
+    m.doc() =
+        "Marching Cubes with a warping phase that bounds triangle shape (B = circumradius / shortest edge "
+        "<= 1.5), with scikit-image's marching_cubes interface.";
     m.attr("__version__") = WARPCUBES_VERSION;
 
     py::register_exception_translator([](std::exception_ptr p) {
@@ -237,11 +245,11 @@ PYBIND11_MODULE(warpcubes, m) {
         }
     });
 
-    m.def("marching_cubes", &marching_cubes_py, py::arg("volume"), py::arg("level") = py::none(), py::kw_only(),
-          py::arg("spacing") = py::make_tuple(1.0, 1.0, 1.0), py::arg("warp") = true, py::arg("epsilon") = 0.4,
-          py::arg("eta") = 0.35, py::arg("gradient_direction") = "descent", py::arg("step_size") = 1,
-          py::arg("allow_degenerate") = false, py::arg("method") = "lewiner", py::arg("mask") = py::none(),
-          py::arg("topology") = "classic", py::arg("threads") = 0,
+    m.def("marching_cubes", &marching_cubes_py, py::arg("volume"), py::arg("level") = py::none(),
+          py::kw_only(), py::arg("spacing") = py::make_tuple(1.0, 1.0, 1.0), py::arg("warp") = true,
+          py::arg("epsilon") = 0.4, py::arg("eta") = 0.35, py::arg("gradient_direction") = "descent",
+          py::arg("step_size") = 1, py::arg("allow_degenerate") = false, py::arg("method") = "lewiner",
+          py::arg("mask") = py::none(), py::arg("topology") = "classic", py::arg("threads") = 0,
           R"doc(Isosurface of a 3-d array, as skimage.measure.marching_cubes returns it.
 
 Returns (verts, faces, normals, values): verts (V, 3) float32, array index order times spacing;

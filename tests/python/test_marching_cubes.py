@@ -117,6 +117,20 @@ class AgreesWithScikitImage(unittest.TestCase):
                 with self.subTest(dtype=dtype.__name__, order=order, method="lorensen"):
                     self.compare(volume, levels_of(field)[1], SPACINGS[1], "descent", "lorensen")
 
+    def test_step_size(self):
+        for shape in ((18, 21, 25), (19, 20, 26)):
+            field = mc.smooth_field(shape, seed=10)
+            for step in (2, 3):
+                with self.subTest(shape=shape, step=step):
+                    verts, *_ = warpcubes.marching_cubes(field, 0.2, step_size=step, warp=False)
+                    sk_verts, *_ = sk_marching_cubes(field, 0.2, step_size=step)
+                    grid = (step, step, step)
+                    keys = mc.edge_index(mc.grid_edges(verts, grid))
+                    sk_keys = mc.grid_edges(sk_verts, grid)
+                    self.assertEqual(set(keys), set(map(tuple, sk_keys.tolist())))
+                    match = np.array([keys[tuple(k)] for k in sk_keys.tolist()])
+                    np.testing.assert_allclose(verts[match], sk_verts, atol=1e-5)
+
     def test_level_none_is_the_midpoint_of_the_data_range(self):
         field = mc.smooth_field(SHAPE, seed=8).astype(np.float32)
         mid = 0.5 * (float(field.min()) + float(field.max()))
