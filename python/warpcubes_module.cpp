@@ -84,9 +84,13 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     std::array<double, 3> array_spacing = parse_spacing(spacing);
     py::object input = volume;
     if (step_size > 1) {
-        // Every step_size-th sample along each axis, at its place in the full grid.
-        py::slice every(std::nullopt, std::nullopt, step_size);
-        input = py::module_::import("numpy").attr("asarray")(volume)[py::make_tuple(every, every, every)];
+        // Every step_size-th sample along each axis, at its place in the full grid (a 3-d array only:
+        // anything else is left for numpy_volume to reject).
+        py::array full = py::module_::import("numpy").attr("asarray")(volume);
+        if (full.ndim() == 3) {
+            py::slice every(std::nullopt, std::nullopt, step_size);
+            input = full[py::make_tuple(every, every, every)];
+        }
         for (double& h : array_spacing) h *= step_size;
     }
     NumpyVolume view = numpy_volume(input);

@@ -109,6 +109,8 @@ class Errors(unittest.TestCase):
         self.check("unsupported dtype complex128", np.zeros((3, 3, 3), dtype=complex))
         self.check("unsupported dtype", np.array([[["a", "b"]] * 2] * 2))
         self.check("every sample is NaN", np.full((3, 3, 3), np.nan))
+        self.check("expected a 3-d array, got 2-d", np.zeros((4, 4)), step_size=2)
+        self.check(r"at least 2 samples, got shape \(1, 2, 2\)", np.zeros((3, 4, 4)), step_size=3)
 
     def test_bad_options(self):
         v = self.volume
