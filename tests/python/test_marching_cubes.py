@@ -117,6 +117,40 @@ class AgreesWithScikitImage(unittest.TestCase):
                 with self.subTest(dtype=dtype.__name__, order=order, method="lorensen"):
                     self.compare(volume, levels_of(field)[1], SPACINGS[1], "descent", "lorensen")
 
+    def test_mc33_resolves_ambiguous_cubes_as_lewiner(self):
+        # A rough field has many ambiguous cubes. There, topology='mc33' (asymptotic decider on the faces)
+        # draws the same polygon boundaries as scikit-image's Lewiner variant, and 'classic' does not.
+        # Cubes where either adds a vertex inside the cube are left out.
+        def split(verts, faces):
+            on = mc.on_grid_edge(verts, (1, 1, 1))
+            keys = np.zeros((len(verts), 4), dtype=np.int64)
+            keys[on] = mc.grid_edges(verts[on], (1, 1, 1))
+            inner = set(map(tuple, np.floor(verts[~on]).astype(np.int64).tolist()))
+            return keys, on, faces[on[faces].all(axis=1)], inner
+
+        for seed in (51,):
+            field = mc.smooth_field(SHAPE, seed=seed, smoothness=15)
+            for level in levels_of(field):
+                sk_keys, sk_on, sk_faces, sk_inner = split(*sk_marching_cubes(field, level)[:2])
+                sk_bounds = mc.cube_boundaries(sk_faces, sk_keys)
+                amb = mc.ambiguous_cubes(field, level)
+                self.assertGreater(len(amb), 100)
+                differ = {}
+                for topology in ("mc33", "classic"):
+                    with self.subTest(seed=seed, level=level, topology=topology):
+                        verts, faces, *_ = warpcubes.marching_cubes(field, level, warp=False, topology=topology,
+                                                                    allow_degenerate=True)
+                        keys, on, faces, inner = split(verts, faces)
+                        self.assertEqual(set(map(tuple, keys[on].tolist())), set(map(tuple, sk_keys[sk_on].tolist())))
+                        bounds = mc.cube_boundaries(faces, keys)
+                        cubes = [c for c in set(bounds) | set(sk_bounds)
+                                 if isinstance(c, tuple) and c not in inner and c not in sk_inner]
+                        self.assertGreater(len(cubes), 1000)
+                        differ[topology] = [c for c in cubes if bounds.get(c) != sk_bounds.get(c)]
+                self.assertEqual(differ["mc33"], [])
+                self.assertTrue(set(differ["classic"]) <= amb)
+                self.assertGreater(len(differ["classic"]), 10)
+
     def test_step_size(self):
         for shape in ((18, 21, 25), (19, 20, 26)):
             field = mc.smooth_field(shape, seed=10)

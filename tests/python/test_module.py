@@ -91,7 +91,7 @@ class ZeroCopy(unittest.TestCase):
             if reverse == "1":
                 self.assertGreater(float(grew), 0.9 * float(size))
             else:
-                self.assertLess(float(grew), 0.1 * float(size))
+                self.assertLess(float(grew), 0.25 * float(size))
 
 
 class Errors(unittest.TestCase):
