@@ -75,7 +75,7 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     if (topology != "classic" && topology != "mc33")
         throw py::value_error("topology: expected 'classic' or 'mc33', got '" + topology + "'");
     if (step_size < 1) throw py::value_error("step_size: must be at least 1");
-    if (threads < 0) throw py::value_error("threads: must be 0 (all) or positive");
+    if (threads < 0 || threads > 1024) throw py::value_error("threads: expected 0 (all) to 1024");
     if (!(epsilon > 0 && epsilon < 0.5))
         throw py::value_error("epsilon: expected a value in (0, 0.5) grid units");
     if (!(eta > 0 && eta < 1)) throw py::value_error("eta: expected a value in (0, 1) grid units");
@@ -164,7 +164,7 @@ Mesh mesh_from_arrays(const py::object& verts, const py::object& faces) {
 }
 
 py::dict quality_py(const py::object& verts, const py::object& faces, int threads) {
-    if (threads < 0) throw py::value_error("threads: must be 0 (all) or positive");
+    if (threads < 0 || threads > 1024) throw py::value_error("threads: expected 0 (all) to 1024");
     const Mesh mesh = mesh_from_arrays(verts, faces);
     QualityReport q;
     {

@@ -124,7 +124,8 @@ class Errors(unittest.TestCase):
         self.check("spacing: expected three numbers", v, 0.0, spacing="abc")
         self.check("spacing: expected positive finite", v, 0.0, spacing=(1.0, -1.0, 1.0))
         self.check("step_size: must be at least 1", v, 0.0, step_size=0)
-        self.check("threads: must be 0", v, 0.0, threads=-1)
+        self.check(r"threads: expected 0 \(all\) to 1024", v, 0.0, threads=-1)
+        self.check(r"threads: expected 0 \(all\) to 1024", v, 0.0, threads=100000)
         self.check(r"epsilon: expected a value in \(0, 0.5\)", v, 0.0, epsilon=0.6)
         self.check(r"eta: expected a value in \(0, 1\)", v, 0.0, eta=0.0)
         with self.assertRaises(TypeError):
