@@ -83,6 +83,10 @@ if(WARPCUBES_BUILD_PYTHON AND NOT (Python3_FOUND AND pybind11_FOUND))
   set(WARPCUBES_BUILD_PYTHON OFF)
 endif()
 if(WARPCUBES_BUILD_PYTHON)
+  # pybind11 would add -flto on its own when this is undefined; the library it links is not LTO-built.
+  if(NOT DEFINED CMAKE_INTERPROCEDURAL_OPTIMIZATION)
+    set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
+  endif()
   pybind11_add_module(warpcubes_python MODULE python/warpcubes_module.cpp python/numpy_volume.cpp
                       python/surface.cpp)
   set_target_properties(warpcubes_python PROPERTIES OUTPUT_NAME warpcubes
