@@ -241,7 +241,11 @@ bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint3
 WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
                                                  WarpScratch& s) const {
     const Vec3 target = to_float_grid(wanted);
-    auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
+    auto in_k = [&](std::uint32_t x) {
+        bool found = false;
+        for (int i = 0; i < count; ++i) found |= k[i] == x;
+        return found;
+    };
     cluster_star(k, count, s.tris);
     // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
     s.verts.clear();
@@ -253,12 +257,16 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     for (std::uint32_t t : s.tris) {
         const auto& tv = tri_[t];
         int inside = 0, slot = 0;
-        for (int i = 0; i < 3; ++i)
-            if (in_k(tv[i])) ++inside, slot = i;
+        bool member[3];
+        for (int i = 0; i < 3; ++i) {
+            member[i] = in_k(tv[i]);
+            if (member[i]) ++inside, slot = i;
+        }
         whole &= inside == 3;
         for (int i = 0; i < 3; ++i) {
             const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
-            if (in_k(a) || in_k(b)) edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+            if (member[i] || member[(i + 1) % 3])
+                edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
         }
         if (inside == 1) {
             ++remaining;
@@ -373,7 +381,11 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
 std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
                                        WarpScratch& s) {
     const Vec3 target = to_float_grid(wanted);
-    auto in_k = [&](std::uint32_t x) { return std::find(k, k + count, x) != k + count; };
+    auto in_k = [&](std::uint32_t x) {
+        bool found = false;
+        for (int i = 0; i < count; ++i) found |= k[i] == x;
+        return found;
+    };
     cluster_star(k, count, s.tris);
     const std::uint32_t keep = *std::min_element(k, k + count);
     bool any_left = false;
