@@ -196,9 +196,14 @@ void WarpMesh::star(std::uint32_t v, std::vector<std::uint32_t>& out) const {
 
 void WarpMesh::cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const {
     out.clear();
-    for (int i = 0; i < count; ++i) for_each_incident(k[i], [&](std::uint32_t t) { out.push_back(t); });
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
+    // A triangle at several vertices of k is taken at the first of them only.
+    for (int i = 0; i < count; ++i)
+        for_each_incident(k[i], [&](std::uint32_t t) {
+            const auto& tv = tri_[t];
+            for (int j = 0; j < i; ++j)
+                if (tv[0] == k[j] || tv[1] == k[j] || tv[2] == k[j]) return;
+            out.push_back(t);
+        });
 }
 
 bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const {

@@ -111,7 +111,7 @@ public:
 
     /// Appends the live triangles around v to `out` (cleared first).
     void star(std::uint32_t v, std::vector<std::uint32_t>& out) const;
-    /// The live triangles around any vertex of k, each once (sorted).
+    /// The live triangles around any vertex of k, each once.
     void cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const;
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
