@@ -67,7 +67,13 @@ public:
         if (nx_ < 2 || ny_ < 2 || nz_ < 2) return mesh;
         std::vector<LayerCounts> counts(nz_);
         detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
-            for (std::size_t k = k0; k < k1; ++k) counts[k] = count_layer(k);
+            Flags here(nx_ * ny_), above(nx_ * ny_);
+            classify_layer(k0, here);
+            for (std::size_t k = k0; k < k1; ++k) {
+                if (k + 1 < nz_) classify_layer(k + 1, above);
+                counts[k] = count_layer(k, here, above);
+                std::swap(here, above);
+            }
         });
         vertex_offset_.assign(nz_ + 1, 0);
         triangle_offset_.assign(nz_ + 1, 0);
@@ -92,12 +98,24 @@ public:
     }
 
 private:
-    bool inside(std::size_t index) const { return static_cast<double>(s_[index]) >= iso_; }
+    /// One z layer of samples classified: 1 where inside (value >= iso), 0 elsewhere (NaN included).
+    using Flags = std::vector<std::uint8_t>;
 
-    unsigned cube_mask(std::size_t base) const {
-        unsigned mask = 0;
-        for (int c = 0; c < 8; ++c) mask |= unsigned(inside(base + corner_offset_[c])) << c;
-        return mask;
+    void classify_layer(std::size_t k, Flags& flags) const {
+        const T* s = s_ + nx_ * ny_ * k;
+        std::uint8_t* f = flags.data();
+        const double iso = iso_;
+        for (std::size_t n = 0, count = nx_ * ny_; n < count; ++n) f[n] = static_cast<double>(s[n]) >= iso;
+    }
+
+    /// The eight corner bits of the cube at (i, j) between the classified layers `lo` and `hi`.
+    unsigned cube_mask(const std::uint8_t* lo, const std::uint8_t* hi, std::size_t i, std::size_t j) const {
+        const std::uint8_t* l0 = lo + nx_ * j + i;
+        const std::uint8_t* l1 = l0 + nx_;
+        const std::uint8_t* h0 = hi + nx_ * j + i;
+        const std::uint8_t* h1 = h0 + nx_;
+        return unsigned(l0[0]) | unsigned(l0[1]) << 1 | unsigned(l1[0]) << 2 | unsigned(l1[1]) << 3 |
+               unsigned(h0[0]) << 4 | unsigned(h0[1]) << 5 | unsigned(h1[0]) << 6 | unsigned(h1[1]) << 7;
     }
 
     const CubeTriangulation* cube_triangulation(std::size_t base, unsigned mask) const {
@@ -108,24 +126,29 @@ private:
         return &cube::mc33_triangulation(values, iso_, mask);
     }
 
-    LayerCounts count_layer(std::size_t k) const {
+    /// Crossed edges owned by the samples of layer k (flags `here`; `above` is layer k + 1 when there is
+    /// one), and the triangles and interior vertices of the cubes between the two layers.
+    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above) const {
         LayerCounts counts;
-        const std::size_t slice = nx_ * ny_;
+        const std::uint8_t* f = here.data();
+        const std::uint8_t* g = above.data();
+        const bool top = k + 1 >= nz_;
+        std::size_t crossed = 0;
         for (std::size_t j = 0; j < ny_; ++j) {
-            for (std::size_t i = 0; i < nx_; ++i) {
-                const std::size_t idx = i + nx_ * (j + ny_ * k);
-                const bool in = inside(idx);
-                if (i + 1 < nx_) counts.edge_vertices += in != inside(idx + 1);
-                if (j + 1 < ny_) counts.edge_vertices += in != inside(idx + nx_);
-                if (k + 1 < nz_) counts.edge_vertices += in != inside(idx + slice);
-            }
+            const std::uint8_t* row = f + nx_ * j;
+            for (std::size_t i = 0; i + 1 < nx_; ++i) crossed += row[i] != row[i + 1];
+            if (j + 1 < ny_)
+                for (std::size_t i = 0; i < nx_; ++i) crossed += row[i] != row[i + nx_];
+            if (!top)
+                for (std::size_t i = 0; i < nx_; ++i) crossed += row[i] != g[nx_ * j + i];
         }
-        if (k + 1 >= nz_) return counts;
+        counts.edge_vertices = crossed;
+        if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
-                const std::size_t base = i + nx_ * (j + ny_ * k);
-                const CubeTriangulation* t = cube_triangulation(base, cube_mask(base));
-                if (!t) continue;
+                const unsigned mask = cube_mask(f, g, i, j);
+                if (mask == 0 || mask == 255) continue;
+                const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
                 counts.triangles += t->triangle_count;
                 counts.interior_vertices += t->uses_interior_vertex;
             }
@@ -138,21 +161,25 @@ private:
         std::vector<std::uint32_t> ids[3];
     };
 
-    /// Numbers layer k's crossed edges in scan order; writes their vertices when `write`.
-    void emit_layer(std::size_t k, bool write, LayerIds& layer) const {
+    /// Numbers layer k's crossed edges in scan order (flags `here`, and `above` for layer k + 1 when
+    /// there is one); writes their vertices when `write`.
+    void emit_layer(std::size_t k, bool write, const Flags& here, const Flags& above, LayerIds& layer) const {
         const std::size_t slice = nx_ * ny_;
         for (auto& a : layer.ids) a.assign(slice, 0);
         std::size_t id = vertex_offset_[k];
         const std::size_t step[3] = {1, nx_, slice};
+        const std::uint8_t* flag[3] = {here.data() + 1, here.data() + nx_, above.data()};
+        const bool top = k + 1 >= nz_;
         for (std::size_t j = 0; j < ny_; ++j) {
             for (std::size_t i = 0; i < nx_; ++i) {
-                const std::size_t idx = i + nx_ * (j + ny_ * k);
-                const bool in = inside(idx);
-                const bool has[3] = {i + 1 < nx_, j + 1 < ny_, k + 1 < nz_};
+                const std::size_t n = i + nx_ * j;
+                const std::uint8_t in = here[n];
+                const bool has[3] = {i + 1 < nx_, j + 1 < ny_, !top};
                 for (int axis = 0; axis < 3; ++axis) {
-                    if (!has[axis] || in == inside(idx + step[axis])) continue;
-                    layer.ids[axis][i + nx_ * j] = static_cast<std::uint32_t>(id);
+                    if (!has[axis] || in == flag[axis][n]) continue;
+                    layer.ids[axis][n] = static_cast<std::uint32_t>(id);
                     if (write) {
+                        const std::size_t idx = n + slice * k;
                         const double t = crossing(static_cast<double>(s_[idx]),
                                                   static_cast<double>(s_[idx + step[axis]]), iso_);
                         float* p = &mesh_->positions[3 * id];
@@ -168,24 +195,33 @@ private:
     }
 
     void generate(std::size_t k0, std::size_t k1) {
+        // Classified layers k, k + 1 and k + 2 (those that exist), rolled along as k advances.
+        Flags flags[3] = {Flags(nx_ * ny_), Flags(nx_ * ny_), Flags(nx_ * ny_)};
+        classify_layer(k0, flags[0]);
+        if (k0 + 1 < nz_) classify_layer(k0 + 1, flags[1]);
         LayerIds lower, upper;
-        emit_layer(k0, true, lower);
+        emit_layer(k0, true, flags[0], flags[1], lower);
         for (std::size_t k = k0; k < k1 && k + 1 < nz_; ++k) {
-            emit_layer(k + 1, k + 1 < k1, upper);
-            triangulate_layer(k, lower, upper);
+            if (k + 2 < nz_) classify_layer(k + 2, flags[2]);
+            emit_layer(k + 1, k + 1 < k1, flags[1], flags[2], upper);
+            triangulate_layer(k, flags[0], flags[1], lower, upper);
             std::swap(lower, upper);
+            std::swap(flags[0], flags[1]);
+            std::swap(flags[1], flags[2]);
         }
     }
 
-    void triangulate_layer(std::size_t k, const LayerIds& lower, const LayerIds& upper) {
+    void triangulate_layer(std::size_t k, const Flags& here, const Flags& above, const LayerIds& lower,
+                           const LayerIds& upper) {
         std::size_t tri = triangle_offset_[k];
         std::size_t interior_id = vertex_offset_[k] + edge_vertex_count_[k];
         const LayerIds* layers[2] = {&lower, &upper};
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
+                const unsigned mask = cube_mask(here.data(), above.data(), i, j);
+                if (mask == 0 || mask == 255) continue;
                 const std::size_t base = i + nx_ * (j + ny_ * k);
-                const CubeTriangulation* t = cube_triangulation(base, cube_mask(base));
-                if (!t) continue;
+                const CubeTriangulation* t = cube_triangulation(base, mask);
                 std::uint32_t local[13];
                 for (int e = 0; e < 12; ++e) {
                     const EdgeSlot& slot = edge_slots[e];
