@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -118,6 +119,23 @@ private:
                unsigned(h0[0]) << 4 | unsigned(h0[1]) << 5 | unsigned(h1[0]) << 6 | unsigned(h1[1]) << 7;
     }
 
+    /// How many cubes from (i, j) on can be skipped because all their corners agree: the flags of the
+    /// four sample rows around them are equal and the same, eight at a time (0 when none can).
+    std::size_t uniform_run(const std::uint8_t* lo, const std::uint8_t* hi, std::size_t i,
+                            std::size_t j) const {
+        if (i + 8 > nx_) return 0;
+        auto word = [](const std::uint8_t* p) {
+            std::uint64_t w;
+            std::memcpy(&w, p, sizeof w);
+            return w;
+        };
+        const std::size_t n = nx_ * j + i;
+        const std::uint64_t a = word(lo + n), b = word(lo + n + nx_), c = word(hi + n),
+                            d = word(hi + n + nx_);
+        if (a != b || a != c || a != d) return 0;
+        return a == 0 || a == 0x0101010101010101ull ? 7 : 0;
+    }
+
     const CubeTriangulation* cube_triangulation(std::size_t base, unsigned mask) const {
         if (mask == 0 || mask == 255) return nullptr;
         if (topology_ == Topology::classic) return &cube::classic_triangulation(mask);
@@ -146,6 +164,10 @@ private:
         if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
+                if (const std::size_t skip = uniform_run(f, g, i, j)) {
+                    i += skip - 1;
+                    continue;
+                }
                 const unsigned mask = cube_mask(f, g, i, j);
                 if (mask == 0 || mask == 255) continue;
                 const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
@@ -170,9 +192,24 @@ private:
         const std::size_t step[3] = {1, nx_, slice};
         const std::uint8_t* flag[3] = {here.data() + 1, here.data() + nx_, above.data()};
         const bool top = k + 1 >= nz_;
+        auto word = [](const std::uint8_t* p) {
+            std::uint64_t w;
+            std::memcpy(&w, p, sizeof w);
+            return w;
+        };
         for (std::size_t j = 0; j < ny_; ++j) {
             for (std::size_t i = 0; i < nx_; ++i) {
                 const std::size_t n = i + nx_ * j;
+                // Seven samples whose eight flags agree with each other and with the rows next to them
+                // along y and z own no crossed edge.
+                if (i + 8 <= nx_) {
+                    const std::uint64_t w = word(&here[n]);
+                    if ((w == 0 || w == 0x0101010101010101ull) &&
+                        (j + 1 >= ny_ || word(&here[n + nx_]) == w) && (top || word(&above[n]) == w)) {
+                        i += 6;
+                        continue;
+                    }
+                }
                 const std::uint8_t in = here[n];
                 const bool has[3] = {i + 1 < nx_, j + 1 < ny_, !top};
                 for (int axis = 0; axis < 3; ++axis) {
@@ -218,6 +255,10 @@ private:
         const LayerIds* layers[2] = {&lower, &upper};
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
+                if (const std::size_t skip = uniform_run(here.data(), above.data(), i, j)) {
+                    i += skip - 1;
+                    continue;
+                }
                 const unsigned mask = cube_mask(here.data(), above.data(), i, j);
                 if (mask == 0 || mask == 255) continue;
                 const std::size_t base = i + nx_ * (j + ny_ * k);
