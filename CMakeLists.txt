@@ -36,6 +36,43 @@ if(WARPCUBES_SANITIZE)
 endif()
 set_target_properties(warpcubes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# ---- DICOM reader (GDCM) ----
+# Optional: without GDCM (Debian: libgdcm-dev) read_dicom throws "built without DICOM support".
+find_package(GDCM QUIET)
+if(GDCM_FOUND AND TARGET gdcmMSFF)
+  target_include_directories(warpcubes SYSTEM PRIVATE ${GDCM_INCLUDE_DIRS})
+  target_link_libraries(warpcubes PRIVATE gdcmMSFF)
+  target_compile_definitions(warpcubes PRIVATE WARPCUBES_HAVE_GDCM=1)
+  string(APPEND WARPCUBES_CONFIG_DEPENDENCIES "find_dependency(GDCM)\n")
+  message(STATUS "DICOM reader: GDCM ${GDCM_VERSION}")
+else()
+  message(STATUS "GDCM not found: DICOM input is disabled")
+endif()
+# ---- end DICOM reader ----
+
+# ---- OpenVDB reader ----
+# Optional: without OpenVDB (Debian: libopenvdb-dev) read_openvdb throws "built without OpenVDB support".
+find_path(WARPCUBES_OPENVDB_INCLUDE_DIR openvdb/openvdb.h)
+find_library(WARPCUBES_OPENVDB_LIBRARY openvdb)
+find_package(TBB CONFIG QUIET)
+find_package(Imath CONFIG QUIET)
+if(WARPCUBES_OPENVDB_INCLUDE_DIR AND WARPCUBES_OPENVDB_LIBRARY AND TARGET TBB::tbb AND TARGET Imath::Imath)
+  add_library(warpcubes_openvdb INTERFACE)
+  target_include_directories(warpcubes_openvdb SYSTEM INTERFACE ${WARPCUBES_OPENVDB_INCLUDE_DIR})
+  target_link_libraries(warpcubes_openvdb INTERFACE ${WARPCUBES_OPENVDB_LIBRARY} TBB::tbb Imath::Imath)
+  # The installed package links the same library file and finds TBB again.
+  target_link_libraries(warpcubes PRIVATE $<BUILD_INTERFACE:warpcubes_openvdb>
+                                          $<INSTALL_INTERFACE:${WARPCUBES_OPENVDB_LIBRARY}> $<INSTALL_INTERFACE:TBB::tbb>)
+  string(APPEND WARPCUBES_CONFIG_DEPENDENCIES "find_dependency(TBB)\n")
+  target_compile_definitions(warpcubes PRIVATE WARPCUBES_HAVE_OPENVDB=1)
+  set(WARPCUBES_HAVE_OPENVDB ON)
+  message(STATUS "OpenVDB reader: ${WARPCUBES_OPENVDB_LIBRARY}")
+else()
+  set(WARPCUBES_HAVE_OPENVDB OFF)
+  message(STATUS "OpenVDB not found: .vdb input is disabled")
+endif()
+# ---- end OpenVDB reader ----
+
 add_executable(warpcubes_cli apps/warpcubes/main.cpp)
 set_target_properties(warpcubes_cli PROPERTIES OUTPUT_NAME warpcubes)
 target_compile_options(warpcubes_cli PRIVATE -Wall -Wextra)

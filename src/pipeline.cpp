@@ -9,14 +9,14 @@ double seconds_now() {
     return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
 }
 
-PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options) {
-    PipelineResult result;
-    ExtractOptions extract = options.extract;
-    extract.compute_normals = false;
-    double t0 = seconds_now();
-    result.mesh = marching_cubes(volume, extract);
-    double t1 = seconds_now();
-    result.timings.emplace_back("extract", t1 - t0);
+namespace {
+
+/// Everything after extraction: warp, quality, normals (when `volume` is given), world coordinates.
+void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
+            const std::array<double, 3>& spacing, const std::array<double, 3>& origin, const Volume* volume,
+            const PipelineOptions& options) {
+    const ExtractOptions& extract = options.extract;
+    double t0 = 0, t1 = seconds_now();
     if (options.warp) {
         if (options.measure) {
             result.quality_before_warp = measure_quality(result.mesh, extract.threads);
@@ -24,7 +24,7 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
         }
         WarpOptions warp = options.warp_options;
         if (warp.threads == 0) warp.threads = extract.threads;
-        warp_mesh(result.mesh, volume.dims(), warp, &result.warp);
+        warp_mesh(result.mesh, dims, warp, &result.warp);
         result.warped = true;
         t0 = seconds_now();
         result.timings.emplace_back("warp", t0 - t1);
@@ -36,16 +36,41 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
         result.timings.emplace_back("quality", t0 - t1);
         t1 = t0;
     }
-    if (options.extract.compute_normals) {
-        result.mesh.normals = gradient_normals(volume, result.mesh.positions,
+    if (options.extract.compute_normals && volume) {
+        result.mesh.normals = gradient_normals(*volume, result.mesh.positions,
                                                options.extract.normals_toward_increasing, extract.threads);
     }
-    to_world(result.mesh, volume);
-    const auto& h = volume.spacing;
+    Volume placement;
+    placement.spacing = spacing;
+    placement.origin = origin;
+    to_world(result.mesh, placement);
+    const auto& h = spacing;
     result.anisotropic = h[0] != h[1] || h[1] != h[2];
     if (options.measure && result.anisotropic)
         result.quality_world = measure_quality(result.mesh, extract.threads);
     result.timings.emplace_back("finish", seconds_now() - t1);
+}
+
+} // namespace
+
+PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options) {
+    PipelineResult result;
+    ExtractOptions extract = options.extract;
+    extract.compute_normals = false;
+    const double t0 = seconds_now();
+    result.mesh = marching_cubes(volume, extract);
+    result.timings.emplace_back("extract", seconds_now() - t0);
+    finish(result, volume.dims(), volume.spacing, volume.origin, &volume, options);
+    return result;
+}
+
+PipelineResult mesh_isosurface(const BlockVolume& volume, const PipelineOptions& options,
+                               BlockStats* block_stats) {
+    PipelineResult result;
+    const double t0 = seconds_now();
+    result.mesh = marching_cubes_blocks(volume.source, options.extract, default_block_cubes, block_stats);
+    result.timings.emplace_back("extract", seconds_now() - t0);
+    finish(result, volume.source.dims, volume.spacing, volume.origin, nullptr, options);
     return result;
 }
 

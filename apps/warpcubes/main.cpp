@@ -29,7 +29,8 @@ const char* const usage_text =
     R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
-  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy, or raw)
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy .vdb, a DICOM
+                                                   folder or .dcm file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off)
   warpcubes fields                                 list the built-in fields
@@ -50,6 +51,10 @@ extract options:
   --threads N              worker threads (default: all); the mesh does not depend on it
   --stats FILE.json        write vertices, triangles, timings and quality as JSON
   --quiet                  print nothing on success
+DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
+  --series UID             the SeriesInstanceUID to read when the folder holds several
+OpenVDB input (.vdb, meshed block by block; no --normals):
+  --grid NAME              the float or double grid to read (default: the first one)
 raw input (any other extension):
   --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
   [--endian little|big] [--header-bytes N]
@@ -157,6 +162,7 @@ struct ExtractArgs {
     unsigned threads = 0;
     bool raw = false;
     RawVolumeOptions raw_options;
+    VolumeReadOptions read_options;
 };
 
 ExtractArgs parse_extract(const std::vector<std::string>& args) {
@@ -222,7 +228,11 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             const std::string& e = value();
             if (e != "little" && e != "big") bad_option("--endian: expected little or big");
             a.raw_options.big_endian = e == "big";
-        } else if (arg == "--header-bytes")
+        } else if (arg == "--series")
+            a.read_options.dicom_series = value();
+        else if (arg == "--grid")
+            a.read_options.vdb_grid = value();
+        else if (arg == "--header-bytes")
             a.raw_options.header_bytes = parse_size(arg, value());
         else if (!arg.empty() && arg[0] == '-')
             bad_option("unknown option '" + arg + "' (see warpcubes --help)");
@@ -240,15 +250,24 @@ int run_extract(const std::vector<std::string>& args) {
     const ExtractArgs a = parse_extract(args);
     const double start = seconds_now();
     Volume volume;
+    std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
     if (!a.field.empty()) {
         volume = make_field_from_spec(a.field, a.threads);
     } else if (a.raw) {
         if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
         volume = read_raw(a.input, a.raw_options);
+    } else if (is_block_volume_path(a.input)) {
+        if (a.normals) bad_option("--normals is not supported for OpenVDB input");
+        blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
-        volume = read_volume(a.input);
+        volume = read_volume(a.input, a.read_options);
     }
     const double read_s = seconds_now() - start;
+    // What the reports say about the grid.
+    const std::array<std::size_t, 3> dims = blocks ? blocks->source.dims : volume.dims();
+    const std::array<double, 3>& spacing = blocks ? blocks->spacing : volume.spacing;
+    const std::array<double, 3>& origin = blocks ? blocks->origin : volume.origin;
+    const std::string& description = blocks ? blocks->description : volume.description;
 
     PipelineOptions options;
     options.extract.topology = a.topology;
@@ -262,11 +281,13 @@ int run_extract(const std::vector<std::string>& args) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
         options.extract.iso = field_iso(a.field);
+    } else if (blocks) {
+        options.extract.iso = blocks->default_iso;
     } else {
         const auto [lo, hi] = data_range(volume);
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
     }
-    PipelineResult result = mesh_isosurface(volume, options);
+    PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
 
     double write_s = 0;
     if (!a.output.empty()) {
@@ -281,13 +302,13 @@ int run_extract(const std::vector<std::string>& args) {
     if (!a.stats.empty()) {
         std::string j = "{\n";
         j += "  \"input\": \"" + json_escape(a.field.empty() ? a.input : "field:" + a.field) + "\",\n";
-        j += "  \"description\": \"" + json_escape(volume.description) + "\",\n";
-        j += "  \"dims\": [" + std::to_string(volume.dims()[0]) + ", " + std::to_string(volume.dims()[1]) +
-             ", " + std::to_string(volume.dims()[2]) + "],\n";
-        j += "  \"spacing\": [" + json_number(volume.spacing[0]) + ", " + json_number(volume.spacing[1]) +
-             ", " + json_number(volume.spacing[2]) + "],\n";
-        j += "  \"origin\": [" + json_number(volume.origin[0]) + ", " + json_number(volume.origin[1]) + ", " +
-             json_number(volume.origin[2]) + "],\n";
+        j += "  \"description\": \"" + json_escape(description) + "\",\n";
+        j += "  \"dims\": [" + std::to_string(dims[0]) + ", " + std::to_string(dims[1]) + ", " +
+             std::to_string(dims[2]) + "],\n";
+        j += "  \"spacing\": [" + json_number(spacing[0]) + ", " + json_number(spacing[1]) + ", " +
+             json_number(spacing[2]) + "],\n";
+        j += "  \"origin\": [" + json_number(origin[0]) + ", " + json_number(origin[1]) + ", " +
+             json_number(origin[2]) + "],\n";
         j += "  \"iso\": " + json_number(options.extract.iso) + ",\n";
         j +=
             std::string("  \"topology\": \"") + (a.topology == Topology::mc33 ? "mc33" : "classic") + "\",\n";
@@ -307,9 +328,9 @@ int run_extract(const std::vector<std::string>& args) {
         write_text_file(a.stats, j);
     }
     if (!a.quiet) {
-        std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << volume.dims()[0] << "x"
-                  << volume.dims()[1] << "x" << volume.dims()[2] << " " << scalar_name(volume.type())
-                  << ", iso " << options.extract.iso << ", topology "
+        std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << dims[0] << "x" << dims[1]
+                  << "x" << dims[2] << " " << (blocks ? "sparse" : scalar_name(volume.type())) << ", iso "
+                  << options.extract.iso << ", topology "
                   << (a.topology == Topology::mc33 ? "mc33" : "classic") << "\n";
         if (result.warped) {
             const WarpStats& w = result.warp;
@@ -330,8 +351,8 @@ int run_extract(const std::vector<std::string>& args) {
         }
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
-                  << " (measured max B " << std::setprecision(9) << result.quality.B_max << std::setprecision(6)
-                  << ")\n";
+                  << " (measured max B " << std::setprecision(9) << result.quality.B_max
+                  << std::setprecision(6) << ")\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";

@@ -7,6 +7,7 @@
 
 #include "warpcubes/extract.hpp"
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/mesh_blocks.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/volume.hpp"
 #include "warpcubes/warp.hpp"
@@ -40,6 +41,12 @@ struct PipelineResult {
 };
 
 PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options);
+
+/// The same job on a block volume (a sparse OpenVDB grid): Marching Cubes block by block
+/// (marching_cubes_blocks, the same mesh as the dense pass), then warping, quality and world
+/// coordinates as above. Normals from the field are not available (compute_normals: InputError).
+PipelineResult mesh_isosurface(const BlockVolume& volume, const PipelineOptions& options,
+                               BlockStats* block_stats = nullptr);
 
 /// Seconds since an arbitrary epoch, monotonic.
 double seconds_now();

@@ -1,10 +1,11 @@
-// Reading volumes from NRRD, NumPy .npy and headerless raw files.
+// Reading volumes from NRRD, NumPy .npy, headerless raw, DICOM and OpenVDB files.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <string>
 
+#include "warpcubes/mesh_blocks.hpp"
 #include "warpcubes/volume.hpp"
 
 namespace warpcubes {
@@ -34,8 +35,42 @@ Volume read_npy(const std::string& path);
 /// header_bytes + samples * sample size bytes.
 Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 
+/// Reads a DICOM image series in DICOM patient coordinates (LPS, millimetres): world x, y, z are the
+/// patient's left, posterior and superior directions. `path` is a folder (its files are scanned, not
+/// its subfolders; files that are not DICOM are skipped) or one file: a multi-frame image is read on
+/// its own, a single-frame one with the files of its folder that share its SeriesInstanceUID. A folder
+/// with several series needs `series_uid`. Slices are sorted by ImagePositionPatient along the slice
+/// normal and must be evenly spaced (within 1% of the step, or 1e-3 mm) and aligned; volume axis x runs
+/// along the image rows (column index), y down the columns (row index), z along the slices, each
+/// permuted and signed onto the patient axis it follows (ImageOrientationPatient must be axis-aligned
+/// within 1e-4). Spacing: PixelSpacing (row spacing, column spacing) and the slice step; origin: the
+/// first voxel's position. Samples are RescaleSlope * stored + RescaleIntercept (DoseGridScaling for RT
+/// dose): i16 when that is exact and fits, else i32 for integer rescales, else f32. Needs GDCM
+/// (otherwise InputError "built without DICOM support"). Throws InputError("PATH: description").
+Volume read_dicom(const std::string& path, const std::string& series_uid = "");
+
+/// Reads a float or double grid of an OpenVDB file (`grid_name`, or the first float or double grid when
+/// empty) as a sparse block volume: the sample grid is the active voxel bounding box grown by one voxel
+/// on each side, with the grid's values there (the background outside the tree's nodes), and only the
+/// blocks whose nodes have values on both sides of iso are read (see marching_cubes_blocks). The
+/// transform must be linear, axis-aligned and uniformly scaled: spacing is the voxel size and origin the
+/// world position of sample (0, 0, 0). The default iso is 0 for a level set, else the midpoint of the
+/// active values. Needs OpenVDB (otherwise InputError "built without OpenVDB support").
+BlockVolume read_openvdb(const std::string& path, const std::string& grid_name = "");
+
+/// What read_volume passes on to the DICOM and OpenVDB readers.
+struct VolumeReadOptions {
+    std::string dicom_series;
+    std::string vdb_grid;
+};
+
+/// True when `path` names an OpenVDB file (.vdb), which mesh_isosurface reads block by block.
+bool is_block_volume_path(const std::string& path);
+
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
-/// .npy -> read_npy. Anything else throws InputError.
+/// .npy -> read_npy, a folder or .dcm -> read_dicom, .vdb -> read_openvdb densified (refused over
+/// 2^31 samples). Anything else throws InputError.
 Volume read_volume(const std::string& path);
+Volume read_volume(const std::string& path, const VolumeReadOptions& options);
 
 } // namespace warpcubes

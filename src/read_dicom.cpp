@@ -1,0 +1,600 @@
+// DICOM image series (a folder of slices, or one multi-frame file) through GDCM.
+//
+// Headers are read first (up to the pixel data) to group the files by SeriesInstanceUID, place the
+// slices and check them; pixel data are decoded only for the chosen series, and only after the
+// volume's size has been checked against the files' sizes.
+#include "file_util.hpp"
+#include "warpcubes/error.hpp"
+#include "warpcubes/read_volume.hpp"
+
+#ifdef WARPCUBES_HAVE_GDCM
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <gdcmReader.h>
+#include <gdcmStringFilter.h>
+#include <gdcmTrace.h>
+#include <gdcmTransferSyntax.h>
+#endif
+
+namespace warpcubes {
+
+#ifdef WARPCUBES_HAVE_GDCM
+namespace {
+
+using detail::quote_text;
+using detail::throw_input_error;
+
+/// Largest ratio of decoded to stored pixel bytes accepted for compressed transfer syntaxes.
+constexpr std::uint64_t max_decode_ratio = 1032;
+/// Orientation components must be within this of 0 or +-1.
+constexpr double axis_tolerance = 1e-4;
+
+struct SliceHeader {
+    std::string path;
+    std::uint64_t file_size = 0;
+    std::string series;
+    std::string modality;
+    std::string transfer_syntax;
+    bool encapsulated = false;
+    std::size_t rows = 0, columns = 0, frames = 1;
+    int samples_per_pixel = 1, bits_allocated = 0;
+    std::optional<std::array<double, 3>> position;
+    std::optional<std::array<double, 6>> orientation;
+    std::optional<std::array<double, 2>> pixel_spacing;
+    double slope = 1.0, intercept = 0.0;
+    std::vector<double> frame_offsets;
+    std::optional<double> spacing_between_slices;
+};
+
+std::vector<double> parse_numbers(const std::string& text, bool& ok) {
+    std::vector<double> out;
+    ok = true;
+    std::size_t start = 0;
+    while (start <= text.size()) {
+        std::size_t end = text.find('\\', start);
+        if (end == std::string::npos) end = text.size();
+        std::string_view part(text.data() + start, end - start);
+        while (!part.empty() && (part.front() == ' ' || part.front() == '\0')) part.remove_prefix(1);
+        while (!part.empty() && (part.back() == ' ' || part.back() == '\0')) part.remove_suffix(1);
+        if (!part.empty() && part.front() == '+') part.remove_prefix(1);
+        double v = 0;
+        const auto r = std::from_chars(part.data(), part.data() + part.size(), v);
+        if (part.empty() || r.ec != std::errc() || r.ptr != part.data() + part.size() || !std::isfinite(v)) {
+            ok = false;
+            return {};
+        }
+        out.push_back(v);
+        start = end + 1;
+    }
+    return out;
+}
+
+std::string trimmed(std::string s) {
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
+    std::size_t b = 0;
+    while (b < s.size() && s[b] == ' ') ++b;
+    return s.substr(b);
+}
+
+class TagReader {
+public:
+    TagReader(const gdcm::File& file, const std::string& path) : path_(path), ds_(file.GetDataSet()) {
+        filter_.SetFile(file);
+    }
+    bool has(std::uint16_t group, std::uint16_t element) const {
+        return ds_.FindDataElement(gdcm::Tag(group, element)) &&
+               !ds_.GetDataElement(gdcm::Tag(group, element)).IsEmpty();
+    }
+    std::string text(std::uint16_t group, std::uint16_t element) const {
+        if (!has(group, element)) return {};
+        return trimmed(filter_.ToString(gdcm::Tag(group, element)));
+    }
+    /// The numbers of a tag (absent: empty); `count` > 0 requires exactly that many.
+    std::vector<double> numbers(std::uint16_t group, std::uint16_t element, const char* name,
+                                std::size_t count = 0) const {
+        if (!has(group, element)) return {};
+        bool ok = false;
+        std::vector<double> v = parse_numbers(text(group, element), ok);
+        if (!ok || (count && v.size() != count))
+            throw_input_error(path_, std::string("invalid ") + name + " " + quote_text(text(group, element)));
+        return v;
+    }
+    std::optional<double> number(std::uint16_t group, std::uint16_t element, const char* name) const {
+        const std::vector<double> v = numbers(group, element, name);
+        if (v.empty()) return std::nullopt;
+        return v[0];
+    }
+
+private:
+    const std::string& path_;
+    const gdcm::DataSet& ds_;
+    gdcm::StringFilter filter_;
+};
+
+/// Reads the header of a file; returns nothing when GDCM cannot parse it or it holds no image.
+std::optional<SliceHeader> read_header(const std::string& path, std::string* why) {
+    gdcm::Reader reader;
+    reader.SetFileName(path.c_str());
+    if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010))) {
+        if (why) *why = "not a DICOM file";
+        return std::nullopt;
+    }
+    const gdcm::File& file = reader.GetFile();
+    const TagReader tags(file, path);
+    SliceHeader h;
+    h.path = path;
+    std::error_code ec;
+    h.file_size = std::filesystem::file_size(path, ec);
+    const std::optional<double> rows = tags.number(0x0028, 0x0010, "Rows");
+    const std::optional<double> columns = tags.number(0x0028, 0x0011, "Columns");
+    if (!rows || !columns) {
+        if (why) *why = "not a DICOM image (no Rows and Columns)";
+        return std::nullopt;
+    }
+    auto count = [&](double v, const char* name) {
+        if (!(v >= 1 && v <= 1e9) || v != std::floor(v))
+            throw_input_error(path, std::string("invalid ") + name + " " + std::to_string(v));
+        return static_cast<std::size_t>(v);
+    };
+    h.rows = count(*rows, "Rows");
+    h.columns = count(*columns, "Columns");
+    if (const auto frames = tags.number(0x0028, 0x0008, "NumberOfFrames"))
+        h.frames = count(*frames, "NumberOfFrames");
+    if (const auto spp = tags.number(0x0028, 0x0002, "SamplesPerPixel")) h.samples_per_pixel = int(*spp);
+    if (const auto bits = tags.number(0x0028, 0x0100, "BitsAllocated")) h.bits_allocated = int(*bits);
+    h.series = tags.text(0x0020, 0x000e);
+    h.modality = tags.text(0x0008, 0x0060);
+    const gdcm::TransferSyntax& ts = file.GetHeader().GetDataSetTransferSyntax();
+    h.encapsulated = ts.IsEncapsulated();
+    const char* ts_name = ts.GetString();
+    h.transfer_syntax = ts_name ? ts_name : "unknown";
+    const std::vector<double> ipp = tags.numbers(0x0020, 0x0032, "ImagePositionPatient", 3);
+    if (!ipp.empty()) h.position = std::array<double, 3>{ipp[0], ipp[1], ipp[2]};
+    const std::vector<double> iop = tags.numbers(0x0020, 0x0037, "ImageOrientationPatient", 6);
+    if (!iop.empty()) h.orientation = std::array<double, 6>{iop[0], iop[1], iop[2], iop[3], iop[4], iop[5]};
+    const std::vector<double> ps = tags.numbers(0x0028, 0x0030, "PixelSpacing", 2);
+    if (!ps.empty()) h.pixel_spacing = std::array<double, 2>{ps[0], ps[1]};
+    if (const auto slope = tags.number(0x0028, 0x1053, "RescaleSlope")) {
+        h.slope = *slope;
+    } else if (const auto dose = tags.number(0x3004, 0x000e, "DoseGridScaling")) {
+        h.slope = *dose;
+    }
+    if (const auto intercept = tags.number(0x0028, 0x1052, "RescaleIntercept")) h.intercept = *intercept;
+    h.frame_offsets = tags.numbers(0x3004, 0x000c, "GridFrameOffsetVector");
+    h.spacing_between_slices = tags.number(0x0018, 0x0088, "SpacingBetweenSlices");
+    return h;
+}
+
+std::optional<SliceHeader> read_header_quietly(const std::string& path, std::string* why) {
+    try {
+        return read_header(path, why);
+    } catch (const InputError&) {
+        throw;
+    } catch (const std::bad_alloc&) {
+        throw;
+    } catch (...) {
+        if (why) *why = "not a DICOM file";
+        return std::nullopt;
+    }
+}
+
+/// A volume axis: which patient axis it follows and in which direction.
+struct AxisMap {
+    int axis = 0;
+    double sign = 1.0;
+};
+
+AxisMap patient_axis(const std::string& prefix, const double* v, const std::array<double, 6>& iop) {
+    AxisMap m;
+    int found = 0;
+    for (int a = 0; a < 3; ++a) {
+        if (std::abs(std::abs(v[a]) - 1.0) <= axis_tolerance) {
+            m.axis = a;
+            m.sign = v[a] > 0 ? 1.0 : -1.0;
+            ++found;
+        } else if (std::abs(v[a]) > axis_tolerance) {
+            found = 2;
+        }
+    }
+    if (found != 1) {
+        std::string text;
+        for (double c : iop) {
+            if (!text.empty()) text += '\\';
+            text += std::to_string(c);
+        }
+        throw_input_error(prefix, "oblique orientation (ImageOrientationPatient " + text +
+                                      "); only axis-aligned series are supported");
+    }
+    return m;
+}
+
+/// One slice of the volume: a frame of a file at a position along the slice normal.
+struct Slice {
+    const SliceHeader* header;
+    std::size_t frame;
+    std::array<double, 3> position;
+    double distance;
+};
+
+/// Decoded pixel data of one file, as stored (before rescaling).
+struct Pixels {
+    std::vector<char> bytes;
+    gdcm::PixelFormat::ScalarType type = gdcm::PixelFormat::UINT8;
+    std::size_t sample_size = 1;
+
+    double value(std::size_t n) const {
+        const char* p = bytes.data() + n * sample_size;
+        switch (type) {
+        case gdcm::PixelFormat::UINT8:
+            return double(*reinterpret_cast<const std::uint8_t*>(p));
+        case gdcm::PixelFormat::INT8:
+            return double(*reinterpret_cast<const std::int8_t*>(p));
+        case gdcm::PixelFormat::UINT16: {
+            std::uint16_t v;
+            std::memcpy(&v, p, 2);
+            return double(v);
+        }
+        case gdcm::PixelFormat::INT16: {
+            std::int16_t v;
+            std::memcpy(&v, p, 2);
+            return double(v);
+        }
+        case gdcm::PixelFormat::UINT32: {
+            std::uint32_t v;
+            std::memcpy(&v, p, 4);
+            return double(v);
+        }
+        case gdcm::PixelFormat::INT32: {
+            std::int32_t v;
+            std::memcpy(&v, p, 4);
+            return double(v);
+        }
+        case gdcm::PixelFormat::FLOAT32: {
+            float v;
+            std::memcpy(&v, p, 4);
+            return double(v);
+        }
+        default: {
+            double v;
+            std::memcpy(&v, p, 8);
+            return v;
+        }
+        }
+    }
+};
+
+Pixels decode(const SliceHeader& h) {
+    gdcm::ImageReader reader;
+    reader.SetFileName(h.path.c_str());
+    bool read = false;
+    try {
+        read = reader.Read();
+    } catch (const std::bad_alloc&) {
+        throw;
+    } catch (...) {
+        read = false;
+    }
+    if (!read) throw_input_error(h.path, "cannot read the image (truncated or damaged pixel data?)");
+    const gdcm::Image& image = reader.GetImage();
+    const gdcm::PixelFormat& format = image.GetPixelFormat();
+    if (format.GetSamplesPerPixel() != 1)
+        throw_input_error(h.path, "colour images are not supported (SamplesPerPixel " +
+                                      std::to_string(format.GetSamplesPerPixel()) + ")");
+    Pixels px;
+    px.type = format.GetScalarType();
+    switch (px.type) {
+    case gdcm::PixelFormat::UINT8:
+    case gdcm::PixelFormat::INT8:
+        px.sample_size = 1;
+        break;
+    case gdcm::PixelFormat::UINT16:
+    case gdcm::PixelFormat::INT16:
+        px.sample_size = 2;
+        break;
+    case gdcm::PixelFormat::UINT32:
+    case gdcm::PixelFormat::INT32:
+    case gdcm::PixelFormat::FLOAT32:
+        px.sample_size = 4;
+        break;
+    case gdcm::PixelFormat::FLOAT64:
+        px.sample_size = 8;
+        break;
+    default:
+        throw_input_error(h.path, std::string("unsupported pixel format ") + format.GetScalarTypeAsString());
+    }
+    const unsigned* dims = image.GetDimensions();
+    const std::size_t frames = image.GetNumberOfDimensions() > 2 ? dims[2] : 1;
+    if (dims[0] != h.columns || dims[1] != h.rows || frames != h.frames)
+        throw_input_error(h.path, "the image size does not match its header");
+    const std::size_t expected = h.rows * h.columns * h.frames * px.sample_size;
+    if (image.GetBufferLength() != expected)
+        throw_input_error(h.path, "pixel data hold " + std::to_string(image.GetBufferLength()) +
+                                      " bytes, expected " + std::to_string(expected));
+    px.bytes.resize(expected);
+    bool ok = false;
+    try {
+        ok = image.GetBuffer(px.bytes.data());
+    } catch (const std::bad_alloc&) {
+        throw;
+    } catch (...) {
+        ok = false;
+    }
+    if (!ok)
+        throw_input_error(h.path, "cannot decode the pixel data (transfer syntax " + h.transfer_syntax +
+                                      "; compressed data need a codec GDCM was built with)");
+    return px;
+}
+
+/// The files of a folder that hold DICOM images, in name order.
+std::vector<SliceHeader> scan_folder(const std::string& folder) {
+    namespace fs = std::filesystem;
+    std::vector<std::string> names;
+    std::error_code ec;
+    fs::directory_iterator it(folder, ec);
+    if (ec) throw_input_error(folder, "cannot list the folder: " + ec.message());
+    for (; it != fs::directory_iterator(); it.increment(ec)) {
+        if (ec) throw_input_error(folder, "cannot list the folder: " + ec.message());
+        std::error_code e2;
+        if (it->is_regular_file(e2)) names.push_back(it->path().string());
+    }
+    std::sort(names.begin(), names.end());
+    std::vector<SliceHeader> headers;
+    for (const std::string& name : names) {
+        if (auto h = read_header_quietly(name, nullptr)) headers.push_back(std::move(*h));
+    }
+    return headers;
+}
+
+/// Picks one series out of the headers of a folder.
+std::vector<SliceHeader> choose_series(const std::string& prefix, std::vector<SliceHeader> headers,
+                                       const std::string& wanted) {
+    std::map<std::string, std::size_t> counts;
+    for (const SliceHeader& h : headers) ++counts[h.series];
+    auto list = [&]() {
+        std::string text;
+        for (const auto& [uid, n] : counts) {
+            if (!text.empty()) text += ", ";
+            text += uid.empty() ? std::string("(no uid)") : uid;
+            text += " (" + std::to_string(n) + (n == 1 ? " file)" : " files)");
+        }
+        return text;
+    };
+    std::string uid = wanted;
+    if (uid.empty()) {
+        if (counts.size() > 1)
+            throw_input_error(prefix, std::to_string(counts.size()) +
+                                          " series here; choose one with --series UID: " + list());
+        uid = counts.begin()->first;
+    } else if (!counts.count(uid)) {
+        throw_input_error(prefix, "no series " + quote_text(uid) + " here; found: " + list());
+    }
+    headers.erase(
+        std::remove_if(headers.begin(), headers.end(), [&](const SliceHeader& h) { return h.series != uid; }),
+        headers.end());
+    return headers;
+}
+
+double dot(const std::array<double, 3>& a, const double* b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files) {
+    const SliceHeader& first = files.front();
+    for (const SliceHeader& h : files) {
+        if (h.samples_per_pixel != 1)
+            throw_input_error(h.path, "colour images are not supported (SamplesPerPixel " +
+                                          std::to_string(h.samples_per_pixel) + ")");
+        if (h.rows != first.rows || h.columns != first.columns)
+            throw_input_error(prefix, "inconsistent slice sizes: " + quote_text(first.path) + " is " +
+                                          std::to_string(first.columns) + "x" + std::to_string(first.rows) +
+                                          ", " + quote_text(h.path) + " is " + std::to_string(h.columns) +
+                                          "x" + std::to_string(h.rows));
+        if (!h.position) throw_input_error(h.path, "no ImagePositionPatient: the slice cannot be placed");
+        if (!h.orientation) throw_input_error(h.path, "no ImageOrientationPatient");
+        if (!h.pixel_spacing) throw_input_error(h.path, "no PixelSpacing");
+        for (int c = 0; c < 6; ++c)
+            if (std::abs((*h.orientation)[c] - (*first.orientation)[c]) > axis_tolerance)
+                throw_input_error(prefix, "slices have different orientations");
+        for (int c = 0; c < 2; ++c)
+            if (std::abs((*h.pixel_spacing)[c] - (*first.pixel_spacing)[c]) >
+                1e-4 * (*first.pixel_spacing)[c])
+                throw_input_error(prefix, "slices have different PixelSpacing");
+        if (h.frames > 1 && files.size() > 1)
+            throw_input_error(prefix, "a series of several multi-frame files is not supported");
+    }
+    const std::array<double, 6>& iop = *first.orientation;
+    const AxisMap row = patient_axis(prefix, &iop[0], iop), column = patient_axis(prefix, &iop[3], iop);
+    if (row.axis == column.axis) throw_input_error(prefix, "invalid ImageOrientationPatient (parallel axes)");
+    double normal[3] = {0, 0, 0};
+    const int slice_axis = 3 - row.axis - column.axis;
+    // n = row x column for unit vectors along patient axes.
+    {
+        double r[3] = {0, 0, 0}, c[3] = {0, 0, 0};
+        r[row.axis] = row.sign;
+        c[column.axis] = column.sign;
+        normal[0] = r[1] * c[2] - r[2] * c[1];
+        normal[1] = r[2] * c[0] - r[0] * c[2];
+        normal[2] = r[0] * c[1] - r[1] * c[0];
+    }
+    const AxisMap slice{slice_axis, normal[slice_axis]};
+
+    std::vector<Slice> slices;
+    if (first.frames > 1) {
+        std::vector<double> offsets = first.frame_offsets;
+        if (offsets.empty() && first.spacing_between_slices) {
+            for (std::size_t f = 0; f < first.frames; ++f)
+                offsets.push_back(double(f) * *first.spacing_between_slices);
+        }
+        if (offsets.empty())
+            throw_input_error(first.path, "multi-frame image without GridFrameOffsetVector or "
+                                          "SpacingBetweenSlices: the frames cannot be placed");
+        if (offsets.size() != first.frames)
+            throw_input_error(first.path, "GridFrameOffsetVector has " + std::to_string(offsets.size()) +
+                                              " values for " + std::to_string(first.frames) + " frames");
+        // Offsets are relative to the first frame's position when the first is 0, else absolute.
+        const double base = offsets[0] == 0.0 ? 0.0 : dot(*first.position, normal);
+        for (std::size_t f = 0; f < first.frames; ++f) {
+            std::array<double, 3> p = *first.position;
+            for (int a = 0; a < 3; ++a) p[a] += (offsets[f] - base) * normal[a];
+            slices.push_back({&first, f, p, dot(p, normal)});
+        }
+    } else {
+        for (const SliceHeader& h : files) slices.push_back({&h, 0, *h.position, dot(*h.position, normal)});
+    }
+    if (slices.size() < 2) throw_input_error(prefix, "a single slice is not a volume");
+    std::stable_sort(slices.begin(), slices.end(),
+                     [](const Slice& a, const Slice& b) { return a.distance < b.distance; });
+    const double step = (slices.back().distance - slices.front().distance) / double(slices.size() - 1);
+    const double tolerance = std::max(1e-3, 0.01 * step);
+    for (std::size_t k = 0; k + 1 < slices.size(); ++k) {
+        const double d = slices[k + 1].distance - slices[k].distance;
+        if (d < 1e-6)
+            throw_input_error(prefix, "two slices at the same position (" +
+                                          quote_text(slices[k].header->path) + ", " +
+                                          quote_text(slices[k + 1].header->path) + ")");
+        if (std::abs(d - step) > tolerance)
+            throw_input_error(prefix, "uneven slice spacing: a step of " + std::to_string(d) +
+                                          " mm where the mean is " + std::to_string(step) + " mm");
+        for (int a = 0; a < 3; ++a) {
+            const double in_plane = slices[k + 1].position[a] - slices[0].position[a] -
+                                    (slices[k + 1].distance - slices[0].distance) * normal[a];
+            if (std::abs(in_plane) > tolerance)
+                throw_input_error(prefix,
+                                  "slices are not aligned (ImagePositionPatient shifts within the plane)");
+        }
+    }
+
+    // Sizes, checked against the files before anything is decoded.
+    const std::size_t source_dims[3] = {first.columns, first.rows, slices.size()};
+    const AxisMap maps[3] = {row, column, slice};
+    const double source_spacing[3] = {(*first.pixel_spacing)[1], (*first.pixel_spacing)[0], step};
+    std::array<std::size_t, 3> dims{};
+    std::array<double, 3> spacing{}, origin = slices.front().position;
+    for (int s = 0; s < 3; ++s) {
+        dims[maps[s].axis] = source_dims[s];
+        spacing[maps[s].axis] = maps[s].sign * source_spacing[s];
+    }
+    detail::check_geometry(prefix, {std::abs(spacing[0]), std::abs(spacing[1]), std::abs(spacing[2])},
+                           origin);
+    detail::checked_volume_bytes(prefix, dims, 4);
+    for (const SliceHeader& h : files) {
+        const std::uint64_t stored =
+            std::uint64_t(h.rows) * h.columns * h.frames * std::max(1, h.bits_allocated / 8);
+        const std::uint64_t limit =
+            h.encapsulated ? h.file_size * max_decode_ratio + (1u << 20) : h.file_size;
+        if (stored > limit)
+            throw_input_error(h.path, "truncated: the header describes " + std::to_string(stored) +
+                                          " bytes of pixel data, the file has " +
+                                          std::to_string(h.file_size) + " bytes");
+    }
+
+    // Decode, keeping each file's pixels once; find the range after rescaling.
+    std::map<const SliceHeader*, Pixels> pixels;
+    bool integral = true;
+    double low = INFINITY, high = -INFINITY;
+    for (const SliceHeader& h : files) {
+        Pixels px = decode(h);
+        const bool float_data =
+            px.type == gdcm::PixelFormat::FLOAT32 || px.type == gdcm::PixelFormat::FLOAT64;
+        if (float_data || h.slope != std::floor(h.slope) || h.intercept != std::floor(h.intercept))
+            integral = false;
+        const std::size_t n = h.rows * h.columns * h.frames;
+        for (std::size_t i = 0; i < n; ++i) {
+            const double v = h.slope * px.value(i) + h.intercept;
+            low = std::min(low, v);
+            high = std::max(high, v);
+        }
+        pixels.emplace(&h, std::move(px));
+    }
+    ScalarType type = ScalarType::f32;
+    if (integral && low >= -32768 && high <= 32767)
+        type = ScalarType::i16;
+    else if (integral && low >= -2147483648.0 && high <= 2147483647.0)
+        type = ScalarType::i32;
+
+    Volume volume(type, dims);
+    const std::size_t stride[3] = {1, dims[0], dims[0] * dims[1]};
+    const std::size_t st[3] = {stride[row.axis], stride[column.axis], stride[slice.axis]};
+    const std::size_t plane = first.rows * first.columns;
+    void* out = volume.mutable_data();
+    for (std::size_t k = 0; k < slices.size(); ++k) {
+        const Slice& s = slices[k];
+        const Pixels& px = pixels.at(s.header);
+        const double slope = s.header->slope, intercept = s.header->intercept;
+        for (std::size_t j = 0; j < first.rows; ++j)
+            for (std::size_t i = 0; i < first.columns; ++i) {
+                const double v = slope * px.value(s.frame * plane + j * first.columns + i) + intercept;
+                const std::size_t at = i * st[0] + j * st[1] + k * st[2];
+                if (type == ScalarType::i16)
+                    static_cast<std::int16_t*>(out)[at] = static_cast<std::int16_t>(v);
+                else if (type == ScalarType::i32)
+                    static_cast<std::int32_t*>(out)[at] = static_cast<std::int32_t>(v);
+                else
+                    static_cast<float*>(out)[at] = static_cast<float>(v);
+            }
+    }
+    volume.spacing = spacing;
+    volume.origin = origin;
+    volume.description = prefix;
+    return volume;
+}
+
+void silence_gdcm() {
+    static const bool done = [] {
+        gdcm::Trace::SetDebug(false);
+        gdcm::Trace::SetWarning(false);
+        gdcm::Trace::SetError(false);
+        return true;
+    }();
+    (void)done;
+}
+
+} // namespace
+#endif
+
+Volume read_dicom(const std::string& path, const std::string& series_uid) {
+#ifndef WARPCUBES_HAVE_GDCM
+    (void)series_uid;
+    detail::throw_input_error(path, "built without DICOM support");
+#else
+    namespace fs = std::filesystem;
+    silence_gdcm();
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) {
+        std::vector<SliceHeader> headers = scan_folder(path);
+        if (headers.empty()) throw_input_error(path, "no DICOM images in the folder");
+        return assemble(path, choose_series(path, std::move(headers), series_uid));
+    }
+    { const detail::InputFile probe(path); }
+    std::string why;
+    std::optional<SliceHeader> header = read_header_quietly(path, &why);
+    if (!header) throw_input_error(path, why);
+    if (!series_uid.empty() && header->series != series_uid)
+        throw_input_error(path, "the file belongs to series " + quote_text(header->series) + ", not " +
+                                    quote_text(series_uid));
+    if (header->frames > 1) return assemble(path, {*header});
+    // One slice of a series: the files of its folder with the same SeriesInstanceUID.
+    std::string folder = fs::path(path).parent_path().string();
+    if (folder.empty()) folder = ".";
+    std::vector<SliceHeader> headers = scan_folder(folder);
+    headers.erase(std::remove_if(headers.begin(), headers.end(),
+                                 [&](const SliceHeader& h) { return h.series != header->series; }),
+                  headers.end());
+    if (headers.empty()) headers.push_back(*header);
+    return assemble(path, headers);
+#endif
+}
+
+} // namespace warpcubes
