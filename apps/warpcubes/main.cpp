@@ -351,8 +351,8 @@ int run_extract(const std::vector<std::string>& args) {
         }
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
-                  << " (measured max B " << std::setprecision(9) << result.quality.B_max
-                  << std::setprecision(6) << ")\n";
+                  << " (measured max B " << std::setprecision(9) << result.quality.B_max << std::setprecision(6)
+                  << ")\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
