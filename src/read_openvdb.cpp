@@ -242,11 +242,9 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
         file.open(false);
         std::string name = grid_name;
         if (name.empty()) {
-            for (const openvdb::GridBase::Ptr& meta : *file.readAllGridMetadata()) {
-                if (meta->isType<openvdb::FloatGrid>() || meta->isType<openvdb::DoubleGrid>()) {
-                    name = meta->getName();
-                    break;
-                }
+            for (auto it = file.beginName(); it != file.endName() && name.empty(); ++it) {
+                const openvdb::GridBase::ConstPtr meta = file.readGridMetadata(*it);
+                if (meta->isType<openvdb::FloatGrid>() || meta->isType<openvdb::DoubleGrid>()) name = *it;
             }
             if (name.empty())
                 throw_input_error(path,

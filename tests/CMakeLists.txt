@@ -45,3 +45,17 @@ add_test(NAME RealScans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/real_scans.s
 set_tests_properties(RealScans PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
 add_test(NAME CiRunsTheReadmeTestCommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/ci_matches_readme.sh ${PROJECT_SOURCE_DIR})
+
+# ---- OpenVDB reader test --------------------------------------------------------------------------
+# Its own executable (OpenVDB's headers are slow to compile), built when the library was built with
+# OpenVDB (Debian: libopenvdb-dev). It writes its .vdb files with OpenVDB's own API.
+if(WARPCUBES_HAVE_OPENVDB)
+  add_executable(warpcubes_openvdb_tests ${CMAKE_CURRENT_SOURCE_DIR}/openvdb/openvdb_test.cpp)
+  target_compile_options(warpcubes_openvdb_tests PRIVATE -Wall -Wextra)
+  target_include_directories(warpcubes_openvdb_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(warpcubes_openvdb_tests PRIVATE warpcubes warpcubes_openvdb GTest::gtest GTest::gtest_main)
+  target_compile_definitions(warpcubes_openvdb_tests PRIVATE WARPCUBES_CLI="$<TARGET_FILE:warpcubes_cli>")
+  add_dependencies(warpcubes_openvdb_tests warpcubes_cli)
+  gtest_discover_tests(warpcubes_openvdb_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
+# ---- end OpenVDB reader test ----------------------------------------------------------------------
