@@ -59,3 +59,14 @@ if(WARPCUBES_HAVE_OPENVDB)
   gtest_discover_tests(warpcubes_openvdb_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endif()
 # ---- end OpenVDB reader test ----------------------------------------------------------------------
+
+# ---- DICOM round trip (pydicom) -------------------------------------------------------------------
+# A series written with pydicom (Debian: python3-pydicom) against the same data as NRRD; skipped (77)
+# without pydicom.
+if(DEBIAN_PYTHON3)
+  add_test(NAME DicomRoundTrip
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/dicom_roundtrip.py $<TARGET_FILE:warpcubes_cli>
+                   ${CMAKE_CURRENT_BINARY_DIR}/dicom_roundtrip)
+  set_tests_properties(DicomRoundTrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+# ---- end DICOM round trip -------------------------------------------------------------------------

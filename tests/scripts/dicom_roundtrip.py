@@ -1,0 +1,197 @@
+#!/usr/bin/python3
+"""DICOM round trip: a CT-like series written with pydicom and the same Hounsfield data written as
+NRRD (header written here) must give the same mesh from `warpcubes extract --no-warp`, in world units.
+
+Cases: axial slices stored as uint16 and int16 (RescaleIntercept -1024), an axial series with both
+in-plane axes reversed (negative spacings), and a coronal series (volume axes permuted onto the
+patient axes). Files are written in shuffled order under random names. Also checks the folder with two
+series (an error without --series, the right one with it) and a single .dcm path.
+
+Usage: dicom_roundtrip.py WARPCUBES WORKDIR. Exit 77 (skipped) without pydicom or numpy."""
+import os
+import random
+import shutil
+import subprocess
+import sys
+
+try:
+    import numpy as np
+    import pydicom
+    from pydicom.dataset import Dataset, FileMetaDataset
+    from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+except ImportError as e:
+    print(f"skipped: {e}")
+    sys.exit(77)
+
+cli, work = sys.argv[1], sys.argv[2]
+shutil.rmtree(work, ignore_errors=True)
+os.makedirs(work)
+rng = random.Random(7)
+
+ROWS, COLS, SLICES = 20, 24, 14
+PIXEL_SPACING = (0.7, 0.8)  # (between rows, between columns)
+STEP = 1.25
+ORIGIN = (-12.5, 30.25, -101.0)
+
+
+def hounsfield():
+    """HU[slice][row][column]: air, a soft-tissue ellipsoid and a bony ball inside it."""
+    k, j, i = np.meshgrid(np.arange(SLICES), np.arange(ROWS), np.arange(COLS), indexing="ij")
+    x, y, z = i * 0.8, j * 0.7, k * 1.25
+    hu = np.full((SLICES, ROWS, COLS), -1000, dtype=np.int32)
+    tissue = ((x - 9.5) / 8.0) ** 2 + ((y - 6.5) / 6.0) ** 2 + ((z - 8.0) / 7.0) ** 2 < 1
+    bone = (x - 11.0) ** 2 + (y - 7.0) ** 2 + (z - 9.0) ** 2 < 3.5**2
+    hu[tissue] = 40
+    hu[bone] = 900
+    noise = np.array([rng.randint(-30, 30) for _ in range(hu.size)]).reshape(hu.shape)
+    return np.maximum(hu + noise, -1024)  # stored values (HU + 1024) stay >= 0
+
+
+def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, pixel_spacing=PIXEL_SPACING):
+    os.makedirs(folder, exist_ok=True)
+    order = list(range(len(positions)))
+    rng.shuffle(order)
+    for n, k in enumerate(order):
+        meta = FileMetaDataset()
+        meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.2"
+        meta.MediaStorageSOPInstanceUID = generate_uid()
+        meta.TransferSyntaxUID = ExplicitVRLittleEndian
+        ds = Dataset()
+        ds.file_meta = meta
+        ds.is_little_endian, ds.is_implicit_VR = True, False
+        ds.SOPClassUID = meta.MediaStorageSOPClassUID
+        ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+        ds.Modality = "CT"
+        ds.SeriesInstanceUID = series_uid
+        ds.StudyInstanceUID = "1.2.826.0.1.3680043.8.498.1"
+        ds.InstanceNumber = n + 1
+        ds.ImagePositionPatient = [f"{c:.6f}" for c in positions[k]]
+        ds.ImageOrientationPatient = [f"{c:g}" for c in orientation]
+        ds.PixelSpacing = [f"{pixel_spacing[0]:g}", f"{pixel_spacing[1]:g}"]
+        ds.SliceThickness = f"{STEP:g}"
+        ds.Rows, ds.Columns = hu.shape[1], hu.shape[2]
+        ds.SamplesPerPixel = 1
+        ds.PhotometricInterpretation = "MONOCHROME2"
+        ds.BitsAllocated = ds.BitsStored = 16
+        ds.HighBit = 15
+        ds.PixelRepresentation = 1 if stored_dtype == np.int16 else 0
+        ds.RescaleSlope = "1"
+        ds.RescaleIntercept = "-1024"
+        ds.PixelData = (hu[k] + 1024).astype(stored_dtype).tobytes()
+        ds.save_as(os.path.join(folder, f"img{rng.randrange(10**8):08d}.dcm"), write_like_original=False)
+
+
+def write_nrrd(path, array_zyx, directions, origin):
+    """array_zyx[z][y][x] as a NRRD of shorts, x fastest, with space directions and origin."""
+    dirs = " ".join("(" + ",".join(f"{c:.17g}" for c in d) + ")" for d in directions)
+    header = (
+        "NRRD0004\ntype: short\ndimension: 3\n"
+        f"sizes: {array_zyx.shape[2]} {array_zyx.shape[1]} {array_zyx.shape[0]}\n"
+        "space dimension: 3\n"
+        f"space directions: {dirs}\n"
+        "space origin: (" + ",".join(f"{c:.17g}" for c in origin) + ")\n"
+        "endian: little\nencoding: raw\n\n"
+    )
+    with open(path, "wb") as f:
+        f.write(header.encode())
+        f.write(np.ascontiguousarray(array_zyx).astype("<i2").tobytes())
+
+
+def read_off(path):
+    with open(path) as f:
+        words = " ".join(line.split("#")[0] for line in f).split()
+    assert words[0] == "OFF", path
+    nv, nf = int(words[1]), int(words[2])
+    pos = np.array(words[4 : 4 + 3 * nv], dtype=float).reshape(nv, 3)
+    faces = np.array(words[4 + 3 * nv :], dtype=int).reshape(nf, 4)
+    assert (faces[:, 0] == 3).all()
+    return pos, faces[:, 1:]
+
+
+def extract(source, out, *extra):
+    cmd = [cli, "extract", source, "--no-warp", "--iso", "200", "-o", out, "--quiet", *extra]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        print("FAIL:", " ".join(cmd), "->", r.returncode, r.stderr.strip())
+        sys.exit(1)
+    return read_off(out)
+
+
+failures = []
+
+
+def check(name, a, b):
+    (pa, ta), (pb, tb) = a, b
+    if pa.shape != pb.shape or ta.shape != tb.shape:
+        failures.append(f"{name}: {len(pa)}/{len(ta)} vs {len(pb)}/{len(tb)} vertices/triangles")
+        return
+    worst = float(np.abs(pa - pb).max()) if len(pa) else 0.0
+    if worst > 1e-4 or not (ta == tb).all() or len(ta) < 200:
+        failures.append(f"{name}: max position difference {worst}, triangles equal {(ta == tb).all()}, {len(ta)} triangles")
+        return
+    print(f"ok   {name}: {len(pa)} vertices, {len(ta)} triangles, max position difference {worst:.3g}")
+
+
+hu = hounsfield()
+ox, oy, oz = ORIGIN
+axial = [(ox, oy, oz + k * STEP) for k in range(SLICES)]
+uid_u16, uid_i16 = generate_uid(), generate_uid()
+
+# 1, 2: axial, rows along +x, columns along +y, slices along +z.
+write_nrrd(f"{work}/axial.nrrd", hu, [(0.8, 0, 0), (0, 0.7, 0), (0, 0, STEP)], ORIGIN)
+reference = extract(f"{work}/axial.nrrd", f"{work}/axial_nrrd.off")
+# World bounding box of the mesh lies inside the volume's world box.
+lo, hi = reference[0].min(axis=0), reference[0].max(axis=0)
+box_hi = (ox + 0.8 * (COLS - 1), oy + 0.7 * (ROWS - 1), oz + STEP * (SLICES - 1))
+if not all(ORIGIN[a] <= lo[a] and hi[a] <= box_hi[a] for a in range(3)):
+    failures.append(f"axial mesh box {lo}..{hi} outside the volume {ORIGIN}..{box_hi}")
+write_series(f"{work}/u16", hu, np.uint16, (1, 0, 0, 0, 1, 0), axial, uid_u16)
+check("axial uint16 folder", reference, extract(f"{work}/u16", f"{work}/u16.off"))
+write_series(f"{work}/i16", hu, np.int16, (1, 0, 0, 0, 1, 0), axial, uid_i16)
+check("axial int16 folder", reference, extract(f"{work}/i16", f"{work}/i16.off"))
+one_file = sorted(os.listdir(f"{work}/i16"))[3]
+check("axial int16 via one .dcm", reference, extract(f"{work}/i16/{one_file}", f"{work}/i16_file.off"))
+
+# 3: rows along -x, columns along -y (normal still +z): negative spacings, same world mesh.
+flipped_origin = (ox + 0.8 * (COLS - 1), oy + 0.7 * (ROWS - 1), oz)
+flip = hu[:, ::-1, ::-1]
+write_series(f"{work}/flipped", flip, np.int16, (-1, 0, 0, 0, -1, 0),
+             [(flipped_origin[0], flipped_origin[1], oz + k * STEP) for k in range(SLICES)], generate_uid())
+write_nrrd(f"{work}/flipped.nrrd", flip, [(-0.8, 0, 0), (0, -0.7, 0), (0, 0, STEP)], flipped_origin)
+check("flipped in-plane axes", extract(f"{work}/flipped.nrrd", f"{work}/flipped_nrrd.off"),
+      extract(f"{work}/flipped", f"{work}/flipped.off"))
+
+# 4: coronal: slices along +y, image rows down -z, columns along +x (normal = row x column = +y).
+# Volume axes: x = column (0.8), y = slice (step 0.7), z = row (spacing -1.25, from the top).
+coronal_slices = np.stack([hu[::-1, s, :] for s in range(ROWS)])  # [slice][row][column]
+top = oz + STEP * (SLICES - 1)
+write_series(f"{work}/coronal", coronal_slices, np.int16, (1, 0, 0, 0, 0, -1),
+             [(ox, oy + 0.7 * s, top) for s in range(ROWS)], generate_uid(), pixel_spacing=(STEP, 0.8))
+write_nrrd(f"{work}/coronal.nrrd", np.transpose(coronal_slices, (1, 0, 2)),
+           [(0.8, 0, 0), (0, 0.7, 0), (0, 0, -STEP)], (ox, oy, top))
+coronal_ref = extract(f"{work}/coronal.nrrd", f"{work}/coronal_nrrd.off")
+check("coronal series", coronal_ref, extract(f"{work}/coronal", f"{work}/coronal.off"))
+# The same surface as the axial scan in world coordinates: every vertex has a twin within 1e-4.
+pa, pb = reference[0], coronal_ref[0]
+worst = 0.0
+if len(pa) == len(pb):
+    for n in range(0, len(pa), 256):
+        d = np.sqrt(((pa[n : n + 256, None, :] - pb[None, :, :]) ** 2).sum(axis=2))
+        worst = max(worst, float(d.min(axis=1).max()))
+if len(pa) != len(pb) or worst > 1e-4:
+    failures.append(f"coronal vs axial world vertices: {len(pa)} vs {len(pb)}, farthest twin {worst}")
+else:
+    print(f"ok   coronal and axial series give the same world vertices (farthest twin {worst:.3g})")
+
+# Two series in one folder: an error naming both, unless --series picks one.
+shutil.copytree(f"{work}/u16", f"{work}/mixed")
+for name in os.listdir(f"{work}/i16"):
+    shutil.copy(f"{work}/i16/{name}", f"{work}/mixed/i16_{name}")
+r = subprocess.run([cli, "extract", f"{work}/mixed", "-o", f"{work}/mixed.off", "--quiet"], capture_output=True, text=True)
+if r.returncode != 2 or uid_u16 not in r.stderr or uid_i16 not in r.stderr or os.path.exists(f"{work}/mixed.off"):
+    failures.append(f"two series: exit {r.returncode}, stderr {r.stderr.strip()}")
+check("--series picks one of two", reference, extract(f"{work}/mixed", f"{work}/mixed.off", "--series", uid_i16))
+
+for f in failures:
+    print("FAIL", f)
+sys.exit(1 if failures else 0)
