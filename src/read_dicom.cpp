@@ -20,6 +20,11 @@
 #include <optional>
 #include <vector>
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+
 #include <gdcmImage.h>
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
@@ -220,6 +225,22 @@ AxisMap patient_axis(const std::string& prefix, const double* v, const std::arra
     return m;
 }
 
+/// Whether the uncompressed pixel data (`stored` bytes) are all in the file: GDCM pads data cut short.
+/// The element is the first (7FE0,0010) tag in the file (an earlier false match only weakens the check).
+bool pixel_data_fits(const SliceHeader& h, std::uint64_t stored) {
+    const detail::InputFile file(h.path);
+    const detail::FileBytes bytes = detail::read_all(file);
+    const unsigned char* b = bytes.data.get();
+    static const unsigned char little[4] = {0xe0, 0x7f, 0x10, 0x00}, big[4] = {0x7f, 0xe0, 0x00, 0x10};
+    for (std::size_t at = 0; at + 8 <= bytes.size; ++at) {
+        if (std::memcmp(b + at, little, 4) != 0 && std::memcmp(b + at, big, 4) != 0) continue;
+        const bool explicit_vr = (b[at + 4] == 'O' && (b[at + 5] == 'W' || b[at + 5] == 'B'));
+        const std::uint64_t value = at + (explicit_vr ? 12 : 8);
+        return value <= bytes.size && bytes.size - value >= stored;
+    }
+    return false;
+}
+
 /// One slice of the volume: a frame of a file at a position along the slice normal.
 struct Slice {
     const SliceHeader* header;
@@ -275,10 +296,36 @@ struct Pixels {
     }
 };
 
+/// Sends stderr to /dev/null while alive (when `active`), so that an error stays one line.
+class QuietStderr {
+public:
+    explicit QuietStderr(bool active) {
+        if (!active) return;
+        std::fflush(stderr);
+        saved_ = ::dup(2);
+        const int null = ::open("/dev/null", O_WRONLY);
+        if (saved_ >= 0 && null >= 0) ::dup2(null, 2);
+        if (null >= 0) ::close(null);
+    }
+    ~QuietStderr() {
+        if (saved_ < 0) return;
+        std::fflush(stderr);
+        ::dup2(saved_, 2);
+        ::close(saved_);
+    }
+    QuietStderr(const QuietStderr&) = delete;
+    QuietStderr& operator=(const QuietStderr&) = delete;
+
+private:
+    int saved_ = -1;
+};
+
 Pixels decode(const SliceHeader& h) {
     gdcm::ImageReader reader;
     reader.SetFileName(h.path.c_str());
     bool read = false;
+    // Compressed data are decoded by codecs (libjpeg...) that print their complaints on stderr.
+    const QuietStderr quiet(h.encapsulated);
     try {
         read = reader.Read();
     } catch (const std::bad_alloc&) {
@@ -494,10 +541,10 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
             std::uint64_t(h.rows) * h.columns * h.frames * std::max(1, h.bits_allocated / 8);
         const std::uint64_t limit =
             h.encapsulated ? h.file_size * max_decode_ratio + (1u << 20) : h.file_size;
-        if (stored > limit)
+        if (stored > limit || (!h.encapsulated && !pixel_data_fits(h, stored)))
             throw_input_error(h.path, "truncated: the header describes " + std::to_string(stored) +
-                                          " bytes of pixel data, the file has " +
-                                          std::to_string(h.file_size) + " bytes");
+                                          " bytes of pixel data, which the file (" +
+                                          std::to_string(h.file_size) + " bytes) does not hold");
     }
 
     // Decode, keeping each file's pixels once; find the range after rescaling.

@@ -207,6 +207,67 @@ BlockVolume block_volume(const std::string& path, const std::string& name, typen
     return out;
 }
 
+/// Walks the file's header and grid descriptors (VDB file versions 218 to 224: header, file metadata,
+/// then per grid its name, type, instance parent, and the offsets of its data), checking every length
+/// and offset against the file size, so that OpenVDB only reads files whose grids are all there.
+void check_layout(const detail::InputFile& file) {
+    const std::uint64_t size = file.size();
+    std::uint64_t pos = 0;
+    auto need = [&](std::uint64_t n) {
+        if (n > size || pos > size - n) file.fail("truncated OpenVDB file");
+    };
+    auto u32 = [&]() {
+        need(4);
+        unsigned char b[4];
+        file.read_exact(pos, b, 4);
+        pos += 4;
+        return std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 | std::uint32_t(b[2]) << 16 |
+               std::uint32_t(b[3]) << 24;
+    };
+    auto i64 = [&]() {
+        const std::uint64_t lo = u32();
+        return std::int64_t(lo | std::uint64_t(u32()) << 32);
+    };
+    auto skip_string = [&]() {
+        const std::uint32_t n = u32();
+        need(n);
+        pos += n;
+    };
+    pos = 8; // magic number, checked by the caller
+    const std::uint32_t version = u32();
+    if (version < openvdb::OPENVDB_FILE_VERSION_BOOST_UUID ||
+        version > openvdb::OPENVDB_FILE_VERSION_MULTIPASS_IO)
+        file.fail("unsupported VDB file version " + std::to_string(version));
+    u32(); // library major version
+    u32(); // library minor version
+    need(1);
+    unsigned char offsets = 0;
+    file.read_exact(pos, &offsets, 1);
+    pos += 1;
+    if (offsets != 1) file.fail("unsupported OpenVDB file: no grid offsets");
+    need(36); // UUID
+    pos += 36;
+    const std::uint32_t entries = u32();
+    if (entries > size / 12) file.fail("truncated OpenVDB file");
+    for (std::uint32_t n = 0; n < entries; ++n) {
+        skip_string(); // name
+        skip_string(); // type
+        skip_string(); // value, size-prefixed
+    }
+    const std::uint32_t grids = u32();
+    if (grids > size / 40) file.fail("truncated OpenVDB file");
+    for (std::uint32_t n = 0; n < grids; ++n) {
+        skip_string(); // unique name
+        skip_string(); // grid type
+        skip_string(); // instance parent
+        const std::int64_t grid = i64(), block = i64(), end = i64();
+        if (grid < std::int64_t(pos) || block < grid || end < block || std::uint64_t(end) > size)
+            file.fail("truncated OpenVDB file: grid " + std::to_string(n + 1) + " of " +
+                      std::to_string(grids) + " ends past the end of the file");
+        pos = std::uint64_t(end);
+    }
+}
+
 std::string grid_list(openvdb::io::File& file) {
     std::string names;
     for (auto it = file.beginName(); it != file.endName(); ++it) {
@@ -231,6 +292,7 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
         if (probe.read_some(0, magic, sizeof magic) < sizeof magic || magic[0] != 0x20 || magic[1] != 0x42 ||
             magic[2] != 0x44 || magic[3] != 0x56)
             probe.fail("not an OpenVDB file (bad magic number)");
+        check_layout(probe);
     }
     static const bool initialized = [] {
         openvdb::initialize();

@@ -111,6 +111,9 @@ def read_off(path):
 def extract(source, out, *extra):
     cmd = [cli, "extract", source, "--no-warp", "--iso", "200", "-o", out, "--quiet", *extra]
     r = subprocess.run(cmd, capture_output=True, text=True)
+    if "built without DICOM support" in r.stderr:
+        print("skipped: warpcubes was built without GDCM")
+        sys.exit(77)
     if r.returncode != 0:
         print("FAIL:", " ".join(cmd), "->", r.returncode, r.stderr.strip())
         sys.exit(1)
