@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Real scans from Debian packages (mricron-data, insighttoolkit5-examples, invesalius-examples,
-# libvolpack1-dev): each is meshed with warping and must meet the bound, stay manifold and oriented,
+# libvolpack1-dev, python3-pydicom for its RT dose file): each is meshed with warping and must meet the bound, stay manifold and oriented,
 # and keep plain Marching Cubes' Euler characteristic less the dropped bubbles.
 # Usage: real_scans.sh WARPCUBES WORKDIR. Exit 77 (skipped) when none of the packages is installed.
 set -euo pipefail
@@ -12,6 +12,7 @@ ch2=/usr/share/mricron/templates/ch2.nii.gz
 itk=/usr/share/doc/insighttoolkit5-examples/examples/Data/KmeansTest_T1UCharRaw.nii.gz
 ct=/usr/share/doc/invesalius-examples/examples/Cranium.inv3
 den=/usr/share/doc/libvolpack1-dev/examples/brainsmall.den
+rtdose=/usr/lib/python3/dist-packages/pydicom/data/test_files/rtdose.dcm
 
 cases=()
 # NIfTI-1 files are a 352-byte header and the samples: a detached NRRD header reads them in place.
@@ -32,7 +33,7 @@ fi
 if [ -f "$den" ]; then
     cases+=("brainsmall|$den --dims 128,128,84 --type u8 --header-bytes 62 --iso 30")
 fi
-if [ ${#cases[@]} -eq 0 ]; then
+if [ ${#cases[@]} -eq 0 ] && [ ! -f "$rtdose" ]; then
     echo "skipped: no real scan package installed"
     exit 77
 fi
@@ -68,5 +69,45 @@ print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s
 sys.exit(1 if problems else 0)
 PY
 done
+# A real multi-frame DICOM (RT dose, 10x10 pixels of 10 mm, 15 frames 5 mm apart, DoseGridScaling):
+# the mesh's world bounding box must equal that of the edge crossings computed here from pydicom's
+# pixels, placed by the file's own position, pixel spacing and frame offsets.
+if [ -f "$rtdose" ] && "$cli" extract "$rtdose" --iso 1.0 --no-warp -o "$work/rtdose.off" --quiet; then
+    if /usr/bin/python3 - "$rtdose" "$work/rtdose.off" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
+import sys
+import numpy as np
+import pydicom
+d = pydicom.dcmread(sys.argv[1])
+v = d.pixel_array.astype(float) * float(d.DoseGridScaling)  # [frame][row][column]
+ipp = [float(c) for c in d.ImagePositionPatient]
+dy, dx = (float(c) for c in d.PixelSpacing)
+z = [ipp[2] + float(o) for o in d.GridFrameOffsetVector]
+iso, pts = 1.0, []
+for k in range(v.shape[0]):
+    for j in range(v.shape[1]):
+        for i in range(v.shape[2]):
+            for dk, dj, di in ((0, 0, 1), (0, 1, 0), (1, 0, 0)):
+                k2, j2, i2 = k + dk, j + dj, i + di
+                if k2 >= v.shape[0] or j2 >= v.shape[1] or i2 >= v.shape[2]: continue
+                a, b = v[k, j, i], v[k2, j2, i2]
+                if (a >= iso) == (b >= iso): continue
+                t = (iso - a) / (b - a)
+                p0 = (ipp[0] + i * dx, ipp[1] + j * dy, z[k])
+                p1 = (ipp[0] + i2 * dx, ipp[1] + j2 * dy, z[k2])
+                pts.append([p0[c] + t * (p1[c] - p0[c]) for c in range(3)])
+pts = np.array(pts)
+words = " ".join(l.split("#")[0] for l in open(sys.argv[2])).split()
+nv = int(words[1])
+mesh = np.array(words[4 : 4 + 3 * nv], dtype=float).reshape(nv, 3)
+err = max(np.abs(mesh.min(0) - pts.min(0)).max(), np.abs(mesh.max(0) - pts.max(0)).max())
+ok = nv == len(pts) and err < 1e-3
+print("ok  " if ok else "FAIL", "rtdose (DICOM multi-frame)", f"{nv} vertices ({len(pts)} crossings),",
+      "world box", np.round(mesh.min(0), 3).tolist(), "to", np.round(mesh.max(0), 3).tolist(), f"(error {err:.2g})")
+sys.exit(0 if ok else 1)
+PY
+elif [ -f "$rtdose" ]; then
+    echo "FAIL rtdose: warpcubes exited non-zero"
+    failed=$((failed + 1))
+fi
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]
