@@ -116,6 +116,7 @@ private:
             part.vertex_major[id] = 2 * std::uint64_t(g[2]);
             part.vertex_minor[id] = m.vertex_grid_edge[id];
         }
+        if (options_.topology == Topology::classic) return; // no interior vertices
         // Interior vertices (MC33) are numbered in cube order, after the edge vertices of their layer.
         std::size_t next = 0;
         auto next_interior = [&]() {
