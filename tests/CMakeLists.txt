@@ -68,3 +68,28 @@ if(TARGET warpcubes_python)
   set_tests_properties(Python_install PROPERTIES TIMEOUT 300)
 endif()
 # ---- end Python module tests --------------------------------------------------------------------
+
+# ---- OpenVDB reader test --------------------------------------------------------------------------
+# Its own executable (OpenVDB's headers are slow to compile), built when the library was built with
+# OpenVDB (Debian: libopenvdb-dev). It writes its .vdb files with OpenVDB's own API.
+if(WARPCUBES_HAVE_OPENVDB)
+  add_executable(warpcubes_openvdb_tests ${CMAKE_CURRENT_SOURCE_DIR}/openvdb/openvdb_test.cpp)
+  target_compile_options(warpcubes_openvdb_tests PRIVATE -Wall -Wextra)
+  target_include_directories(warpcubes_openvdb_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(warpcubes_openvdb_tests PRIVATE warpcubes warpcubes_openvdb GTest::gtest GTest::gtest_main)
+  target_compile_definitions(warpcubes_openvdb_tests PRIVATE WARPCUBES_CLI="$<TARGET_FILE:warpcubes_cli>")
+  add_dependencies(warpcubes_openvdb_tests warpcubes_cli)
+  gtest_discover_tests(warpcubes_openvdb_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
+# ---- end OpenVDB reader test ----------------------------------------------------------------------
+
+# ---- DICOM round trip (pydicom) -------------------------------------------------------------------
+# A series written with pydicom (Debian: python3-pydicom) against the same data as NRRD; skipped (77)
+# without pydicom.
+if(DEBIAN_PYTHON3)
+  add_test(NAME DicomRoundTrip
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/dicom_roundtrip.py $<TARGET_FILE:warpcubes_cli>
+                   ${CMAKE_CURRENT_BINARY_DIR}/dicom_roundtrip)
+  set_tests_properties(DicomRoundTrip PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+# ---- end DICOM round trip -------------------------------------------------------------------------
