@@ -40,7 +40,26 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
         result.mesh.normals = gradient_normals(volume, result.mesh.positions,
                                                options.extract.normals_toward_increasing, extract.threads);
     }
+    if (options.list_over_bound > 0) {
+        const float* pos = result.mesh.positions.data();
+        const std::uint32_t* tri = result.mesh.triangles.data();
+        for (std::size_t t = 0, n = result.mesh.triangle_count();
+             t < n && result.over_bound.size() < options.list_over_bound; ++t) {
+            const TriangleShape s =
+                triangle_shape(pos + 3 * std::size_t{tri[3 * t]}, pos + 3 * std::size_t{tri[3 * t + 1]},
+                               pos + 3 * std::size_t{tri[3 * t + 2]});
+            if (s.B > 1.5) result.over_bound.push_back({t, s.B, {}});
+        }
+    }
     to_world(result.mesh, volume);
+    for (OverBoundTriangle& o : result.over_bound) {
+        for (int c = 0; c < 3; ++c) {
+            double sum = 0;
+            for (int k = 0; k < 3; ++k)
+                sum += result.mesh.positions[3 * std::size_t{result.mesh.triangles[3 * o.triangle + k]} + c];
+            o.centroid[c] = sum / 3.0;
+        }
+    }
     const auto& h = volume.spacing;
     result.anisotropic = h[0] != h[1] || h[1] != h[2];
     if (options.measure && result.anisotropic)

@@ -1,4 +1,5 @@
-// Mesh readers: PLY (ascii, binary little- and big-endian), OBJ, STL (binary and ascii) and OFF.
+// Mesh readers: PLY (ascii, binary little- and big-endian), OBJ, STL (binary and ascii) and OFF; the
+// dispatch also reaches the glTF binary and VTK PolyData readers (read_glb.cpp, read_vtp.cpp).
 #include "warpcubes/read_mesh.hpp"
 
 #include <algorithm>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "file_util.hpp"
+#include "read_mesh_detail.hpp"
 
 namespace warpcubes {
 namespace {
@@ -484,7 +486,7 @@ bool read_binary_element_fast(const std::string& path, const PlyElement& element
 
 template <class Cursor>
 void read_ply_elements(const std::string& path, const std::vector<PlyElement>& elements, Cursor& in,
-                       MeshBuilder& builder) {
+                       MeshBuilder& builder, std::vector<float>& face_quality) {
     std::vector<std::int64_t> corners;
     for (const PlyElement& element : elements) {
         if constexpr (std::is_same_v<Cursor, BinaryCursor>) {
@@ -495,6 +497,7 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
         int xyz[3] = {-1, -1, -1};
         int nxyz[3] = {-1, -1, -1};
         int face_list = -1;
+        int quality = -1;
         for (std::size_t i = 0; i < element.properties.size(); ++i) {
             const PlyProperty& prop = element.properties[i];
             if (is_vertex && !prop.is_list) {
@@ -506,6 +509,7 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
             if (is_face && prop.is_list && (prop.name == "vertex_indices" || prop.name == "vertex_index")) {
                 face_list = static_cast<int>(i);
             }
+            if (is_face && !prop.is_list && prop.name == "quality") quality = static_cast<int>(i);
         }
         if (is_vertex && (xyz[0] < 0 || xyz[1] < 0 || xyz[2] < 0)) {
             throw_input_error(path, "ply vertex element lacks x, y or z");
@@ -520,6 +524,8 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
         if (is_face) builder.mesh.triangles.reserve(3 * element.count);
         float values[6] = {0, 0, 0, 0, 0, 0};
         for (std::uint64_t item = 0; item < element.count; ++item) {
+            const std::size_t triangles_before = builder.mesh.triangles.size();
+            float face_value = 0;
             for (std::size_t i = 0; i < element.properties.size(); ++i) {
                 const PlyProperty& prop = element.properties[i];
                 const int index = static_cast<int>(i);
@@ -548,6 +554,8 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
                 }
                 if (slot >= 0) {
                     values[slot] = in.coordinate(prop.type);
+                } else if (index == quality) {
+                    face_value = static_cast<float>(in.real(prop.type));
                 } else if constexpr (std::is_same_v<Cursor, BinaryCursor>) {
                     in.skip(ply_size(prop.type));
                 } else {
@@ -562,11 +570,16 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
                     builder.mesh.normals.push_back(values[5]);
                 }
             }
+            if (quality >= 0) {
+                // One value per triangle the face was split into.
+                const std::size_t added = (builder.mesh.triangles.size() - triangles_before) / 3;
+                face_quality.insert(face_quality.end(), added, face_value);
+            }
         }
     }
 }
 
-Mesh read_ply(const std::string& path, const detail::FileBytes& file) {
+Mesh read_ply(const std::string& path, const detail::FileBytes& file, MeshAttributes& attributes) {
     const char* begin = reinterpret_cast<const char*>(file.data.get());
     const char* end = begin + file.size;
     LineReader lines(begin, end);
@@ -654,13 +667,13 @@ Mesh read_ply(const std::string& path, const detail::FileBytes& file) {
     MeshBuilder builder(path);
     if (format == PlyFormat::ascii) {
         AsciiCursor in(path, data, end);
-        read_ply_elements(path, elements, in, builder);
+        read_ply_elements(path, elements, in, builder, attributes.triangle_B);
     } else {
         const bool file_little = format == PlyFormat::binary_le;
         BinaryCursor in(path, reinterpret_cast<const unsigned char*>(data),
                         reinterpret_cast<const unsigned char*>(end),
                         file_little != detail::host_is_little_endian());
-        read_ply_elements(path, elements, in, builder);
+        read_ply_elements(path, elements, in, builder, attributes.triangle_B);
     }
     return builder.finish();
 }
@@ -1029,17 +1042,25 @@ Mesh read_off(const std::string& path, const detail::FileBytes& file) {
 
 } // namespace
 
-Mesh read_mesh(const std::string& path) {
+Mesh read_mesh(const std::string& path, MeshAttributes& attributes) {
+    attributes = MeshAttributes();
     const std::string ext = detail::lowercase_extension(path);
-    if (ext != ".ply" && ext != ".obj" && ext != ".stl" && ext != ".off") {
-        throw_input_error(path, "unknown mesh format (use .ply, .obj, .stl or .off)");
+    if (ext != ".ply" && ext != ".obj" && ext != ".stl" && ext != ".off" && ext != ".glb" && ext != ".vtp") {
+        throw_input_error(path, "unknown mesh format (use .ply, .obj, .stl, .off, .glb or .vtp)");
     }
     const detail::InputFile input(path);
     const detail::FileBytes file = detail::read_all(input);
-    if (ext == ".ply") return read_ply(path, file);
+    if (ext == ".ply") return read_ply(path, file, attributes);
     if (ext == ".obj") return read_obj(path, file);
     if (ext == ".stl") return read_stl(path, file);
+    if (ext == ".glb") return detail::read_glb(path, file);
+    if (ext == ".vtp") return detail::read_vtp(path, file, attributes);
     return read_off(path, file);
+}
+
+Mesh read_mesh(const std::string& path) {
+    MeshAttributes ignored;
+    return read_mesh(path, ignored);
 }
 
 } // namespace warpcubes

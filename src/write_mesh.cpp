@@ -1,4 +1,5 @@
-// Mesh writers: PLY (binary little-endian or ASCII), OBJ, binary STL and OFF.
+// Mesh writers: PLY (binary little-endian or ASCII), OBJ, binary STL and OFF; the extension dispatch
+// also reaches the glTF binary and VTK PolyData writers (write_gltf.cpp, write_vtp.cpp).
 //
 // Output is formatted straight into the large buffer of an AtomicFileWriter; floats in text formats
 // use std::to_chars' shortest round-trip form.
@@ -13,11 +14,14 @@
 
 #include "file_util.hpp"
 #include "warpcubes/error.hpp"
+#include "warpcubes/quality.hpp"
+#include "write_mesh_detail.hpp"
 
 namespace warpcubes {
 namespace {
 
 using detail::AtomicFileWriter;
+using detail::put_le;
 
 // Longest shortest-form float ("-1.17549435e-38") plus slack.
 constexpr std::size_t max_float_chars = 20;
@@ -34,18 +38,6 @@ inline char* put_uint(char* p, std::uint64_t v) {
 inline char* put_text(char* p, const char* text, std::size_t n) {
     std::memcpy(p, text, n);
     return p + n;
-}
-
-template <class T> inline char* put_le(char* p, T v) {
-    static_assert(std::is_trivially_copyable_v<T>);
-    if (!detail::host_is_little_endian()) {
-        unsigned char bytes[sizeof(T)];
-        std::memcpy(bytes, &v, sizeof(T));
-        for (std::size_t i = 0; i < sizeof(T); ++i) p[i] = static_cast<char>(bytes[sizeof(T) - 1 - i]);
-        return p + sizeof(T);
-    }
-    std::memcpy(p, &v, sizeof(T));
-    return p + sizeof(T);
 }
 
 void check_mesh(const std::string& path, const Mesh& mesh) {
@@ -71,7 +63,7 @@ void check_mesh(const std::string& path, const Mesh& mesh) {
     }
 }
 
-void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals) {
+void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals, bool quality) {
     const std::size_t nv = mesh.vertex_count();
     const std::size_t nt = mesh.triangle_count();
     // Indices are written as PLY "int"; vertex counts above 2^31 - 1 need "uint".
@@ -85,12 +77,19 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
     header += "element face " + std::to_string(nt) + "\n";
     header += uint_indices ? "property list uchar uint vertex_indices\n"
                            : "property list uchar int vertex_indices\n";
+    if (quality) header += "property float quality\n";
     header += "end_header\n";
     out.write(header);
 
     const float* pos = mesh.positions.data();
     const float* nrm = mesh.normals.data();
     const std::uint32_t* tri = mesh.triangles.data();
+    auto triangle_B = [&](std::size_t t) {
+        return static_cast<float>(triangle_shape(pos + 3 * std::size_t{tri[3 * t]},
+                                                 pos + 3 * std::size_t{tri[3 * t + 1]},
+                                                 pos + 3 * std::size_t{tri[3 * t + 2]})
+                                      .B);
+    };
     if (ascii) {
         for (std::size_t v = 0; v < nv; ++v) {
             char* p = out.reserve(6 * (max_float_chars + 1) + 1);
@@ -108,11 +107,15 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
             out.advance(p);
         }
         for (std::size_t t = 0; t < nt; ++t) {
-            char* p = out.reserve(2 + 3 * (max_index_chars + 1) + 1);
+            char* p = out.reserve(2 + 3 * (max_index_chars + 1) + max_float_chars + 2);
             *p++ = '3';
             for (int c = 0; c < 3; ++c) {
                 *p++ = ' ';
                 p = put_uint(p, tri[3 * t + c]);
+            }
+            if (quality) {
+                *p++ = ' ';
+                p = put_float(p, triangle_B(t));
             }
             *p++ = '\n';
             out.advance(p);
@@ -136,12 +139,13 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
         }
         for (std::size_t t0 = 0; t0 < nt; t0 += batch) {
             const std::size_t t1 = std::min(nt, t0 + batch);
-            char* p = out.reserve(batch * 13);
+            char* p = out.reserve(batch * 17);
             for (std::size_t t = t0; t < t1; ++t) {
                 *p++ = 3;
                 p = put_le(p, tri[3 * t]);
                 p = put_le(p, tri[3 * t + 1]);
                 p = put_le(p, tri[3 * t + 2]);
+                if (quality) p = put_le(p, triangle_B(t));
             }
             out.advance(p);
         }
@@ -266,7 +270,7 @@ void write_off(AtomicFileWriter& out, const Mesh& mesh) {
 
 void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options) {
     const std::string ext = detail::lowercase_extension(path);
-    enum class Format { ply, obj, stl, off } format;
+    enum class Format { ply, obj, stl, off, glb, vtp } format;
     if (ext == ".ply") {
         format = Format::ply;
     } else if (ext == ".obj") {
@@ -275,8 +279,12 @@ void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOption
         format = Format::stl;
     } else if (ext == ".off") {
         format = Format::off;
+    } else if (ext == ".glb") {
+        format = Format::glb;
+    } else if (ext == ".vtp") {
+        format = Format::vtp;
     } else {
-        detail::throw_input_error(path, "unknown mesh format (use .ply, .obj, .stl or .off)");
+        detail::throw_input_error(path, "unknown mesh format (use .ply, .obj, .stl, .off, .glb or .vtp)");
     }
     check_mesh(path, mesh);
     const bool normals = options.normals && !mesh.normals.empty();
@@ -284,7 +292,7 @@ void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOption
     AtomicFileWriter out(path);
     switch (format) {
     case Format::ply:
-        write_ply(out, mesh, options.ascii, normals);
+        write_ply(out, mesh, options.ascii, normals, options.triangle_quality);
         break;
     case Format::obj:
         write_obj(out, mesh, normals);
@@ -294,6 +302,12 @@ void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOption
         break;
     case Format::off:
         write_off(out, mesh);
+        break;
+    case Format::glb:
+        detail::write_glb(path, out, mesh, normals);
+        break;
+    case Format::vtp:
+        detail::write_vtp(out, mesh, normals, options.triangle_quality);
         break;
     }
     out.commit();

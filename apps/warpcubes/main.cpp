@@ -19,6 +19,7 @@
 #include "warpcubes/quality.hpp"
 #include "warpcubes/read_mesh.hpp"
 #include "warpcubes/read_volume.hpp"
+#include "warpcubes/report.hpp"
 #include "warpcubes/write_mesh.hpp"
 
 using namespace warpcubes;
@@ -31,12 +32,12 @@ const char* const usage_text =
 usage:
   warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .npy, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
-  warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off)
+  warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off .glb .vtp)
   warpcubes fields                                 list the built-in fields
   warpcubes --help | --version
 
 extract options:
-  -o, --output FILE        write the mesh; format from the extension: .ply .obj .stl .off
+  -o, --output FILE        write the mesh; format from the extension: .ply .obj .stl .off .glb .vtp
   --iso V                  iso value; inside is value >= V (default: the field's own value,
                            or the midpoint of the data range for files)
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
@@ -49,6 +50,9 @@ extract options:
   --ascii                  ASCII PLY instead of binary little-endian
   --threads N              worker threads (default: all); the mesh does not depend on it
   --stats FILE.json        write vertices, triangles, timings and quality as JSON
+  --report FILE.html       write a self-contained HTML quality report of the run
+  --quality-attribute      .ply/.vtp: add each triangle's B (PLY face property 'quality',
+                           VTP cell arrays 'B' and 'min_angle_deg'), world coordinates
   --quiet                  print nothing on success
 raw input (any other extension):
   --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
@@ -93,30 +97,6 @@ std::array<double, 3> parse_triple(const std::string& option, const std::string&
     return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
 }
 
-std::string json_escape(const std::string& s) {
-    std::string out;
-    for (char c : s) {
-        if (c == '"' || c == '\\') {
-            out += '\\';
-            out += c;
-        } else if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof buf, "\\u%04x", c);
-            out += buf;
-        } else {
-            out += c;
-        }
-    }
-    return out;
-}
-
-std::string json_number(double v) {
-    if (!std::isfinite(v)) return "null";
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.17g", v);
-    return buf;
-}
-
 void write_text_file(const std::string& path, const std::string& text) {
     const std::string tmp = path + ".tmp";
     {
@@ -149,7 +129,8 @@ std::pair<double, double> data_range(const Volume& volume) {
 }
 
 struct ExtractArgs {
-    std::string input, field, output, stats;
+    std::string input, field, output, stats, report;
+    bool quality_attribute = false;
     std::optional<double> iso;
     Topology topology = Topology::classic;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
@@ -204,6 +185,10 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.threads = static_cast<unsigned>(t);
         } else if (arg == "--stats")
             a.stats = value();
+        else if (arg == "--report")
+            a.report = value();
+        else if (arg == "--quality-attribute")
+            a.quality_attribute = true;
         else if (arg == "--dims") {
             const auto parts = split_commas(value());
             if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
@@ -233,6 +218,11 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
+    if (a.quality_attribute && !a.output.empty()) {
+        const std::string ext = a.output.size() >= 4 ? a.output.substr(a.output.size() - 4) : "";
+        if (ext != ".ply" && ext != ".PLY" && ext != ".vtp" && ext != ".VTP")
+            bad_option("--quality-attribute: only .ply and .vtp output carry a per-triangle attribute");
+    }
     return a;
 }
 
@@ -258,6 +248,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.warp = a.warp;
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
+    if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
@@ -273,39 +264,20 @@ int run_extract(const std::vector<std::string>& args) {
         const double t = seconds_now();
         MeshWriteOptions write_options;
         write_options.ascii = a.ascii;
+        write_options.triangle_quality = a.quality_attribute;
         write_mesh(a.output, result.mesh, write_options);
         write_s = seconds_now() - t;
     }
     const double total_s = seconds_now() - start;
 
-    if (!a.stats.empty()) {
-        std::string j = "{\n";
-        j += "  \"input\": \"" + json_escape(a.field.empty() ? a.input : "field:" + a.field) + "\",\n";
-        j += "  \"description\": \"" + json_escape(volume.description) + "\",\n";
-        j += "  \"dims\": [" + std::to_string(volume.dims()[0]) + ", " + std::to_string(volume.dims()[1]) +
-             ", " + std::to_string(volume.dims()[2]) + "],\n";
-        j += "  \"spacing\": [" + json_number(volume.spacing[0]) + ", " + json_number(volume.spacing[1]) +
-             ", " + json_number(volume.spacing[2]) + "],\n";
-        j += "  \"origin\": [" + json_number(volume.origin[0]) + ", " + json_number(volume.origin[1]) + ", " +
-             json_number(volume.origin[2]) + "],\n";
-        j += "  \"iso\": " + json_number(options.extract.iso) + ",\n";
-        j +=
-            std::string("  \"topology\": \"") + (a.topology == Topology::mc33 ? "mc33" : "classic") + "\",\n";
-        j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
-        j += "  \"vertices\": " + std::to_string(result.mesh.vertex_count()) + ",\n";
-        j += "  \"triangles\": " + std::to_string(result.mesh.triangle_count()) + ",\n";
-        j += "  \"timings_s\": {\"read\": " + json_number(read_s);
-        for (const auto& [stage, s] : result.timings) j += ", \"" + stage + "\": " + json_number(s);
-        j += ", \"write\": " + json_number(write_s) + ", \"total\": " + json_number(total_s) + "},\n";
-        if (result.warped) {
-            j += "  \"warp\": " + warp_stats_to_json(result.warp, options.warp_options) + ",\n";
-            j += "  \"quality_before_warp\": " + quality_to_json(result.quality_before_warp) + ",\n";
-        }
-        if (result.anisotropic) j += "  \"quality_world\": " + quality_to_json(result.quality_world) + ",\n";
-        j += "  \"quality_units\": \"grid\",\n";
-        j += "  \"quality\": " + quality_to_json(result.quality) + "\n}\n";
-        write_text_file(a.stats, j);
-    }
+    RunInfo info = run_info(a.field.empty() ? a.input : "field:" + a.field, volume);
+    info.output = a.output;
+    info.normals = a.normals;
+    info.read_s = read_s;
+    info.write_s = write_s;
+    info.total_s = total_s;
+    if (!a.stats.empty()) write_text_file(a.stats, run_stats_json(info, options, result));
+    if (!a.report.empty()) write_run_report(a.report, info, options, result);
     if (!a.quiet) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << volume.dims()[0] << "x"
                   << volume.dims()[1] << "x" << volume.dims()[2] << " " << scalar_name(volume.type())

@@ -1,6 +1,9 @@
 // The whole job on a volume: extract -> (warp) -> world coordinates, timed per stage, quality measured.
 #pragma once
 
+#include <array>
+#include <cstddef>
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +23,17 @@ struct PipelineOptions {
     WarpOptions warp_options;
     /// Measure the quality of the result (in grid units).
     bool measure = true;
+    /// List up to this many triangles of the result whose B (grid units) exceeds 1.5, in index order.
+    std::size_t list_over_bound = 0;
+};
+
+/// A triangle of the result over the bound B <= 1.5.
+struct OverBoundTriangle {
+    std::uint64_t triangle = 0;
+    /// B in grid units, as measured for PipelineResult::quality.
+    double B = 0.0;
+    /// Centroid in world coordinates.
+    std::array<double, 3> centroid{0.0, 0.0, 0.0};
 };
 
 struct PipelineResult {
@@ -35,6 +49,8 @@ struct PipelineResult {
     /// (the guarantee holds in grid units; stretched cells stretch the triangles).
     bool anisotropic = false;
     QualityReport quality_world;
+    /// The first PipelineOptions::list_over_bound triangles with B > 1.5 (quality.B_over_1_5 in all).
+    std::vector<OverBoundTriangle> over_bound;
     /// (stage, seconds) in execution order.
     std::vector<std::pair<std::string, double>> timings;
 };

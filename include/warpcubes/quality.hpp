@@ -49,18 +49,7 @@ struct QualityReport {
     double B_max = 0.0;
     /// Mean over the triangles with finite B (0 if none).
     double B_mean = 0.0;
-    /// Shape of one triangle, computed exactly as measure_quality() does for each triangle.
-struct TriangleShape {
-    /// B = circumradius / shortest edge; +inf for a zero-area triangle.
-    double B = 0.0;
-    /// Smallest angle in degrees; 0 for a zero-area triangle.
-    double min_angle_deg = 0.0;
-};
-
-/// The shape of the triangle (a, b, c), each a pointer to x, y, z. Allocates nothing.
-TriangleShape triangle_shape(const float* a, const float* b, const float* c);
-
-/// Nearest-rank percentiles of B over all triangles, +inf included: the value of rank
+    /// Nearest-rank percentiles of B over all triangles, +inf included: the value of rank
     /// ceil(p / 100 * n) in ascending order (rank at least 1).
     double B_p50 = 0.0;
     double B_p90 = 0.0;
@@ -132,6 +121,17 @@ QualityReport measure_quality(const Mesh& mesh);
 /// Same with `threads` worker threads (0: all hardware threads). The report is identical for every
 /// thread count (work is split in fixed-size chunks whose partial results are combined in order).
 QualityReport measure_quality(const Mesh& mesh, unsigned threads);
+
+/// Shape of one triangle, computed exactly as measure_quality() does for each triangle.
+struct TriangleShape {
+    /// B = circumradius / shortest edge; +inf for a zero-area triangle.
+    double B = 0.0;
+    /// Smallest angle in degrees; 0 for a zero-area triangle.
+    double min_angle_deg = 0.0;
+};
+
+/// The shape of the triangle (a, b, c), each a pointer to x, y, z. Allocates nothing.
+TriangleShape triangle_shape(const float* a, const float* b, const float* c);
 
 /// Nearest-rank percentile (percent in [0, 100]) of `values`: the value of rank ceil(percent / 100 * n)
 /// (at least 1) in ascending order. 0 for an empty list.

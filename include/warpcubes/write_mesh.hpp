@@ -1,4 +1,4 @@
-// Writing triangle meshes as PLY, OBJ, STL or OFF.
+// Writing triangle meshes as PLY, OBJ, STL, OFF, glTF binary (.glb) or VTK PolyData (.vtp).
 #pragma once
 
 #include <string>
@@ -10,12 +10,15 @@ namespace warpcubes {
 struct MeshWriteOptions {
     /// PLY only: write ASCII instead of binary little-endian.
     bool ascii = false;
-    /// Write Mesh::normals when present (PLY and OBJ; STL always gets per-facet normals).
+    /// Write Mesh::normals when present (PLY, OBJ, GLB and VTP; STL always gets per-facet normals).
     bool normals = true;
+    /// PLY and VTP: add each triangle's B = circumradius / shortest edge, measured in the mesh's own
+    /// coordinates (PLY: face property `float quality`; VTP: CellData "B" and "min_angle_deg").
+    bool triangle_quality = false;
 };
 
-/// Writes `mesh` in the format named by the extension of `path` (.ply, .obj, .stl, .off; case-
-/// insensitive); an unknown extension or an inconsistent mesh throws InputError. The file is written to
+/// Writes `mesh` in the format named by the extension of `path` (.ply, .obj, .stl, .off, .glb, .vtp;
+/// case-insensitive); an unknown extension or an inconsistent mesh throws InputError. The file is written to
 /// a temporary file in the same folder and renamed into place only when complete; on failure no file
 /// is left behind and RuntimeError("PATH: cannot write: REASON") is thrown. ASCII formats use the
 /// shortest decimal form of each float, which reads back bit-exactly.

@@ -1,0 +1,53 @@
+// Run reports: the --stats JSON and the self-contained HTML quality report of one extraction.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <string>
+
+#include "warpcubes/pipeline.hpp"
+#include "warpcubes/volume.hpp"
+
+namespace warpcubes {
+
+/// What a report says about the run besides the pipeline's own result.
+struct RunInfo {
+    /// The input as the user named it: a file path, or "field:NAME[:RES]".
+    std::string input;
+    /// Volume::description.
+    std::string description;
+    std::array<std::size_t, 3> dims{0, 0, 0};
+    /// Sample type name (scalar_name()).
+    std::string sample_type;
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// The mesh file written ("" when none) and whether normals were requested.
+    std::string output;
+    bool normals = false;
+    /// Seconds spent reading the input, writing the mesh, and in all.
+    double read_s = 0.0, write_s = 0.0, total_s = 0.0;
+};
+
+/// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin).
+RunInfo run_info(const std::string& input, const Volume& volume);
+
+/// The --stats JSON: input, dims, spacing, origin, iso, topology, sizes, timings_s per stage, the warp
+/// statistics and quality before warping (when warped), world quality (when anisotropic), quality.
+std::string run_stats_json(const RunInfo& info, const PipelineOptions& options, const PipelineResult& result);
+
+/// The report as one self-contained HTML page (inline CSS and SVG, nothing fetched). Every number taken
+/// from the stats carries data-key="PATH" (the JSON path, array items as .INDEX) and data-value (the
+/// JSON's text for it). Over-bound triangles come from result.over_bound (see
+/// PipelineOptions::list_over_bound).
+std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
+                            const PipelineResult& result);
+
+/// Writes run_report_html() to `path` atomically (temporary file, then rename). Failures throw
+/// RuntimeError("PATH: cannot write: REASON") and leave no file behind.
+void write_run_report(const std::string& path, const RunInfo& info, const PipelineOptions& options,
+                      const PipelineResult& result);
+
+/// Rows of the over-bound table in the report (the rest are counted, not listed).
+inline constexpr std::size_t report_over_bound_rows = 100;
+
+} // namespace warpcubes
