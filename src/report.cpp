@@ -153,8 +153,10 @@ public:
         out += '>';
     }
     /// A table cell holding a number from the stats: shown as `shown`, keyed by its JSON path.
-    void number_cell(const std::string& key, const std::string& value, const std::string& shown) {
-        out += "<td class=\"num\" data-key=\"" + escape(key) + "\" data-value=\"" + escape(value) + "\">";
+    void number_cell(const std::string& key, const std::string& value, const std::string& shown,
+                     const char* cls = "num") {
+        out += "<td class=\"" + std::string(cls) + "\" data-key=\"" + escape(key) + "\" data-value=\"" +
+               escape(value) + "\">";
         text(shown);
         out += "</td>";
     }
@@ -277,8 +279,8 @@ struct Series {
 /// their exact count as a tooltip.
 void svg_histogram(Html& h, const std::string& title, const std::string& x_label,
                    const std::vector<std::string>& buckets, const std::vector<Series>& series,
-                   std::size_t highlight_from) {
-    const double width = 560, height = 300, left = 64, right = 16, top = 40, bottom = 58;
+                   double shade_from, double shade_to) {
+    const double width = 520, height = 300, left = 64, right = 16, top = 52, bottom = 58;
     const double plot_w = width - left - right, plot_h = height - top - bottom;
     double max_count = 0;
     for (const Series& s : series)
@@ -292,12 +294,12 @@ void svg_histogram(Html& h, const std::string& title, const std::string& x_label
     h.raw("<text x=\"" + show(left) + "\" y=\"20\" class=\"ctitle\">");
     h.text(title);
     h.raw("</text>");
-    // Over-bound buckets get a tinted background.
+    // The over-bound range (in bucket units) gets a tinted background.
     const double group_w = plot_w / static_cast<double>(buckets.size());
-    if (highlight_from < buckets.size()) {
-        const double x0 = left + group_w * static_cast<double>(highlight_from);
-        h.raw("<rect x=\"" + show(x0) + "\" y=\"" + show(top) + "\" width=\"" + show(left + plot_w - x0) +
-              "\" height=\"" + show(plot_h) + "\" class=\"bad\"/>");
+    if (shade_to > shade_from) {
+        const double x0 = left + group_w * shade_from;
+        h.raw("<rect x=\"" + show(x0) + "\" y=\"" + show(top) + "\" width=\"" +
+              show(group_w * (shade_to - shade_from)) + "\" height=\"" + show(plot_h) + "\" class=\"bad\"/>");
     }
     for (int i = 0; i <= 4; ++i) {
         const double v = y_max * i / 4.0;
@@ -332,10 +334,10 @@ void svg_histogram(Html& h, const std::string& title, const std::string& x_label
     h.raw("</text>");
     h.raw("<text x=\"14\" y=\"" + show(top + plot_h / 2) + "\" class=\"ylabel\" transform=\"rotate(-90 14 " +
           show(top + plot_h / 2) + ")\">triangles</text>");
-    double lx = width - right - 150.0 * static_cast<double>(series.size());
+    double lx = left;
     for (const Series& s : series) {
-        h.raw("<rect x=\"" + show(lx) + "\" y=\"10\" width=\"12\" height=\"12\" fill=\"" + s.color + "\"/>");
-        h.raw("<text x=\"" + show(lx + 17) + "\" y=\"20\" class=\"legend\">");
+        h.raw("<rect x=\"" + show(lx) + "\" y=\"29\" width=\"12\" height=\"12\" fill=\"" + s.color + "\"/>");
+        h.raw("<text x=\"" + show(lx + 17) + "\" y=\"39\" class=\"legend\">");
         h.text(s.name);
         h.raw("</text>");
         lx += 150;
@@ -373,7 +375,7 @@ void info_number_row(Html& h, const char* label, const std::string& key, const s
                      const std::string& shown) {
     h.raw("<tr>");
     h.element("th", label);
-    h.number_cell(key, value, shown);
+    h.number_cell(key, value, shown, "value");
     h.raw("</tr>");
 }
 
@@ -383,7 +385,7 @@ h1{font-size:24px;margin:0 0 4px 0}
 h2{font-size:17px;margin:0 0 10px 0;color:#27323d}
 .sub{color:#5a6673;margin:0 0 18px 0;word-break:break-all}
 section{background:#fff;border:1px solid #dde3e8;border-radius:8px;padding:16px 20px;margin:0 0 18px 0}
-.row{display:flex;flex-wrap:wrap;gap:18px}
+.row{display:flex;flex-wrap:wrap;gap:18px;align-items:flex-start}
 .badge{display:inline-block;padding:4px 12px;border-radius:14px;font-weight:bold;font-size:14px;margin-left:8px}
 .ok{background:#d9f2e0;color:#17643a}
 .fail{background:#fbe0de;color:#9b1c13}
@@ -392,9 +394,12 @@ table.grid th,table.grid td{border-bottom:1px solid #e6eaee;padding:4px 12px;tex
 table.grid thead th{background:#eef2f5;font-weight:600}
 table.info th{text-align:left;padding:3px 16px 3px 0;color:#5a6673;font-weight:normal;white-space:nowrap}
 table.info td{padding:3px 0;word-break:break-all}
-td.num,th.num{text-align:right;font-variant-numeric:tabular-nums;font-family:"DejaVu Sans Mono","Liberation Mono",monospace;font-size:13px}
+th.num{text-align:right}
+td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:"DejaVu Sans Mono","Liberation Mono",monospace;font-size:13px}
+.row.halves > *{flex:1 1 0;min-width:0}
 tr.key td{font-weight:bold}
-table.small th,table.small td{padding:2px 8px;font-size:12px}
+table.small th,table.small td{padding:2px 7px;font-size:12px}
+table.small{margin-top:8px}
 .chart{background:#fff}
 .chart .ctitle{font-size:14px;font-weight:bold;fill:#27323d}
 .chart .axis{stroke:#4a5561;stroke-width:1}
@@ -468,7 +473,7 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     h.raw("</p>\n");
 
     // Input and options
-    h.raw("<section><h2>Input and options</h2><div class=\"row\"><table class=\"info\">");
+    h.raw("<section><h2>Input and options</h2><div class=\"row halves\"><table class=\"info\">");
     info_row(h, "input", info.input);
     info_row(h, "description", info.description);
     h.raw("<tr><th>dimensions</th><td>");
@@ -521,7 +526,7 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
           "19.47 degrees. The bound is stated in grid units (index space).</p></section>\n");
 
     // Histograms
-    h.raw("<section><h2>Distributions</h2><div class=\"row\"><div>");
+    h.raw("<section><h2>Distributions</h2><div class=\"row\">");
     std::vector<std::string> angle_buckets;
     for (int i = 0; i < 10; ++i)
         angle_buckets.push_back(std::to_string(6 * i) + "-" + std::to_string(6 * i + 6));
@@ -537,20 +542,20 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     if (result.warped)
         add_series("Marching Cubes", "#a9b4bf", result.quality_before_warp, "quality_before_warp");
     add_series(result.warped ? "warped" : "result", "#2f7fc1", result.quality, "quality");
-    svg_histogram(h, "Smallest angle per triangle",
-                  "smallest angle (degrees); shaded: below 19.47 is over the bound", angle_buckets,
-                  angle_series, 10);
     std::vector<std::pair<std::string, std::string>> angle_keys, b_keys;
     for (const auto& [name, key] : keys) {
         angle_keys.emplace_back(name, key + ".min_angle_histogram");
         b_keys.emplace_back(name, key + ".b_histogram");
     }
-    histogram_table(h, angle_buckets, angle_keys, angle_series);
-    h.raw("</div><div>");
+    svg_histogram(h, "Smallest angle per triangle",
+                  "smallest angle (degrees); shaded: below 19.47 is over the bound", angle_buckets,
+                  angle_series, 0.0, 3.0 + (19.4712206 - 18.0) / 6.0);
     svg_histogram(h, "B = circumradius / shortest edge", "B (shaded: over the bound 1.5)", b_buckets,
-                  b_series, 2);
+                  b_series, 2.0, 5.0);
+    h.raw("</div><div class=\"row\">");
+    histogram_table(h, angle_buckets, angle_keys, angle_series);
     histogram_table(h, b_buckets, b_keys, b_series);
-    h.raw("</div></div></section>\n");
+    h.raw("</div></section>\n");
 
     // Timings
     h.raw("<section><h2>Timings (seconds)</h2><div class=\"row\"><table "
