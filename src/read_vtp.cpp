@@ -213,7 +213,7 @@ public:
         const std::size_t available = static_cast<std::size_t>(parser_.end() - appended_);
         const std::size_t header = header64_ ? 8 : 4;
         if (array.offset > available || available - array.offset < header)
-            parser_.fail(array.name + " starts past the end of the file");
+            parser_.fail(array.name + " is truncated (it starts past the end of the file)");
         const unsigned char* p = reinterpret_cast<const unsigned char*>(appended_ + array.offset);
         std::uint64_t bytes = 0;
         if (header64_) {
