@@ -45,3 +45,19 @@ add_test(NAME RealScans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/real_scans.s
 set_tests_properties(RealScans PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
 add_test(NAME CiRunsTheReadmeTestCommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts/ci_matches_readme.sh ${PROJECT_SOURCE_DIR})
+
+# ---- mesh writers and the HTML report, checked from Python ----------------------------------------
+# Independent readers for .ply/.vtp/.glb (VTK, and parsers written in the script), the report's HTML
+# against the --stats JSON of the same run, and the report rendered by headless Chromium. Each exits
+# 77 (skipped) when its optional package (python3-numpy + python3-vtk9, chromium) is absent.
+if(DEBIAN_PYTHON3)
+  add_test(NAME WriterCrossCheck
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/writer_crosscheck.py $<TARGET_FILE:warpcubes_cli>)
+  add_test(NAME ReportMatchesStats
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/report_check.py $<TARGET_FILE:warpcubes_cli>)
+  add_test(NAME ReportRendersInChromium
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/report_check.py $<TARGET_FILE:warpcubes_cli> --render)
+  set_tests_properties(WriterCrossCheck ReportMatchesStats ReportRendersInChromium
+                       PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+# ---- end mesh writers and the HTML report ---------------------------------------------------------
