@@ -394,7 +394,7 @@ table.grid th,table.grid td{border-bottom:1px solid #e6eaee;padding:4px 12px;tex
 table.grid thead th{background:#eef2f5;font-weight:600}
 table.info th{text-align:left;padding:3px 16px 3px 0;color:#5a6673;font-weight:normal;white-space:nowrap}
 table.info td{padding:3px 0;word-break:break-all}
-th.num{text-align:right}
+table.grid th.num,table.grid td.num{text-align:right}
 td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:"DejaVu Sans Mono","Liberation Mono",monospace;font-size:13px}
 .row.halves > *{flex:1 1 0;min-width:0}
 tr.key td{font-weight:bold}
