@@ -276,8 +276,15 @@ int run_extract(const std::vector<std::string>& args) {
     info.read_s = read_s;
     info.write_s = write_s;
     info.total_s = total_s;
-    if (!a.stats.empty()) write_text_file(a.stats, run_stats_json(info, options, result));
-    if (!a.report.empty()) write_run_report(a.report, info, options, result);
+    try {
+        if (!a.stats.empty()) write_text_file(a.stats, run_stats_json(info, options, result));
+        if (!a.report.empty()) write_run_report(a.report, info, options, result);
+    } catch (...) {
+        // A run that fails leaves no output behind, the mesh included.
+        if (!a.output.empty()) std::remove(a.output.c_str());
+        if (!a.stats.empty() && !a.report.empty()) std::remove(a.stats.c_str());
+        throw;
+    }
     if (!a.quiet) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << volume.dims()[0] << "x"
                   << volume.dims()[1] << "x" << volume.dims()[2] << " " << scalar_name(volume.type())
