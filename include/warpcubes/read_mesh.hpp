@@ -24,7 +24,7 @@ struct MeshAttributes {
 /// ("PATH: description") for anything malformed or unsupported.
 /// GLB reads every triangle primitive of every mesh (node transforms are not applied; positions and
 /// normals FLOAT VEC3, indices of any unsigned type). VTP reads one piece's Points, Polys and PointData
-/// "Normals" (ascii, base64 binary or appended raw data, uncompressed).
+/// "Normals" (data arrays in ascii or as appended raw data, uncompressed).
 Mesh read_mesh(const std::string& path);
 /// Same, also filling `attributes` (a face's value is repeated for each triangle it is split into).
 Mesh read_mesh(const std::string& path, MeshAttributes& attributes);
