@@ -1,4 +1,5 @@
 // warpcubes: the command-line tool, a thin layer over the library.
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -219,8 +220,9 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
     if (a.quality_attribute && !a.output.empty()) {
-        const std::string ext = a.output.size() >= 4 ? a.output.substr(a.output.size() - 4) : "";
-        if (ext != ".ply" && ext != ".PLY" && ext != ".vtp" && ext != ".VTP")
+        std::string ext = a.output.size() >= 4 ? a.output.substr(a.output.size() - 4) : "";
+        for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        if (ext != ".ply" && ext != ".vtp")
             bad_option("--quality-attribute: only .ply and .vtp output carry a per-triangle attribute");
     }
     return a;
