@@ -867,6 +867,7 @@ Mesh read_stl_ascii(const std::string& path, const detail::FileBytes& file) {
     TextCursor in(begin, end);
     std::vector<std::int64_t> loop;
     bool in_loop = false;
+    bool ended = false;
     auto rest_of_line = [&]() {
         // Names after "solid" and "endsolid" may hold anything.
         const char* p = in.position();
@@ -880,6 +881,7 @@ Mesh read_stl_ascii(const std::string& path, const detail::FileBytes& file) {
         const std::string_view word = in.token();
         if (word.empty()) break;
         if (word == "solid" || word == "endsolid") {
+            ended = word == "endsolid";
             rest_of_line();
         } else if (word == "facet") {
             if (in.token() != "normal") bad("expected 'normal' after 'facet'");
@@ -909,6 +911,7 @@ Mesh read_stl_ascii(const std::string& path, const detail::FileBytes& file) {
         }
     }
     if (in_loop) bad("truncated: unterminated loop");
+    if (!ended) bad("truncated: no 'endsolid'");
     return builder.finish();
 }
 
