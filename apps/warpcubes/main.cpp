@@ -15,6 +15,7 @@
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/memory_estimate.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/read_mesh.hpp"
@@ -50,6 +51,8 @@ extract options:
   --threads N              worker threads (default: all); the mesh does not depend on it
   --stats FILE.json        write vertices, triangles, timings and quality as JSON
   --quiet                  print nothing on success
+  --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
+                           0 = no limit; default: the memory available, MemAvailable)
 raw input (any other extension):
   --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
   [--endian little|big] [--header-bytes N]
@@ -155,6 +158,7 @@ struct ExtractArgs {
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
+    std::optional<std::uint64_t> max_memory;
     bool raw = false;
     RawVolumeOptions raw_options;
 };
@@ -204,7 +208,14 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.threads = static_cast<unsigned>(t);
         } else if (arg == "--stats")
             a.stats = value();
-        else if (arg == "--dims") {
+        else if (arg == "--max-memory") {
+            const std::string& m = value();
+            std::uint64_t bytes = 0;
+            if (!parse_memory_size(m, bytes))
+                bad_option("--max-memory: expected a size such as 512M or 8G (0 = no limit), got '" + m +
+                           "'");
+            a.max_memory = bytes;
+        } else if (arg == "--dims") {
             const auto parts = split_commas(value());
             if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
             for (int i = 0; i < 3; ++i) a.raw_options.dims[i] = parse_size("--dims", parts[i]);
@@ -236,8 +247,37 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     return a;
 }
 
+/// Refuses (InputError) a job whose estimated peak memory exceeds --max-memory or, by default, the
+/// memory that was available when the job started.
+void check_memory(const ExtractArgs& a, const std::string& what, const Volume& volume,
+                  const PipelineOptions& options, std::uint64_t available) {
+    const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
+    // The bound with every grid edge crossed needs no pass over the samples.
+    if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
+    const std::uint64_t needed = estimate_memory(volume, options).total_bytes;
+    if (needed <= limit) return;
+    throw InputError(what + ": needs about " + format_memory_size(needed) + ", more than " +
+                     (a.max_memory ? "--max-memory " + format_memory_size(limit)
+                                   : "the " + format_memory_size(limit) + " available (see --max-memory)"));
+}
+
+/// One line on stderr when an explicit --iso lies outside the data range and the mesh is empty.
+void warn_iso_outside(const Volume& volume, double iso, const std::string& what) {
+    const auto [lo, hi] = data_range(volume);
+    if (std::isfinite(lo) && iso > lo && iso <= hi) return;
+    std::ostringstream text;
+    text << "warpcubes: warning: " << what << ": --iso " << iso << " is outside the data range";
+    if (std::isfinite(lo))
+        text << " [" << lo << ", " << hi << "]";
+    else
+        text << " (no finite sample)";
+    text << "; the mesh is empty\n";
+    std::cerr << text.str();
+}
+
 int run_extract(const std::vector<std::string>& args) {
     const ExtractArgs a = parse_extract(args);
+    const std::uint64_t available = a.max_memory ? 0 : available_memory();
     const double start = seconds_now();
     Volume volume;
     if (!a.field.empty()) {
@@ -266,7 +306,10 @@ int run_extract(const std::vector<std::string>& args) {
         const auto [lo, hi] = data_range(volume);
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
     }
+    const std::string what = a.field.empty() ? a.input : "field " + a.field;
+    check_memory(a, what, volume, options, available);
     PipelineResult result = mesh_isosurface(volume, options);
+    if (a.iso && result.mesh.empty()) warn_iso_outside(volume, options.extract.iso, what);
 
     double write_s = 0;
     if (!a.output.empty()) {
@@ -304,7 +347,13 @@ int run_extract(const std::vector<std::string>& args) {
         if (result.anisotropic) j += "  \"quality_world\": " + quality_to_json(result.quality_world) + ",\n";
         j += "  \"quality_units\": \"grid\",\n";
         j += "  \"quality\": " + quality_to_json(result.quality) + "\n}\n";
-        write_text_file(a.stats, j);
+        try {
+            write_text_file(a.stats, j);
+        } catch (...) {
+            // A failed job leaves no output behind, not even a complete mesh.
+            if (!a.output.empty()) std::remove(a.output.c_str());
+            throw;
+        }
     }
     if (!a.quiet) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << volume.dims()[0] << "x"
@@ -330,8 +379,8 @@ int run_extract(const std::vector<std::string>& args) {
         }
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
-                  << " (measured max B " << std::setprecision(9) << result.quality.B_max << std::setprecision(6)
-                  << ")\n";
+                  << " (measured max B " << std::setprecision(9) << result.quality.B_max
+                  << std::setprecision(6) << ")\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
