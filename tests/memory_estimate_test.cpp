@@ -170,4 +170,11 @@ TEST(MemoryEstimate, CliRefusesAJobOverTheLimitAndRunsItWithoutOne) {
         dir.path().string(), 60);
     EXPECT_EQ(unlimited.status, 0) << unlimited.err;
     EXPECT_TRUE(std::filesystem::exists(dir.file("g.ply")));
+    // A built-in field is checked before its samples are generated: 4096^3 floats are 256 GiB.
+    const auto field = warpcubes::testing::run_process(
+        WARPCUBES_CLI, {"extract", "--field", "sphere:4096", "--max-memory", "8G", "--quiet"},
+        dir.path().string(), 60);
+    EXPECT_EQ(field.status, 2) << field.err;
+    EXPECT_NE(field.err.find("needs about 256 GiB, more than --max-memory 8.0 GiB"), std::string::npos)
+        << field.err;
 }

@@ -249,16 +249,34 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
 
 /// Refuses (InputError) a job whose estimated peak memory exceeds --max-memory or, by default, the
 /// memory that was available when the job started.
-void check_memory(const ExtractArgs& a, const std::string& what, const Volume& volume,
-                  const PipelineOptions& options, std::uint64_t available) {
+void refuse_over_limit(const ExtractArgs& a, const std::string& what, std::uint64_t needed,
+                       std::uint64_t available) {
     const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
-    // The bound with every grid edge crossed needs no pass over the samples.
-    if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
-    const std::uint64_t needed = estimate_memory(volume, options).total_bytes;
-    if (needed <= limit) return;
+    if (limit == 0 || needed <= limit) return;
     throw InputError(what + ": needs about " + format_memory_size(needed) + ", more than " +
                      (a.max_memory ? "--max-memory " + format_memory_size(limit)
                                    : "the " + format_memory_size(limit) + " available (see --max-memory)"));
+}
+
+void check_memory(const ExtractArgs& a, const std::string& what, const Volume& volume,
+                  const PipelineOptions& options, std::uint64_t available) {
+    // The bound with every grid edge crossed needs no pass over the samples.
+    const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
+    if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
+    refuse_over_limit(a, what, estimate_memory(volume, options).total_bytes, available);
+}
+
+/// A built-in field's own samples (f32, RES^3) checked before they are generated.
+void check_field_memory(const ExtractArgs& a, std::uint64_t available) {
+    const std::size_t colon = a.field.rfind(':');
+    std::uint64_t res = 64;
+    if (colon != std::string::npos) {
+        const char* first = a.field.data() + colon + 1;
+        if (std::from_chars(first, a.field.data() + a.field.size(), res).ec != std::errc() || res > 4096)
+            return; // make_field reports a bad resolution
+    }
+    refuse_over_limit(a, "field " + a.field, estimate_volume_memory(res * res * res, sizeof(float)),
+                      available);
 }
 
 /// One line on stderr when an explicit --iso lies outside the data range and the mesh is empty.
@@ -281,6 +299,7 @@ int run_extract(const std::vector<std::string>& args) {
     const double start = seconds_now();
     Volume volume;
     if (!a.field.empty()) {
+        check_field_memory(a, available);
         volume = make_field_from_spec(a.field, a.threads);
     } else if (a.raw) {
         if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
