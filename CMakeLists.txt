@@ -21,6 +21,20 @@ if(WARPCUBES_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# ---- fuzzing ----
+# libFuzzer harnesses in tests/fuzz (clang only): the library is instrumented for coverage and
+# built with ASan and UBSan; the harnesses link libFuzzer's main.
+option(WARPCUBES_FUZZ "Build the libFuzzer harnesses (needs clang)" OFF)
+if(WARPCUBES_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "WARPCUBES_FUZZ needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# ---- end fuzzing ----
+
 file(GLOB WARPCUBES_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 add_library(warpcubes ${WARPCUBES_SOURCES})
 add_library(warpcubes::warpcubes ALIAS warpcubes)
@@ -61,4 +75,7 @@ if(WARPCUBES_BUILD_TESTS)
 endif()
 if(WARPCUBES_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(WARPCUBES_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

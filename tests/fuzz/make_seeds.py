@@ -1,0 +1,89 @@
+#!/usr/bin/python3
+"""Writes the seed corpora in tests/fuzz/corpus/<harness>/: a few small well-formed inputs per
+harness. Run with /usr/bin/python3 tests/fuzz/make_seeds.py."""
+import gzip
+import os
+import struct
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def put(harness, name, data):
+    d = os.path.join(HERE, "corpus", harness)
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, name), "wb") as f:
+        f.write(data)
+
+
+def ramp(n):
+    return bytes((i * 37) % 256 for i in range(n))
+
+
+def nrrd_header(fields):
+    return ("NRRD0004\n" + "".join(f + "\n" for f in fields) + "\n").encode()
+
+
+def main():
+    base = ["type: uchar", "dimension: 3", "sizes: 3 3 3"]
+    put("read_nrrd", "raw.nrrd", nrrd_header(base + ["encoding: raw", "spacings: 1 2 0.5"]) + ramp(27))
+    put("read_nrrd", "gzip.nrrd", nrrd_header(base + ["encoding: gzip"]) + gzip.compress(ramp(27)))
+    put("read_nrrd", "short_be.nrrd",
+        nrrd_header(["type: short", "dimension: 3", "sizes: 2 2 2", "encoding: raw", "endian: big",
+                     "space: RAS", "space directions: (1,0,0) (0,-1,0) (0,0,2)", "space origin: (1,2,3)"]) +
+        ramp(16))
+    put("read_nrrd", "four_d.nrrd",
+        nrrd_header(["type: float", "dimension: 4", "sizes: 1 2 2 2", "encoding: raw", "byte skip: 4"]) +
+        ramp(36))
+    put("read_nhdr", "self.nhdr",
+        nrrd_header(["type: uchar", "dimension: 3", "sizes: 2 2 2", "encoding: raw", "data file: input.nhdr",
+                     "byte skip: -1"]) + ramp(8))
+    put("read_nhdr", "list.nhdr",
+        nrrd_header(["type: uchar", "dimension: 3", "sizes: 2 2 2", "encoding: raw", "line skip: 1",
+                     "data file: LIST 3", "input.nhdr", "input.nhdr"]))
+
+    def npy(descr, shape, data, fortran=False):
+        h = ("{'descr': '%s', 'fortran_order': %s, 'shape': %s, }" %
+             (descr, "True" if fortran else "False", shape)).encode()
+        h += b" " * ((64 - (10 + len(h) + 1) % 64) % 64) + b"\n"
+        return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(h)) + h + data
+    put("read_npy", "u1.npy", npy("|u1", "(3, 3, 3)", ramp(27)))
+    put("read_npy", "f4_fortran.npy", npy("<f4", "(2, 2, 3)", ramp(48), True))
+    put("read_npy", "i2_be.npy", npy(">i2", "(2, 3, 2)", ramp(24)))
+
+    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    head = ("ply\nformat %s 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 4\nproperty list uchar int vertex_indices\nend_header\n")
+    put("read_ply", "ascii.ply", (head % "ascii" + "".join("%g %g %g\n" % v for v in verts) +
+                                  "".join("3 %d %d %d\n" % f for f in faces)).encode())
+    put("read_ply", "binary.ply", (head % "binary_little_endian").encode() +
+        b"".join(struct.pack("<3f", *v) for v in verts) +
+        b"".join(struct.pack("<B3i", 3, *f) for f in faces))
+    put("read_obj", "tet.obj", ("".join("v %g %g %g\n" % v for v in verts) + "vn 0 0 1\n" +
+                                "".join("f %d//1 %d//1 %d//1\n" % tuple(i + 1 for i in f) for f in faces)).encode())
+    put("read_obj", "quad.obj", b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf -4 -3 -2 -1\n")
+    stl = b"\0" * 80 + struct.pack("<I", 4)
+    for f in faces:
+        stl += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *verts[i]) for i in f) + b"\0\0"
+    put("read_stl", "binary.stl", stl)
+    put("read_stl", "ascii.stl", ("solid t\n" + "".join(
+        "facet normal 0 0 0\nouter loop\n" + "".join("vertex %g %g %g\n" % verts[i] for i in f) +
+        "endloop\nendfacet\n" for f in faces) + "endsolid t\n").encode())
+    put("read_off", "tet.off", ("OFF\n4 4 0\n" + "".join("%g %g %g\n" % v for v in verts) +
+                                "".join("3 %d %d %d\n" % f for f in faces)).encode())
+    put("read_off", "comments.off", b"OFF # tetra\n# counts\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n")
+
+    # extract: dims bytes, flags, iso, samples (see extract_fuzzer.cpp).
+    put("extract", "u8_ball", bytes([3, 3, 3, 0, 128, 0, 0, 0]) + bytes(
+        200 if (i, j, k) == (2, 2, 2) or abs(i - 2) + abs(j - 2) + abs(k - 2) == 1 else 0
+        for k in range(5) for j in range(5) for i in range(5)))
+    put("extract", "u8_ramp", bytes([6, 4, 2, 0, 100, 0, 0, 0]) + ramp(300))
+    put("extract", "f32_saddle", bytes([0, 0, 0, 1]) + struct.pack("<f", 0.5) +
+        struct.pack("<8f", 1, 0, 0, 1, 0, 1, 1, 0))
+    put("extract", "f32_nan_inf", bytes([1, 1, 1, 1]) + struct.pack("<f", 0.0) +
+        struct.pack("<27f", *[float("nan") if i % 5 == 0 else float("inf") if i % 7 == 0 else
+                              (-1.0) ** i * (i % 3) for i in range(27)]))
+
+
+if __name__ == "__main__":
+    main()

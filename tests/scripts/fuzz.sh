@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer harness built in BUILD_DIR/fuzz for SECONDS each, one after the other.
+# Builds nothing: configure and build first, e.g.
+#   CXX=clang++-14 cmake -S . -B build-fuzz -DWARPCUBES_FUZZ=ON -DWARPCUBES_BUILD_TESTS=OFF \
+#       -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz --target fuzzers
+# Seeds come from tests/fuzz/corpus/<harness> (not modified); new inputs go to
+# BUILD_DIR/fuzz-work/<harness>; crash, timeout and leak reproducers are kept in
+# BUILD_DIR/fuzz-crashes/<harness>/. Exits 1 when any harness finds one.
+set -uo pipefail
+if [ $# -ne 2 ]; then
+  echo "usage: $0 BUILD_DIR SECONDS" >&2
+  exit 2
+fi
+build=$(cd "$1" && pwd)
+seconds=$2
+src=$(cd "$(dirname "$0")/../.." && pwd)
+shopt -s nullglob
+harnesses=("$build"/fuzz/fuzz_*)
+if [ ${#harnesses[@]} -eq 0 ]; then
+  echo "$0: no harnesses in $build/fuzz (configure with -DWARPCUBES_FUZZ=ON and build target fuzzers)" >&2
+  exit 2
+fi
+export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+failed=0
+for exe in "${harnesses[@]}"; do
+  name=$(basename "$exe")
+  name=${name#fuzz_}
+  seeds="$src/tests/fuzz/corpus/$name"
+  work="$build/fuzz-work/$name"
+  crashes="$build/fuzz-crashes/$name"
+  mkdir -p "$work" "$crashes"
+  log="$build/fuzz-work/$name.log"
+  dirs=("$work")
+  [ -d "$seeds" ] && dirs+=("$seeds")
+  "$exe" -max_total_time="$seconds" -max_len=4096 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+    -artifact_prefix="$crashes/" "${dirs[@]}" >"$log" 2>&1
+  rc=$?
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$')
+  if [ $rc -ne 0 ]; then
+    echo "FAIL $name (exit $rc): reproducers in $crashes, log $log"
+    grep -m 5 -E 'ERROR|SUMMARY|extract_fuzzer:|unexpected exception' "$log" | sed 's/^/  /'
+    failed=1
+  else
+    echo "ok   $name: ${execs:-?} runs, ${rate:-?} per second"
+  fi
+done
+exit $failed
