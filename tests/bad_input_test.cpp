@@ -3,12 +3,14 @@
 // the expected fragment (and names the file), and leave nothing in the output folder.
 #include <gtest/gtest.h>
 
+#include <grp.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -104,17 +106,23 @@ std::vector<std::string> folder_entries(const fs::path& dir) {
     return names;
 }
 
-/// Runs one case; returns false when it had to be skipped.
-bool run_case(const Case& c) {
+/// Runs one case.
+void run_case(const Case& c) {
     TempDir inputs, outputs, scratch;
     const fs::path folder = corpus_root() / c.folder;
     std::string path;
+    std::function<void()> in_child;
     if (c.file.rfind("mkfifo:", 0) == 0) {
         path = inputs.file(c.file.substr(7));
         EXPECT_EQ(::mkfifo(path.c_str(), 0600), 0) << path;
     } else if (c.file.rfind("unreadable:", 0) == 0) {
-        // Root reads files whatever their mode; the case cannot be staged then.
-        if (::geteuid() == 0) return false;
+        // Root reads files whatever their mode: the CLI then runs as the unprivileged user nobody.
+        if (::geteuid() == 0) {
+            in_child = [] {
+                if (::setgroups(0, nullptr) != 0 || ::setgid(65534) != 0 || ::setuid(65534) != 0)
+                    ::_exit(125);
+            };
+        }
         path = inputs.file(c.file.substr(11));
         fs::copy_file(folder / c.file.substr(11), path);
         fs::permissions(path, fs::perms::none);
@@ -135,7 +143,8 @@ bool run_case(const Case& c) {
         args.insert(args.end(), c.args.begin(), c.args.end());
         args.insert(args.end(), {"-o", out, "--quiet"});
     }
-    const auto r = warpcubes::testing::run_process(WARPCUBES_CLI, args, scratch.path().string(), 30.0);
+    const auto r =
+        warpcubes::testing::run_process(WARPCUBES_CLI, args, scratch.path().string(), 30.0, in_child);
     EXPECT_FALSE(r.timed_out) << "no exit within 30 s";
     EXPECT_EQ(r.signal, 0) << "killed by signal " << r.signal;
     EXPECT_EQ(r.status, c.status) << "stderr: " << r.err;
@@ -148,7 +157,6 @@ bool run_case(const Case& c) {
     }
     EXPECT_TRUE(folder_entries(outputs.path()).empty()) << "output folder is not empty";
     EXPECT_EQ(folder_entries(folder), before) << "the corpus folder changed";
-    return true;
 }
 
 } // namespace
@@ -166,10 +174,8 @@ TEST(BadInputCorpus, HasEnoughCasesAndEveryFolderHasCases) {
 }
 
 TEST(BadInputCorpus, EveryCaseFailsCleanly) {
-    int skipped = 0;
     for (const Case& c : load_corpus()) {
         SCOPED_TRACE(c.folder + "/cases.tsv:" + std::to_string(c.line) + ": " + c.file);
-        if (!run_case(c)) ++skipped;
+        run_case(c);
     }
-    if (skipped > 0) std::printf("%d case(s) skipped (they need a non-root user)\n", skipped);
 }
