@@ -16,6 +16,7 @@
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/memory_estimate.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/read_mesh.hpp"
@@ -56,6 +57,8 @@ extract options:
   --quality-attribute      .ply/.vtp: add each triangle's B (PLY face property 'quality',
                            VTP cell arrays 'B' and 'min_angle_deg'), world coordinates
   --quiet                  print nothing on success
+  --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
+                           0 = no limit; default: the memory available, MemAvailable)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several
 OpenVDB input (.vdb, meshed block by block; no --normals):
@@ -142,6 +145,7 @@ struct ExtractArgs {
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
+    std::optional<std::uint64_t> max_memory;
     bool raw = false;
     RawVolumeOptions raw_options;
     VolumeReadOptions read_options;
@@ -196,7 +200,14 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.report = value();
         else if (arg == "--quality-attribute")
             a.quality_attribute = true;
-        else if (arg == "--dims") {
+        else if (arg == "--max-memory") {
+            const std::string& m = value();
+            std::uint64_t bytes = 0;
+            if (!parse_memory_size(m, bytes))
+                bad_option("--max-memory: expected a size such as 512M or 8G (0 = no limit), got '" + m +
+                           "'");
+            a.max_memory = bytes;
+        } else if (arg == "--dims") {
             const auto parts = split_commas(value());
             if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
             for (int i = 0; i < 3; ++i) a.raw_options.dims[i] = parse_size("--dims", parts[i]);
@@ -238,12 +249,60 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     return a;
 }
 
+/// Refuses (InputError) a job whose estimated peak memory exceeds --max-memory or, by default, the
+/// memory that was available when the job started.
+void refuse_over_limit(const ExtractArgs& a, const std::string& what, std::uint64_t needed,
+                       std::uint64_t available) {
+    const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
+    if (limit == 0 || needed <= limit) return;
+    throw InputError(what + ": needs about " + format_memory_size(needed) + ", more than " +
+                     (a.max_memory ? "--max-memory " + format_memory_size(limit)
+                                   : "the " + format_memory_size(limit) + " available (see --max-memory)"));
+}
+
+void check_memory(const ExtractArgs& a, const std::string& what, const Volume& volume,
+                  const PipelineOptions& options, std::uint64_t available) {
+    // The bound with every grid edge crossed needs no pass over the samples.
+    const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
+    if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
+    refuse_over_limit(a, what, estimate_memory(volume, options).total_bytes, available);
+}
+
+/// A built-in field's own samples (f32, RES^3) checked before they are generated.
+void check_field_memory(const ExtractArgs& a, std::uint64_t available) {
+    const std::size_t colon = a.field.rfind(':');
+    std::uint64_t res = 64;
+    if (colon != std::string::npos) {
+        const char* first = a.field.data() + colon + 1;
+        if (std::from_chars(first, a.field.data() + a.field.size(), res).ec != std::errc() || res > 4096)
+            return; // make_field reports a bad resolution
+    }
+    refuse_over_limit(a, "field " + a.field, estimate_volume_memory(res * res * res, sizeof(float)),
+                      available);
+}
+
+/// One line on stderr when an explicit --iso lies outside the data range and the mesh is empty.
+void warn_iso_outside(const Volume& volume, double iso, const std::string& what) {
+    const auto [lo, hi] = data_range(volume);
+    if (std::isfinite(lo) && iso > lo && iso <= hi) return;
+    std::ostringstream text;
+    text << "warpcubes: warning: " << what << ": --iso " << iso << " is outside the data range";
+    if (std::isfinite(lo))
+        text << " [" << lo << ", " << hi << "]";
+    else
+        text << " (no finite sample)";
+    text << "; the mesh is empty\n";
+    std::cerr << text.str();
+}
+
 int run_extract(const std::vector<std::string>& args) {
     const ExtractArgs a = parse_extract(args);
+    const std::uint64_t available = a.max_memory ? 0 : available_memory();
     const double start = seconds_now();
     Volume volume;
     std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
     if (!a.field.empty()) {
+        check_field_memory(a, available);
         volume = make_field_from_spec(a.field, a.threads);
     } else if (a.raw) {
         if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
@@ -280,7 +339,10 @@ int run_extract(const std::vector<std::string>& args) {
         const auto [lo, hi] = data_range(volume);
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
     }
+    const std::string what = a.field.empty() ? a.input : "field " + a.field;
+    if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
+    if (a.iso && result.mesh.empty() && !blocks) warn_iso_outside(volume, options.extract.iso, what);
 
     double write_s = 0;
     if (!a.output.empty()) {
@@ -343,8 +405,8 @@ int run_extract(const std::vector<std::string>& args) {
         }
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
-                  << " (measured max B " << std::setprecision(9) << result.quality.B_max << std::setprecision(6)
-                  << ")\n";
+                  << " (measured max B " << std::setprecision(9) << result.quality.B_max
+                  << std::setprecision(6) << ")\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
