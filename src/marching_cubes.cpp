@@ -5,6 +5,7 @@
 // Every output lands at an offset fixed by the counts, so the mesh does not depend on the threads.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -55,7 +56,8 @@ template <class T> class Extractor {
 public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
-          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads) {
+          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads),
+          progress_(options.progress) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -66,7 +68,10 @@ public:
         if (nx_ < 2 || ny_ < 2 || nz_ < 2) return mesh;
         std::vector<LayerCounts> counts(nz_);
         detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
-            for (std::size_t k = k0; k < k1; ++k) counts[k] = count_layer(k);
+            for (std::size_t k = k0; k < k1; ++k) {
+                counts[k] = count_layer(k);
+                layer_done(k0);
+            }
         });
         vertex_offset_.assign(nz_ + 1, 0);
         triangle_offset_.assign(nz_ + 1, 0);
@@ -170,6 +175,7 @@ private:
             emit_layer(k + 1, k + 1 < k1, upper);
             triangulate_layer(k, lower, upper);
             std::swap(lower, upper);
+            layer_done(k0);
         }
     }
 
@@ -227,6 +233,19 @@ private:
     Topology topology_;
     bool flip_;
     unsigned threads_;
+    /// Progress: counts a finished layer of either pass; only the calling thread's chunk (k0 == 0)
+    /// reports, about once per 1% of the work.
+    void layer_done(std::size_t k0) {
+        if (!progress_) return;
+        const std::size_t done = layers_done_.fetch_add(1, std::memory_order_relaxed) + 1;
+        if (k0 != 0 || done < next_report_) return;
+        next_report_ = done + std::max<std::size_t>(1, nz_ / 50);
+        progress_("extract", std::min(1.0, static_cast<double>(done) / static_cast<double>(2 * nz_)));
+    }
+
+    const ProgressCallback& progress_;
+    std::atomic<std::size_t> layers_done_{0};
+    std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];
     std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
     Mesh* mesh_ = nullptr;

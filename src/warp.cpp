@@ -622,7 +622,11 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     WarpStats local;
     WarpStats& st = stats ? *stats : local;
     WarpMesh m(mesh);
+    auto progress = [&](double fraction) {
+        if (options.progress) options.progress("warp", fraction);
+    };
 
+    progress(0);
     double t0 = seconds_now();
     const CornerResult corners = short_edge_pass(m, options.epsilon, grid_dims, options.threads);
     st.clusters = corners.clusters;
@@ -632,19 +636,23 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     st.bubbles_euler = corners.bubble_euler;
     double t1 = seconds_now();
     st.short_edges_s = t1 - t0;
+    progress(0.25);
 
     altitude_pass(m, options.eta, st);
     t0 = seconds_now();
     st.altitudes_s = t0 - t1;
+    progress(0.5);
 
     const auto [collapsed, refused] = general_short_edge_pass(m, options.epsilon);
     st.final_collapses = collapsed;
     st.final_refused = refused;
     t1 = seconds_now();
     st.final_short_edges_s = t1 - t0;
+    progress(0.75);
 
     if (options.repair) repair_pass(m, options.epsilon, st);
     st.repair_s = seconds_now() - t1;
+    progress(1);
 
     m.write(mesh);
     using namespace detail;

@@ -12,6 +12,9 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
+#include "progress_bar.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
@@ -239,6 +242,9 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
 int run_extract(const std::vector<std::string>& args) {
     const ExtractArgs a = parse_extract(args);
     const double start = seconds_now();
+    // The progress bar: only for a terminal, never with --quiet; cleared before anything else prints.
+    std::optional<ProgressBar> bar;
+    if (!a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(start);
     Volume volume;
     if (!a.field.empty()) {
         volume = make_field_from_spec(a.field, a.threads);
@@ -258,6 +264,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.warp = a.warp;
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
+    if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
@@ -271,12 +278,14 @@ int run_extract(const std::vector<std::string>& args) {
     double write_s = 0;
     if (!a.output.empty()) {
         const double t = seconds_now();
+        if (bar) bar->update("write", 0);
         MeshWriteOptions write_options;
         write_options.ascii = a.ascii;
         write_mesh(a.output, result.mesh, write_options);
         write_s = seconds_now() - t;
     }
     const double total_s = seconds_now() - start;
+    bar.reset();
 
     if (!a.stats.empty()) {
         std::string j = "{\n";
@@ -330,8 +339,8 @@ int run_extract(const std::vector<std::string>& args) {
         }
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
-                  << " (measured max B " << std::setprecision(9) << result.quality.B_max << std::setprecision(6)
-                  << ")\n";
+                  << " (measured max B " << std::setprecision(9) << result.quality.B_max
+                  << std::setprecision(6) << ")\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";

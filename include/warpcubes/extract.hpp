@@ -2,6 +2,7 @@
 #pragma once
 
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/progress.hpp"
 #include "warpcubes/volume.hpp"
 
 namespace warpcubes {
@@ -26,6 +27,8 @@ struct ExtractOptions {
     bool compute_normals = false;
     /// Worker threads; 0 = all hardware threads. The mesh does not depend on this.
     unsigned threads = 0;
+    /// Optional: reports the stage "extract" as its z layers are done.
+    ProgressCallback progress;
 };
 
 /// Extracts the isosurface. Positions are in grid units (index space: sample (i, j, k) at (i, j, k));

@@ -7,6 +7,7 @@
 
 #include "warpcubes/extract.hpp"
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/progress.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/volume.hpp"
 #include "warpcubes/warp.hpp"
@@ -20,6 +21,9 @@ struct PipelineOptions {
     WarpOptions warp_options;
     /// Measure the quality of the result (in grid units).
     bool measure = true;
+    /// Optional: progress of every stage ("extract", "warp", "quality", "finish"); passed on to the
+    /// extraction and warping options unless they have their own.
+    ProgressCallback progress;
 };
 
 struct PipelineResult {

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/progress.hpp"
 
 namespace warpcubes {
 
@@ -21,6 +22,8 @@ struct WarpOptions {
     bool repair = true;
     /// Worker threads for the per-corner pass; 0 = all. The mesh does not depend on it.
     unsigned threads = 0;
+    /// Optional: reports the stage "warp" at pass boundaries.
+    ProgressCallback progress;
 };
 
 /// Kinds of short-edge clusters at one grid corner (paper section 2.1), by the shape of the
