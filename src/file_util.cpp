@@ -13,6 +13,7 @@
 #include <random>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -197,6 +198,25 @@ void InputFile::read_exact(std::uint64_t offset, void* dst, std::size_t n) const
     if (got != n) {
         fail("truncated: expected " + std::to_string(n) + " bytes of data, found " + std::to_string(got));
     }
+}
+
+std::shared_ptr<const void> InputFile::map(std::uint64_t offset, std::size_t n, const void*& data) const {
+    if (n == 0 || offset > size_ || size_ - offset < n) return nullptr;
+    const long page_size = ::sysconf(_SC_PAGESIZE);
+    const std::uint64_t page = page_size > 0 ? static_cast<std::uint64_t>(page_size) : 4096;
+    const std::uint64_t start = offset - offset % page;
+    const std::size_t lead = static_cast<std::size_t>(offset - start);
+    std::size_t length = 0;
+    if (!checked_add(n, lead, length)) return nullptr;
+    void* base = ::mmap(nullptr, length, PROT_READ, MAP_PRIVATE, fd_, static_cast<off_t>(start));
+    if (base == MAP_FAILED) return nullptr;
+    data = static_cast<const unsigned char*>(base) + lead;
+    return std::shared_ptr<const void>(base,
+                                       [length](const void* p) { ::munmap(const_cast<void*>(p), length); });
+}
+
+bool worth_mapping(std::uint64_t offset, std::size_t n, std::size_t sample_size, bool needs_swap) {
+    return n >= map_threshold && !needs_swap && sample_size > 0 && offset % sample_size == 0;
 }
 
 FileBytes read_range(const InputFile& file, std::uint64_t offset, std::size_t n) {

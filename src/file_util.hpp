@@ -65,12 +65,26 @@ public:
     /// Throws InputError("PREFIX: WHAT").
     [[noreturn]] void fail(const std::string& what) const;
 
+    /// Maps `n` bytes at `offset` read-only and sets `data` to the address of byte `offset`; the returned
+    /// handle unmaps them when its last copy goes. Returns null (and leaves `data` alone) when the range
+    /// is not in the file or cannot be mapped: the caller then reads it instead. The mapping stays valid
+    /// after the file is closed; the file must not be truncated while it is in use.
+    std::shared_ptr<const void> map(std::uint64_t offset, std::size_t n, const void*& data) const;
+
 private:
     std::string path_;
     std::string prefix_;
     int fd_ = -1;
     std::uint64_t size_ = 0;
 };
+
+/// Sample blocks at least this large are memory-mapped rather than read, when their layout allows
+/// (contiguous, aligned for the sample type, host byte order).
+inline constexpr std::size_t map_threshold = std::size_t{16} << 20;
+
+/// True when `n` bytes at `offset` of `file` holding samples of `sample_size` bytes can be viewed in
+/// place: at least map_threshold bytes, aligned for the type, and no byte swap needed.
+bool worth_mapping(std::uint64_t offset, std::size_t n, std::size_t sample_size, bool needs_swap);
 
 /// Bytes of a whole file in one uninitialised (not zero-filled) heap block.
 struct FileBytes {

@@ -5,6 +5,7 @@
 // transposed into the volume.
 #include <algorithm>
 #include <cstring>
+#include <memory>
 #include <string_view>
 #include <vector>
 
@@ -315,15 +316,25 @@ Volume read_npy(const std::string& path) {
     }
 
     const bool swap = sample_size > 1 && dtype.big_endian == host_is_little_endian();
-    FileBytes data = read_range(file, data_start, bytes);
+    // A large block is mapped instead of read: viewed in place when Fortran-ordered and in host byte
+    // order, otherwise transposed (or swapped) straight from the mapping.
+    const void* mapped = nullptr;
+    std::shared_ptr<const void> mapping;
+    if (worth_mapping(data_start, bytes, sample_size, swap && header.fortran_order))
+        mapping = file.map(data_start, bytes, mapped);
     Volume volume;
-    if (header.fortran_order) {
+    if (header.fortran_order && mapping && !swap) {
+        volume = Volume::view(dtype.type, dims, mapped, std::move(mapping));
+    } else if (header.fortran_order) {
+        FileBytes data = read_range(file, data_start, bytes);
         if (swap) swap_bytes(data.data.get(), bytes / sample_size, sample_size);
         const void* samples = data.data.get();
         volume = Volume::view(dtype.type, dims, samples, std::shared_ptr<const void>(data.data, samples));
     } else {
+        FileBytes data;
+        if (!mapping) data = read_range(file, data_start, bytes);
         volume = Volume(dtype.type, dims);
-        const unsigned char* src = data.data.get();
+        const unsigned char* src = mapping ? static_cast<const unsigned char*>(mapped) : data.data.get();
         void* dst = volume.mutable_data();
         auto run = [&](auto tag) {
             using U = decltype(tag);

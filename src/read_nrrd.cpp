@@ -1,5 +1,5 @@
 // NRRD volumes (teem formats NRRD0001 to NRRD0005): attached (.nrrd) and detached (.nhdr) headers,
-// raw and gzip encodings.
+// raw and gzip encodings. A large raw block in host byte order is memory-mapped, not read.
 #include <charconv>
 #include <cmath>
 #include <filesystem>
@@ -588,6 +588,26 @@ Volume read_nrrd(const std::string& path) {
         }
     }
 
+    const bool swap = sample_size > 1 && big_endian == host_is_little_endian();
+    if (!gzip && pieces.size() == 1) {
+        // One raw block in host byte order: viewed in place when large.
+        std::unique_ptr<InputFile> opened;
+        if (!pieces[0].attached) opened = std::make_unique<InputFile>(pieces[0].path, pieces[0].prefix);
+        const InputFile& file = pieces[0].attached ? header_file : *opened;
+        const PieceLocation loc =
+            locate(file, pieces[0].attached ? header_text.data_offset : 0, h, false, piece_bytes);
+        const void* mapped = nullptr;
+        std::shared_ptr<const void> mapping;
+        if (worth_mapping(loc.start, bytes, sample_size, swap)) mapping = file.map(loc.start, bytes, mapped);
+        if (mapping) {
+            Volume volume = Volume::view(type, dims, mapped, std::move(mapping));
+            volume.spacing = spacing;
+            volume.origin = origin;
+            volume.description = path;
+            return volume;
+        }
+    }
+
     Volume volume(type, dims);
     unsigned char* out = static_cast<unsigned char*>(volume.mutable_data());
     for (const Piece& piece : pieces) {
@@ -606,7 +626,7 @@ Volume read_nrrd(const std::string& path) {
         }
         out += piece_bytes;
     }
-    if (sample_size > 1 && big_endian == host_is_little_endian()) {
+    if (swap) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);
     }
     volume.spacing = spacing;

@@ -1,5 +1,6 @@
-// Headerless raw volumes.
+// Headerless raw volumes; large ones are memory-mapped when their layout allows.
 #include <cstdint>
+#include <memory>
 
 #include "file_util.hpp"
 #include "warpcubes/read_volume.hpp"
@@ -25,10 +26,18 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options) {
         throw_input_error(path, "file has " + std::to_string(file.size() - needed) + " trailing bytes");
     }
 
-    Volume volume(options.type, options.dims);
-    file.read_exact(options.header_bytes, volume.mutable_data(), bytes);
-    if (sample_size > 1 && options.big_endian == host_is_little_endian()) {
-        swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);
+    const bool swap = sample_size > 1 && options.big_endian == host_is_little_endian();
+    Volume volume;
+    const void* mapped = nullptr;
+    std::shared_ptr<const void> mapping;
+    if (worth_mapping(options.header_bytes, bytes, sample_size, swap))
+        mapping = file.map(options.header_bytes, bytes, mapped);
+    if (mapping) {
+        volume = Volume::view(options.type, options.dims, mapped, std::move(mapping));
+    } else {
+        volume = Volume(options.type, options.dims);
+        file.read_exact(options.header_bytes, volume.mutable_data(), bytes);
+        if (swap) swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);
     }
     volume.spacing = options.spacing;
     volume.origin = options.origin;
