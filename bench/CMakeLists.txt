@@ -1,3 +1,9 @@
 add_executable(warpcubes_stage_bench stage_bench.cpp)
 target_compile_options(warpcubes_stage_bench PRIVATE -Wall -Wextra)
 target_link_libraries(warpcubes_stage_bench PRIVATE warpcubes)
+
+# Side-by-side comparison with VTK and scikit-image (run through bench/peers.py).
+find_package(ZLIB REQUIRED)
+add_executable(warpcubes_compare compare.cpp)
+target_compile_options(warpcubes_compare PRIVATE -Wall -Wextra)
+target_link_libraries(warpcubes_compare PRIVATE warpcubes ZLIB::ZLIB)
