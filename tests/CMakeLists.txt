@@ -19,6 +19,15 @@ if(DEBIAN_PYTHON3)
   set_tests_properties(VtkFlyingEdgesCrossCheck PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
 
+# ---- CLI progress bar ----
+# Runs the CLI with stderr on a pseudo terminal (Python's pty module), then on a file.
+if(DEBIAN_PYTHON3)
+  add_test(NAME CliProgressBar
+           COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/progress_bar.py $<TARGET_FILE:warpcubes_cli>)
+  set_tests_properties(CliProgressBar PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+# ---- end CLI progress bar ----
+
 add_test(NAME InstalledPackageConsumer
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/scripts/install_consumer.cmake)
