@@ -7,3 +7,8 @@ find_package(ZLIB REQUIRED)
 add_executable(warpcubes_compare compare.cpp)
 target_compile_options(warpcubes_compare PRIVATE -Wall -Wextra)
 target_link_libraries(warpcubes_compare PRIVATE warpcubes ZLIB::ZLIB)
+
+# Mesh writer throughput against one write() of the same size.
+add_executable(warpcubes_write_bench write_bench.cpp)
+target_compile_options(warpcubes_write_bench PRIVATE -Wall -Wextra)
+target_link_libraries(warpcubes_write_bench PRIVATE warpcubes)
