@@ -1,7 +1,10 @@
 // Speed and memory of warpcubes against VTK (vtkFlyingEdges3D, vtkMarchingCubes) and scikit-image
 // (measure.marching_cubes) on the same volumes, side by side in one Markdown table.
 //
-//   warpcubes_compare [--work DIR] [--repeats N] [--peers PATH/peers.py] [--python PY] [--only NAME,...]
+//   warpcubes_compare [--work DIR] [--repeats N] [--peers PATH/peers.py] [--python PY]
+//                     [--only VOLUME,...] [--tools TOOL,...]
+// VOLUME: gyroid512 blobs512 gyroid1024u8 ch2; TOOL: flying-edges marching-cubes skimage warpcubes
+// warpcubes-nowarp.
 //
 // The volumes are generated (or read, for the real scan) once and saved as Fortran-ordered .npy
 // files in DIR. Every (tool, volume, threads) case then runs in its own child process, which loads
@@ -138,6 +141,22 @@ std::vector<VolumeCase> prepare_volumes(const std::string& work, const std::vect
 // ---------------------------------------------------------------------------------------------
 // Child: one warpcubes case.
 
+std::string format(const char* fmt, double v) {
+    char text[64];
+    std::snprintf(text, sizeof text, fmt, v);
+    return text;
+}
+
+/// VmHWM (peak resident set) of this process so far, MiB.
+double peak_rss_mib() {
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line)) {
+        if (line.rfind("VmHWM:", 0) == 0) return std::atof(line.c_str() + 6) / 1024.0;
+    }
+    return 0;
+}
+
 int run_child(const std::string& npy, double iso, bool warp, unsigned threads, int repeats) {
     const Volume volume = read_npy(npy);
     PipelineOptions options;
@@ -145,12 +164,29 @@ int run_child(const std::string& npy, double iso, bool warp, unsigned threads, i
     options.extract.threads = threads;
     options.warp = warp;
     options.measure = false;
+    // Peak RSS at the stage boundaries of the first run: where the memory goes.
+    std::string hwm = "load " + format("%.0f", peak_rss_mib());
+    std::string last_stage;
+    double last_fraction = -1;
+    options.progress = [&](const char* stage, double fraction) {
+        const bool boundary = stage != last_stage || fraction == 1 || fraction - last_fraction >= 0.25;
+        if (!boundary || (!hwm.empty() && hwm.back() == '|')) return;
+        last_stage = stage;
+        last_fraction = fraction;
+        hwm += std::string(", ") + stage + " " + format("%.2f", fraction) + ": " +
+               format("%.0f", peak_rss_mib());
+    };
     double best = 1e300;
     PipelineResult best_result;
+    std::size_t triangles = 0, vertices = 0;
     for (int r = 0; r < repeats; ++r) {
         const double t0 = seconds_now();
         PipelineResult result = mesh_isosurface(volume, options);
         const double t = seconds_now() - t0;
+        if (r == 0) hwm += ", end: " + format("%.0f", peak_rss_mib()) + "|";
+        triangles = result.mesh.triangle_count();
+        vertices = result.mesh.vertex_count();
+        result.mesh = Mesh{}; // free it now: the next run's peak must not include it
         if (t < best) {
             best = t;
             best_result = std::move(result);
@@ -173,8 +209,8 @@ int run_child(const std::string& npy, double iso, bool warp, unsigned threads, i
         const std::size_t end = stages.find(',', at);
         stages.insert(end == std::string::npos ? stages.size() : end, text);
     }
-    std::printf("RESULT\tbest_s=%.6f\ttriangles=%zu\tvertices=%zu\tbackend=std::thread\tstages=%s\n", best,
-                r.mesh.triangle_count(), r.mesh.vertex_count(), stages.c_str());
+    std::printf("RESULT\tbest_s=%.6f\ttriangles=%zu\tvertices=%zu\tbackend=std::thread\tstages=%s\thwm=%s\n",
+                best, triangles, vertices, stages.c_str(), hwm.c_str());
     return 0;
 }
 
@@ -237,12 +273,6 @@ Outcome run_case(const std::vector<std::string>& argv) {
     return o;
 }
 
-std::string format(const char* fmt, double v) {
-    char text[64];
-    std::snprintf(text, sizeof text, fmt, v);
-    return text;
-}
-
 } // namespace
 
 int main(int argc, char** argv) {
@@ -256,7 +286,7 @@ int main(int argc, char** argv) {
     std::string peers = fs::path(__FILE__).parent_path() / "peers.py";
     std::string python = "/usr/bin/python3";
     int repeats = 3;
-    std::vector<std::string> only;
+    std::vector<std::string> only, only_tools;
     for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
         if (args[i] == "--work")
             work = args[i + 1];
@@ -270,12 +300,17 @@ int main(int argc, char** argv) {
             std::istringstream in(args[i + 1]);
             std::string name;
             while (std::getline(in, name, ',')) only.push_back(name);
+        } else if (args[i] == "--tools") {
+            std::istringstream in(args[i + 1]);
+            std::string name;
+            while (std::getline(in, name, ',')) only_tools.push_back(name);
         } else {
             std::fprintf(stderr, "unknown option %s\n", args[i].c_str());
             return 2;
         }
     }
     fs::create_directories(work);
+    std::vector<std::string> memory_notes;
     const std::string self = fs::read_symlink("/proc/self/exe");
     const std::vector<VolumeCase> volumes = prepare_volumes(work, only);
     const bool have_python = fs::exists(python) && fs::exists(peers);
@@ -306,6 +341,9 @@ int main(int argc, char** argv) {
         std::map<std::pair<std::string, unsigned>, double> speed;
         for (const Tool& tool : tools) {
             if (!tool.ours && !have_python) continue;
+            if (!only_tools.empty() &&
+                std::find(only_tools.begin(), only_tools.end(), tool.name) == only_tools.end())
+                continue;
             for (unsigned t : tool.threads) {
                 // scikit-image is one run: it is an order of magnitude slower than the others.
                 const std::string n = std::to_string(tool.name == "skimage" ? 1 : repeats);
@@ -341,9 +379,18 @@ int main(int argc, char** argv) {
                             triangles, o.rss_mib, o.rss_mib / input_mib, bound.c_str(),
                             o.fields["stages"].c_str());
                 std::fflush(stdout);
+                if (tool.ours)
+                    memory_notes.push_back(v.description + ", " + label + ", " + std::to_string(t) +
+                                           " threads: " + o.fields["hwm"]);
             }
         }
         std::fflush(stdout);
+    }
+    std::printf("\nwarpcubes peak RSS (VmHWM, MiB) at stage boundaries of the first run:\n\n");
+    for (const std::string& note : memory_notes) {
+        std::string text = note;
+        if (!text.empty() && text.back() == '|') text.pop_back();
+        std::printf("- %s\n", text.c_str());
     }
     return 0;
 }

@@ -1,7 +1,7 @@
 // Binary PLY and STL write throughput against one write() of the same number of bytes.
 //   warpcubes_write_bench DIR [DIR...] [--triangles N]      (default 20 M triangles)
 // The mesh is a wavy height field on a square grid (two triangles per cell), built in memory first.
-// Each file is written 3 times and the best time kept; "raw write()" writes a buffer of the PLY's
+// Each file is written 3 times and the best time kept; "one write()" writes a buffer of the same
 // size with one write() call into a new file. None of the times includes fsync: they measure the
 // page cache, which is what a user waiting for the command sees; the README gives the disk's own
 // O_DIRECT speed next to them.
@@ -77,7 +77,6 @@ int main(int argc, char** argv) {
     std::printf("| folder | what | MB | best s | MB/s |\n|---|---|---|---|---|\n");
     for (const std::string& dir : dirs) {
         const std::string base = dir + "/warpcubes_write_bench_" + std::to_string(::getpid());
-        std::size_t ply_bytes = 0;
         for (const char* ext : {".ply", ".stl"}) {
             const std::string path = base + ext;
             double best = 1e300;
@@ -88,22 +87,22 @@ int main(int argc, char** argv) {
                 best = std::min(best, seconds_now() - t0);
             }
             const std::size_t bytes = std::filesystem::file_size(path);
-            if (std::string(ext) == ".ply") ply_bytes = bytes;
             std::filesystem::remove(path);
             std::printf("| %s | binary %s | %.0f | %.3f | %.0f |\n", dir.c_str(), ext + 1, bytes / 1e6, best,
                         bytes / 1e6 / best);
             std::fflush(stdout);
-        }
-        const std::unique_ptr<char[]> buffer(new char[ply_bytes]);
-        std::fill(buffer.get(), buffer.get() + ply_bytes, 'x');
-        double best = 1e300;
-        for (int r = 0; r < 3; ++r) {
+            // The same number of bytes in one write() call.
+            const std::unique_ptr<char[]> buffer(new char[bytes]);
+            std::fill(buffer.get(), buffer.get() + bytes, 'x');
+            best = 1e300;
+            for (int r = 0; r < 3; ++r) {
+                std::filesystem::remove(base + ".raw");
+                best = std::min(best, raw_write(base + ".raw", buffer.get(), bytes));
+            }
             std::filesystem::remove(base + ".raw");
-            best = std::min(best, raw_write(base + ".raw", buffer.get(), ply_bytes));
+            std::printf("| %s | one write() of the %s's size | %.0f | %.3f | %.0f |\n", dir.c_str(), ext + 1,
+                        bytes / 1e6, best, bytes / 1e6 / best);
+            std::fflush(stdout);
         }
-        std::filesystem::remove(base + ".raw");
-        std::printf("| %s | one write() of the PLY's size | %.0f | %.3f | %.0f |\n", dir.c_str(),
-                    ply_bytes / 1e6, best, ply_bytes / 1e6 / best);
-        std::fflush(stdout);
     }
 }

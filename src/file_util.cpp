@@ -419,6 +419,21 @@ void AtomicFileWriter::flush() {
 
 void AtomicFileWriter::write(const void* data, std::size_t n) {
     const char* src = static_cast<const char*>(data);
+    if (n >= buffer_capacity) {
+        // A large block goes straight to the file, without a copy through the buffer.
+        flush();
+        while (n > 0) {
+            const ssize_t put = ::write(fd_, src, std::min<std::size_t>(n, std::size_t{1} << 30));
+            if (put < 0) {
+                if (errno == EINTR) continue;
+                fail(errno);
+            }
+            if (put == 0) fail(EIO);
+            src += put;
+            n -= static_cast<std::size_t>(put);
+        }
+        return;
+    }
     while (n > 0) {
         if (cursor_ == end_) flush();
         const std::size_t chunk = std::min(n, static_cast<std::size_t>(end_ - cursor_));

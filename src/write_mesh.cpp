@@ -4,6 +4,7 @@
 // use std::to_chars' shortest round-trip form.
 #include "warpcubes/write_mesh.hpp"
 
+#include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -38,7 +39,7 @@ inline char* put_text(char* p, const char* text, std::size_t n) {
 
 template <class T> inline char* put_le(char* p, T v) {
     static_assert(std::is_trivially_copyable_v<T>);
-    if (!detail::host_is_little_endian()) {
+    if constexpr (std::endian::native != std::endian::little) {
         unsigned char bytes[sizeof(T)];
         std::memcpy(bytes, &v, sizeof(T));
         for (std::size_t i = 0; i < sizeof(T); ++i) p[i] = static_cast<char>(bytes[sizeof(T) - 1 - i]);
@@ -91,6 +92,7 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
     const float* pos = mesh.positions.data();
     const float* nrm = mesh.normals.data();
     const std::uint32_t* tri = mesh.triangles.data();
+    std::size_t nv_written = 0;
     if (ascii) {
         for (std::size_t v = 0; v < nv; ++v) {
             char* p = out.reserve(6 * (max_float_chars + 1) + 1);
@@ -119,7 +121,14 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
         }
     } else {
         constexpr std::size_t batch = 4096;
-        for (std::size_t v0 = 0; v0 < nv; v0 += batch) {
+        if constexpr (std::endian::native == std::endian::little) {
+            if (!normals) {
+                // The positions array is the vertex element, byte for byte.
+                out.write(pos, nv * 3 * sizeof(float));
+                nv_written = nv;
+            }
+        }
+        for (std::size_t v0 = nv_written; v0 < nv; v0 += batch) {
             const std::size_t v1 = std::min(nv, v0 + batch);
             char* p = out.reserve(batch * 24);
             for (std::size_t v = v0; v < v1; ++v) {
@@ -139,9 +148,14 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
             char* p = out.reserve(batch * 13);
             for (std::size_t t = t0; t < t1; ++t) {
                 *p++ = 3;
-                p = put_le(p, tri[3 * t]);
-                p = put_le(p, tri[3 * t + 1]);
-                p = put_le(p, tri[3 * t + 2]);
+                if constexpr (std::endian::native == std::endian::little) {
+                    std::memcpy(p, tri + 3 * t, 12);
+                    p += 12;
+                } else {
+                    p = put_le(p, tri[3 * t]);
+                    p = put_le(p, tri[3 * t + 1]);
+                    p = put_le(p, tri[3 * t + 2]);
+                }
             }
             out.advance(p);
         }
