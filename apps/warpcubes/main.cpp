@@ -262,6 +262,9 @@ int run_extract(const std::vector<std::string>& args) {
     options.extract.compute_normals = a.normals;
     options.extract.threads = a.threads;
     options.warp = a.warp;
+    // The quality is only printed or written to the stats: a --quiet run without --stats skips it
+    // (it costs about as much memory as the mesh itself).
+    options.measure = !a.quiet || !a.stats.empty();
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
