@@ -52,7 +52,8 @@ extract options:
   --ascii                  ASCII PLY instead of binary little-endian
   --threads N              worker threads (default: all); the mesh does not depend on it
   --stats FILE.json        write vertices, triangles, timings and quality as JSON
-  --quiet                  print nothing on success
+  --quiet                  print nothing on success (no progress bar, and no quality
+                           measurement unless --stats asks for it)
 raw input (any other extension):
   --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
   [--endian little|big] [--header-bytes N]
