@@ -5,8 +5,8 @@
 # timing each whole process (wall time and peak RSS from /usr/bin/time), best of 3.
 #   bench/whole_job.sh WARPCUBES_CLI [WORK_DIR] [THREADS] [RES]
 # The volume is a RES^3 (default 512) float gyroid of 8 periods, written once by numpy as an attached
-# raw NRRD whose data start at a multiple of 4 bytes. warpcubes also measures the mesh quality (the
-# CLI always does); VTK does not.
+# raw NRRD whose data start at a multiple of 4 bytes (so that warpcubes can map it). With --quiet
+# and no --stats the CLI does not measure the mesh quality, so neither tool does.
 set -eu
 cli=$1
 work=${2:-/tmp/warpcubes_bench}
