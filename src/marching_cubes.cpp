@@ -5,6 +5,7 @@
 // Every output lands at an offset fixed by the counts, so the mesh does not depend on the threads.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -57,7 +58,8 @@ template <class T> class Extractor {
 public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
-          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads) {
+          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads),
+          progress_(options.progress) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -74,6 +76,7 @@ public:
                 if (k + 1 < nz_) classify_layer(k + 1, above);
                 counts[k] = count_layer(k, here, above);
                 std::swap(here, above);
+                layer_done(k0);
             }
         });
         vertex_offset_.assign(nz_ + 1, 0);
@@ -245,6 +248,7 @@ private:
             std::swap(lower, upper);
             std::swap(flags[0], flags[1]);
             std::swap(flags[1], flags[2]);
+            layer_done(k0);
         }
     }
 
@@ -308,6 +312,19 @@ private:
     Topology topology_;
     bool flip_;
     unsigned threads_;
+    /// Progress: counts a finished layer of either pass; only the calling thread's chunk (k0 == 0)
+    /// reports, about once per 1% of the work.
+    void layer_done(std::size_t k0) {
+        if (!progress_) return;
+        const std::size_t done = layers_done_.fetch_add(1, std::memory_order_relaxed) + 1;
+        if (k0 != 0 || done < next_report_) return;
+        next_report_ = done + std::max<std::size_t>(1, nz_ / 50);
+        progress_("extract", std::min(1.0, static_cast<double>(done) / static_cast<double>(2 * nz_)));
+    }
+
+    const ProgressCallback& progress_;
+    std::atomic<std::size_t> layers_done_{0};
+    std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];
     std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
     Mesh* mesh_ = nullptr;

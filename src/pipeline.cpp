@@ -16,6 +16,9 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
             const std::array<double, 3>& spacing, const std::array<double, 3>& origin, const Volume* volume,
             const PipelineOptions& options) {
     const ExtractOptions& extract = options.extract;
+    auto report = [&](const char* stage, double fraction) {
+        if (options.progress) options.progress(stage, fraction);
+    };
     double t0 = 0, t1 = seconds_now();
     if (options.warp) {
         if (options.measure) {
@@ -24,6 +27,7 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
         }
         WarpOptions warp = options.warp_options;
         if (warp.threads == 0) warp.threads = extract.threads;
+        if (!warp.progress) warp.progress = options.progress;
         warp_mesh(result.mesh, dims, warp, &result.warp);
         result.warped = true;
         t0 = seconds_now();
@@ -31,11 +35,13 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
         t1 = t0;
     }
     if (options.measure) {
+        report("quality", 0);
         result.quality = measure_quality(result.mesh, extract.threads);
         t0 = seconds_now();
         result.timings.emplace_back("quality", t0 - t1);
         t1 = t0;
     }
+    report("finish", 0);
     if (options.extract.compute_normals && volume) {
         result.mesh.normals = gradient_normals(*volume, result.mesh.positions,
                                                options.extract.normals_toward_increasing, extract.threads);
@@ -68,6 +74,7 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
     if (options.measure && result.anisotropic)
         result.quality_world = measure_quality(result.mesh, extract.threads);
     result.timings.emplace_back("finish", seconds_now() - t1);
+    report("finish", 1);
 }
 
 } // namespace
@@ -76,6 +83,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     PipelineResult result;
     ExtractOptions extract = options.extract;
     extract.compute_normals = false;
+    if (!extract.progress) extract.progress = options.progress;
+    if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();
     result.mesh = marching_cubes(volume, extract);
     result.timings.emplace_back("extract", seconds_now() - t0);
@@ -86,6 +95,7 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
 PipelineResult mesh_isosurface(const BlockVolume& volume, const PipelineOptions& options,
                                BlockStats* block_stats) {
     PipelineResult result;
+    if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();
     result.mesh = marching_cubes_blocks(volume.source, options.extract, default_block_cubes, block_stats);
     result.timings.emplace_back("extract", seconds_now() - t0);

@@ -5,6 +5,7 @@
 // use std::to_chars' shortest round-trip form.
 #include "warpcubes/write_mesh.hpp"
 
+#include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -90,6 +91,7 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
                                                  pos + 3 * std::size_t{tri[3 * t + 2]})
                                       .B);
     };
+    std::size_t nv_written = 0;
     if (ascii) {
         for (std::size_t v = 0; v < nv; ++v) {
             char* p = out.reserve(6 * (max_float_chars + 1) + 1);
@@ -122,7 +124,14 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
         }
     } else {
         constexpr std::size_t batch = 4096;
-        for (std::size_t v0 = 0; v0 < nv; v0 += batch) {
+        if constexpr (std::endian::native == std::endian::little) {
+            if (!normals) {
+                // The positions array is the vertex element, byte for byte.
+                out.write(pos, nv * 3 * sizeof(float));
+                nv_written = nv;
+            }
+        }
+        for (std::size_t v0 = nv_written; v0 < nv; v0 += batch) {
             const std::size_t v1 = std::min(nv, v0 + batch);
             char* p = out.reserve(batch * 24);
             for (std::size_t v = v0; v < v1; ++v) {
@@ -142,9 +151,14 @@ void write_ply(AtomicFileWriter& out, const Mesh& mesh, bool ascii, bool normals
             char* p = out.reserve(batch * 17);
             for (std::size_t t = t0; t < t1; ++t) {
                 *p++ = 3;
-                p = put_le(p, tri[3 * t]);
-                p = put_le(p, tri[3 * t + 1]);
-                p = put_le(p, tri[3 * t + 2]);
+                if constexpr (std::endian::native == std::endian::little) {
+                    std::memcpy(p, tri + 3 * t, 12);
+                    p += 12;
+                } else {
+                    p = put_le(p, tri[3 * t]);
+                    p = put_le(p, tri[3 * t + 1]);
+                    p = put_le(p, tri[3 * t + 2]);
+                }
                 if (quality) p = put_le(p, triangle_B(t));
             }
             out.advance(p);

@@ -13,6 +13,9 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
+#include "progress_bar.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
@@ -56,7 +59,8 @@ extract options:
   --report FILE.html       write a self-contained HTML quality report of the run
   --quality-attribute      .ply/.vtp: add each triangle's B (PLY face property 'quality',
                            VTP cell arrays 'B' and 'min_angle_deg'), world coordinates
-  --quiet                  print nothing on success
+  --quiet                  print nothing on success (no progress bar, and no quality
+                           measurement unless --stats or --report asks for it)
   --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
                            0 = no limit; default: the memory available, MemAvailable)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
@@ -299,6 +303,9 @@ int run_extract(const std::vector<std::string>& args) {
     const ExtractArgs a = parse_extract(args);
     const std::uint64_t available = a.max_memory ? 0 : available_memory();
     const double start = seconds_now();
+    // The progress bar: only for a terminal, never with --quiet; cleared before anything else prints.
+    std::optional<ProgressBar> bar;
+    if (!a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(start);
     Volume volume;
     std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
     if (!a.field.empty()) {
@@ -326,9 +333,13 @@ int run_extract(const std::vector<std::string>& args) {
     options.extract.compute_normals = a.normals;
     options.extract.threads = a.threads;
     options.warp = a.warp;
+    // The quality is only printed or written to the stats: a --quiet run without --stats skips it
+    // (it costs about as much memory as the mesh itself).
+    options.measure = !a.quiet || !a.stats.empty() || !a.report.empty();
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
+    if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
@@ -347,6 +358,7 @@ int run_extract(const std::vector<std::string>& args) {
     double write_s = 0;
     if (!a.output.empty()) {
         const double t = seconds_now();
+        if (bar) bar->update("write", 0);
         MeshWriteOptions write_options;
         write_options.ascii = a.ascii;
         write_options.triangle_quality = a.quality_attribute;
@@ -354,6 +366,7 @@ int run_extract(const std::vector<std::string>& args) {
         write_s = seconds_now() - t;
     }
     const double total_s = seconds_now() - start;
+    bar.reset();
 
     const std::string input_name = a.field.empty() ? a.input : "field:" + a.field;
     RunInfo info;

@@ -11,6 +11,7 @@
 #include "warpcubes/extract.hpp"
 #include "warpcubes/mesh.hpp"
 #include "warpcubes/mesh_blocks.hpp"
+#include "warpcubes/progress.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/volume.hpp"
 #include "warpcubes/warp.hpp"
@@ -24,6 +25,9 @@ struct PipelineOptions {
     WarpOptions warp_options;
     /// Measure the quality of the result (in grid units).
     bool measure = true;
+    /// Optional: progress of every stage ("extract", "warp", "quality", "finish"); passed on to the
+    /// extraction and warping options unless they have their own.
+    ProgressCallback progress;
     /// List up to this many triangles of the result whose B (grid units) exceeds 1.5, in index order.
     std::size_t list_over_bound = 0;
 };
