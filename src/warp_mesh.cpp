@@ -634,6 +634,9 @@ void WarpMesh::write(Mesh& mesh) const {
     std::uint32_t next = 0;
     for (std::size_t v = 0; v < pos_.size(); ++v)
         if (remap[v] != no_vertex) remap[v] = next++;
+    reserve_huge(mesh.positions, 3 * std::size_t(next));
+    reserve_huge(mesh.vertex_grid_edge, next);
+    reserve_huge(mesh.triangles, 3 * live);
     mesh.positions.resize(3 * std::size_t(next));
     mesh.vertex_grid_edge.resize(next);
     mesh.normals.clear();

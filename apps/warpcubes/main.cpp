@@ -315,7 +315,7 @@ int run_extract(const std::vector<std::string>& args) {
         if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
         volume = read_raw(a.input, a.raw_options);
     } else if (is_block_volume_path(a.input)) {
-        if (a.normals) bad_option("--normals is not supported for OpenVDB input");
+        if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
         blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
         volume = read_volume(a.input, a.read_options);

@@ -26,8 +26,9 @@ struct MemoryCosts {
     static constexpr double triangles_per_vertex = 2.25;
     /// Extra vertices of mc33 (one inside some ambiguous cubes), as a fraction of the crossed edges.
     static constexpr double mc33_extra_vertices = 0.15;
-    /// Fixed cost: program, thread stacks, output buffer.
-    static constexpr double fixed_bytes = 12.0 * 1024 * 1024;
+    /// Fixed cost: program, thread stacks, output buffer, and the huge pages of the large arrays (a
+    /// 2 MiB page is resident whole once touched: up to one more page for each of about sixteen).
+    static constexpr double fixed_bytes = (12.0 + 32.0) * 1024 * 1024;
 };
 
 struct MemoryEstimate {
