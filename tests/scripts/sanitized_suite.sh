@@ -13,7 +13,9 @@ src=$1
 build=$2
 jobs=${JOBS:-2}
 start=$(date +%s)
-cmake -S "$src" -B "$build" -DWARPCUBES_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
+# The Python module is left out: /usr/bin/python3 cannot load a sanitized extension unless the
+# sanitizer runtime is preloaded into the interpreter.
+cmake -S "$src" -B "$build" -DWARPCUBES_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DWARPCUBES_BUILD_PYTHON=OFF
 cmake --build "$build" -j"$jobs"
 
 leaks=1
