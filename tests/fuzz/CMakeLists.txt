@@ -7,7 +7,13 @@ set(WARPCUBES_FUZZ_READERS
     ply .ply 1
     obj .obj 1
     stl .stl 1
-    off .off 1)
+    off .off 1
+    nii .nii 0
+    niigz .nii.gz 0
+    mha .mha 0
+    vtk .vtk 0
+    glb .glb 1
+    vtp .vtp 1)
 
 set(WARPCUBES_FUZZ_TARGETS)
 list(LENGTH WARPCUBES_FUZZ_READERS entries)
