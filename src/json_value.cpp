@@ -10,9 +10,8 @@ namespace warpcubes::detail {
 
 const JsonValue* JsonValue::find(std::string_view key) const {
     if (kind != Kind::object) return nullptr;
-    for (const auto& [name, value] : members) {
-        if (name == key) return &value;
-    }
+    for (std::size_t k = 0; k < member_names.size(); ++k)
+        if (member_names[k] == key) return &member_values[k];
     return nullptr;
 }
 
@@ -66,7 +65,9 @@ private:
                 skip_space();
                 if (p_ >= end_ || *p_ != ':') fail("expected ':'");
                 ++p_;
-                v.members.emplace_back(std::move(name), value(depth + 1));
+                JsonValue member = value(depth + 1);
+                v.member_names.push_back(std::move(name));
+                v.member_values.push_back(std::move(member));
                 skip_space();
                 if (p_ < end_ && *p_ == ',') {
                     ++p_;

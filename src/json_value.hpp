@@ -18,7 +18,10 @@ struct JsonValue {
     double number = 0.0;
     std::string string;
     std::vector<JsonValue> items;                           // arrays
-    std::vector<std::pair<std::string, JsonValue>> members; // objects, in file order
+    // Objects, in file order: member k is member_names[k] with value member_values[k]. (Two vectors,
+    // not one of pairs: a pair needs JsonValue complete where a vector of it does not.)
+    std::vector<std::string> member_names;
+    std::vector<JsonValue> member_values;
 
     bool is_object() const { return kind == Kind::object; }
     bool is_array() const { return kind == Kind::array; }
