@@ -296,36 +296,43 @@ struct Pixels {
     }
 };
 
-/// Sends stderr to /dev/null while alive (when `active`), so that an error stays one line.
-class QuietStderr {
+/// Sends stdout and stderr to /dev/null while alive (when `active`), so that an error stays one line
+/// and --quiet stays quiet: the codecs GDCM uses print their complaints on either.
+class QuietOutput {
 public:
-    explicit QuietStderr(bool active) {
+    explicit QuietOutput(bool active) {
         if (!active) return;
+        std::fflush(stdout);
         std::fflush(stderr);
-        saved_ = ::dup(2);
         const int null = ::open("/dev/null", O_WRONLY);
-        if (saved_ >= 0 && null >= 0) ::dup2(null, 2);
+        for (int fd : {1, 2}) {
+            saved_[fd - 1] = ::dup(fd);
+            if (saved_[fd - 1] >= 0 && null >= 0) ::dup2(null, fd);
+        }
         if (null >= 0) ::close(null);
     }
-    ~QuietStderr() {
-        if (saved_ < 0) return;
+    ~QuietOutput() {
+        std::fflush(stdout);
         std::fflush(stderr);
-        ::dup2(saved_, 2);
-        ::close(saved_);
+        for (int fd : {1, 2}) {
+            if (saved_[fd - 1] < 0) continue;
+            ::dup2(saved_[fd - 1], fd);
+            ::close(saved_[fd - 1]);
+        }
     }
-    QuietStderr(const QuietStderr&) = delete;
-    QuietStderr& operator=(const QuietStderr&) = delete;
+    QuietOutput(const QuietOutput&) = delete;
+    QuietOutput& operator=(const QuietOutput&) = delete;
 
 private:
-    int saved_ = -1;
+    int saved_[2] = {-1, -1};
 };
 
 Pixels decode(const SliceHeader& h) {
     gdcm::ImageReader reader;
     reader.SetFileName(h.path.c_str());
     bool read = false;
-    // Compressed data are decoded by codecs (libjpeg...) that print their complaints on stderr.
-    const QuietStderr quiet(h.encapsulated);
+    // Compressed data are decoded by codecs (libjpeg, pvrg-jpeg...) that print their complaints.
+    const QuietOutput quiet(h.encapsulated);
     try {
         read = reader.Read();
     } catch (const std::bad_alloc&) {

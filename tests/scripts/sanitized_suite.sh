@@ -25,6 +25,7 @@ if printf '%s' "$probe" | grep -q 'LeakSanitizer has encountered a fatal error';
   leaks=0
 fi
 export ASAN_OPTIONS="halt_on_error=1:abort_on_error=1:detect_leaks=$leaks:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
+export LSAN_OPTIONS="suppressions=$(cd "$src" && pwd)/tests/scripts/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="halt_on_error=1:abort_on_error=1:print_stacktrace=1"
 export WARPCUBES_SANITIZED=1
 ctest --test-dir "$build" --output-on-failure -j"$jobs" --timeout 1800
