@@ -3,7 +3,8 @@
 # Builds nothing: configure and build first, e.g.
 #   CXX=clang++-14 cmake -S . -B build-fuzz -DWARPCUBES_FUZZ=ON -DWARPCUBES_BUILD_TESTS=OFF \
 #       -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz --target fuzzers
-# Seeds come from tests/fuzz/corpus/<harness> (not modified); new inputs go to
+# The random seed is fixed (FUZZ_SEED, default 1), so that a run repeats the inputs of an earlier one
+# of the same length. Seeds come from tests/fuzz/corpus/<harness> (not modified); new inputs go to
 # BUILD_DIR/fuzz-work/<harness>; crash, timeout and leak reproducers are kept in
 # BUILD_DIR/fuzz-crashes/<harness>/. Exits 1 when any harness finds one.
 set -uo pipefail
@@ -33,7 +34,7 @@ for exe in "${harnesses[@]}"; do
   log="$build/fuzz-work/$name.log"
   dirs=("$work")
   [ -d "$seeds" ] && dirs+=("$seeds")
-  "$exe" -max_total_time="$seconds" -max_len=4096 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  "$exe" -seed="${FUZZ_SEED:-1}" -max_total_time="$seconds" -max_len=4096 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$crashes/" "${dirs[@]}" >"$log" 2>&1
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
