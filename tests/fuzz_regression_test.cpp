@@ -67,9 +67,11 @@ TEST(FuzzCorpus, ReaderInputsAreReadOrRejectedWithInputError) {
          fs::directory_iterator(fs::path(WARPCUBES_TEST_DATA).parent_path() / "fuzz" / "corpus")) {
         const std::string name = dir.path().filename().string();
         if (name.rfind("read_", 0) != 0) continue;
-        std::string ext(1, '.');
-        for (std::size_t i = 5; i < name.size(); ++i) ext.push_back(name[i]);
-        const bool mesh = ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off";
+        // read_NAME holds inputs for files NAME.EXT, as the harnesses of tests/fuzz/CMakeLists.txt.
+        std::string ext = "." + name.substr(5);
+        if (ext == ".niigz") ext = ".nii.gz";
+        const bool mesh = ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off" || ext == ".glb" ||
+                          ext == ".vtp";
         warpcubes::testing::TempDir tmp;
         const std::string path = tmp.file("input" + ext);
         for (const fs::path& f : files_in(dir.path())) {

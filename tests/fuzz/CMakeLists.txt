@@ -13,7 +13,11 @@ set(WARPCUBES_FUZZ_READERS
     mha .mha 0
     vtk .vtk 0
     glb .glb 1
-    vtp .vtp 1)
+    vtp .vtp 1
+    tif .tif 0)
+# DICOM (GDCM) and OpenVDB have no harness: GDCM takes about a second per input under the fuzzer's
+# instrumentation, and OpenVDB can hang on crafted input. Their corpora (tests/fuzz/corpus/read_dcm,
+# tests/bad_input/{dicom,openvdb}) are replayed by the regular suite.
 
 set(WARPCUBES_FUZZ_TARGETS)
 list(LENGTH WARPCUBES_FUZZ_READERS entries)

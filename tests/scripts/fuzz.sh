@@ -23,6 +23,8 @@ if [ ${#harnesses[@]} -eq 0 ]; then
 fi
 export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+# The same leak suppressions as the sanitized suite (a third-party codec's strdup).
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$src/tests/scripts/lsan.supp:print_suppressions=0}
 failed=0
 for exe in "${harnesses[@]}"; do
   name=$(basename "$exe")
