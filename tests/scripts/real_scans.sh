@@ -34,6 +34,12 @@ fi
 if [ -f "$den" ]; then
     cases+=("brainsmall|$den --dims 128,128,84 --type u8 --header-bytes 62 --iso 30")
 fi
+# A real CT series from pydicom's test data (python3-pydicom): five 16x16 slices, 0.488 mm pixels,
+# 2.5 mm apart, read from its folder as a DICOM series.
+ct5n=/usr/lib/python3/dist-packages/pydicom/data/test_files/dicomdirtests/98892001/CT5N
+if [ -d "$ct5n" ]; then
+    cases+=("pydicom-ct-series|$ct5n --iso -400")
+fi
 if [ ${#cases[@]} -eq 0 ] && [ ! -f "$rtdose" ]; then
     echo "skipped: no real scan package installed"
     exit 77
@@ -63,7 +69,7 @@ if q["non_manifold_edges"] or q["non_manifold_vertices"]: problems.append("not m
 if q["inconsistently_oriented_edges"]: problems.append("orientation")
 if b["boundary_edges"] == 0 and q["boundary_edges"]: problems.append("opened a closed surface")
 if q["euler_characteristic"] != b["euler_characteristic"] - w["bubbles_euler"]: problems.append("Euler characteristic")
-if s["triangles"] < 10000: problems.append("too few triangles")
+if s["triangles"] < (100 if s["dims"][0] * s["dims"][1] * s["dims"][2] < 10000 else 10000): problems.append("too few triangles")
 print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s["spacing"], f"{s['triangles']} triangles",
       f"max B {q['b_max']:.6f} (plain MC {b['b_max']}), min angle {q['min_angle_deg']:.4f}, chi {b['euler_characteristic']} -> {q['euler_characteristic']} ({w['bubbles_dropped']} bubbles)",
       f"extract {s['timings_s']['extract']:.2f} s, warp {s['timings_s']['warp']:.2f} s", "; ".join(problems))
