@@ -321,6 +321,8 @@ Volume read_nifti(const std::string& path) {
         spacing[axis] *= unit;
         origin[axis] *= unit;
     }
+    // Converting metres or microns can overflow a finite value or flush a tiny one to zero.
+    detail::check_signed_geometry(path, spacing, origin);
 
     Volume volume;
     if (gzip) {
