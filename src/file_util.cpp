@@ -453,4 +453,34 @@ void AtomicFileWriter::commit() {
     temp_path_.clear();
 }
 
+bool format_pattern(std::string_view pattern, long long index, std::string& out) {
+    const std::size_t percent = pattern.find('%');
+    if (percent == std::string_view::npos) return false;
+    std::size_t i = percent + 1;
+    bool zero_pad = false;
+    while (i < pattern.size() && (pattern[i] == '0' || pattern[i] == '-' || pattern[i] == '+')) {
+        if (pattern[i] == '0') zero_pad = true;
+        ++i;
+    }
+    std::size_t width = 0;
+    while (i < pattern.size() && pattern[i] >= '0' && pattern[i] <= '9') {
+        width = width * 10 + static_cast<std::size_t>(pattern[i] - '0');
+        if (width > 64) return false;
+        ++i;
+    }
+    if (i >= pattern.size() || (pattern[i] != 'd' && pattern[i] != 'u' && pattern[i] != 'i')) return false;
+    if (pattern.substr(i + 1).find('%') != std::string_view::npos) return false;
+    std::string digits = std::to_string(index);
+    if (digits.size() < width) {
+        const std::size_t pad = width - digits.size();
+        if (zero_pad) {
+            digits.insert(index < 0 ? 1 : 0, pad, '0');
+        } else {
+            digits.insert(0, pad, ' ');
+        }
+    }
+    out = std::string(pattern.substr(0, percent)) + digits + std::string(pattern.substr(i + 1));
+    return true;
+}
+
 } // namespace warpcubes::detail

@@ -30,6 +30,10 @@ bool host_is_little_endian();
 /// Reverses the bytes of each of `count` elements of `element_size` (1, 2, 4 or 8) bytes, in place.
 void swap_bytes(void* data, std::size_t count, std::size_t element_size);
 
+/// Formats `index` into a "name%03d.raw" pattern (one %d, %i or %u with optional 0 flag and width,
+/// as NRRD and MetaImage file lists use). False when the pattern is not of that form.
+bool format_pattern(std::string_view pattern, long long index, std::string& out);
+
 /// Multiplies with overflow detection; returns false on overflow.
 bool checked_mul(std::size_t a, std::size_t b, std::size_t& result);
 /// Adds with overflow detection; returns false on overflow.

@@ -179,29 +179,13 @@ std::string resolve(const std::string& header_path, const std::string& name) {
 /// Expands "name%03d.raw first last step" into file names.
 bool expand_pattern(const std::string& pattern, long long first, long long last, long long step,
                     std::vector<std::string>& names) {
-    const std::size_t percent = pattern.find('%');
-    if (percent == std::string::npos) return false;
-    std::size_t i = percent + 1;
-    bool zero_pad = false;
-    if (i < pattern.size() && pattern[i] == '0') {
-        zero_pad = true;
-        ++i;
-    }
-    std::size_t width = 0;
-    while (i < pattern.size() && pattern[i] >= '0' && pattern[i] <= '9') {
-        width = width * 10 + static_cast<std::size_t>(pattern[i] - '0');
-        if (width > 64) return false;
-        ++i;
-    }
-    if (i >= pattern.size() || (pattern[i] != 'd' && pattern[i] != 'i' && pattern[i] != 'u')) return false;
-    if (pattern.find('%', i + 1) != std::string::npos) return false;
     if (step == 0 || (step > 0 && first > last) || (step < 0 && first < last)) return false;
     const long long count = (last - first) / step + 1;
     if (count > 1000000) return false;
     for (long long n = 0; n < count; ++n) {
-        std::string digits = std::to_string(first + n * step);
-        if (digits.size() < width) digits.insert(0, width - digits.size(), zero_pad ? '0' : ' ');
-        names.push_back(pattern.substr(0, percent) + digits + pattern.substr(i + 1));
+        std::string name;
+        if (!detail::format_pattern(pattern, first + n * step, name)) return false;
+        names.push_back(std::move(name));
     }
     return true;
 }

@@ -310,37 +310,6 @@ Header parse_header(const std::string& path, const std::string& text) {
     return h;
 }
 
-/// Formats one integer into a teem-style "name%03d.raw" pattern.
-bool format_pattern(std::string_view pattern, long long index, std::string& out) {
-    const std::size_t percent = pattern.find('%');
-    if (percent == std::string_view::npos) return false;
-    std::size_t i = percent + 1;
-    bool zero_pad = false;
-    while (i < pattern.size() && (pattern[i] == '0' || pattern[i] == '-' || pattern[i] == '+')) {
-        if (pattern[i] == '0') zero_pad = true;
-        ++i;
-    }
-    std::size_t width = 0;
-    while (i < pattern.size() && pattern[i] >= '0' && pattern[i] <= '9') {
-        width = width * 10 + static_cast<std::size_t>(pattern[i] - '0');
-        if (width > 64) return false;
-        ++i;
-    }
-    if (i >= pattern.size() || (pattern[i] != 'd' && pattern[i] != 'u' && pattern[i] != 'i')) return false;
-    if (pattern.substr(i + 1).find('%') != std::string_view::npos) return false;
-    std::string digits = std::to_string(index);
-    if (digits.size() < width) {
-        const std::size_t pad = width - digits.size();
-        if (zero_pad) {
-            digits.insert(index < 0 ? 1 : 0, pad, '0');
-        } else {
-            digits.insert(0, pad, ' ');
-        }
-    }
-    out = std::string(pattern.substr(0, percent)) + digits + std::string(pattern.substr(i + 1));
-    return true;
-}
-
 /// One file holding part of the samples.
 struct Piece {
     std::string path;   // path to open
@@ -553,7 +522,7 @@ Volume read_nrrd(const std::string& path) {
             if (count > 1000000) throw_input_error(path, "too many data files");
             for (long long n = 0; n < count; ++n) {
                 std::string name;
-                if (!format_pattern(words[0], first + n * step, name)) {
+                if (!detail::format_pattern(words[0], first + n * step, name)) {
                     throw_input_error(path, "unsupported data file pattern " + quote_text(words[0]));
                 }
                 pieces.push_back({resolve(path, name), path + ": data file " + name, false});
