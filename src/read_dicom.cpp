@@ -3,7 +3,9 @@
 // Headers are read first (up to the pixel data) to group the files by SeriesInstanceUID, place the
 // slices and check them; pixel data are decoded only for the chosen series, and only after the
 // volume's size has been checked against the files' sizes.
+#include "dicom_layout.hpp"
 #include "file_util.hpp"
+#include "isolated_call.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/read_volume.hpp"
 
@@ -130,6 +132,15 @@ private:
 
 /// Reads the header of a file; returns nothing when GDCM cannot parse it or it holds no image.
 std::optional<SliceHeader> read_header(const std::string& path, std::string* why) {
+    // GDCM trusts the lengths it reads (allocating them, or stopping the process with a failed
+    // assertion), so the file's structure is checked first.
+    // A damaged DICOM file is an error even in a folder, where other files are skipped: leaving out a
+    // slice would give a volume with a gap.
+    if (const std::optional<std::string> problem = detail::dicom_layout_problem(path)) {
+        if (*problem != "not a DICOM file") throw_input_error(path, *problem);
+        if (why) *why = *problem;
+        return std::nullopt;
+    }
     gdcm::Reader reader;
     reader.SetFileName(path.c_str());
     if (!reader.ReadUpToTag(gdcm::Tag(0x7fe0, 0x0010))) {
@@ -182,7 +193,7 @@ std::optional<SliceHeader> read_header(const std::string& path, std::string* why
     return h;
 }
 
-std::optional<SliceHeader> read_header_quietly(const std::string& path, std::string* why) {
+std::optional<SliceHeader> read_header_in_process(const std::string& path, std::string* why) {
     try {
         return read_header(path, why);
     } catch (const InputError&) {
@@ -193,6 +204,107 @@ std::optional<SliceHeader> read_header_quietly(const std::string& path, std::str
         if (why) *why = "not a DICOM file";
         return std::nullopt;
     }
+}
+
+template <class T, std::size_t N> void pack(detail::Packer& out, const std::optional<std::array<T, N>>& v) {
+    out.u64(v.has_value());
+    if (v)
+        for (double x : *v) out.f64(x);
+}
+
+template <class T, std::size_t N> void unpack(detail::Unpacker& in, std::optional<std::array<T, N>>& v) {
+    if (!in.u64()) return;
+    v.emplace();
+    for (double& x : *v) x = in.f64();
+}
+
+std::string pack_header(const std::optional<SliceHeader>& header, const std::string& why) {
+    detail::Packer out;
+    out.u64(header.has_value());
+    if (!header) {
+        out.text(why);
+        return out.take();
+    }
+    const SliceHeader& h = *header;
+    out.text(h.path);
+    out.u64(h.file_size);
+    out.text(h.series);
+    out.text(h.modality);
+    out.text(h.transfer_syntax);
+    out.u64(h.encapsulated);
+    out.u64(h.rows);
+    out.u64(h.columns);
+    out.u64(h.frames);
+    out.u64(std::uint64_t(std::int64_t(h.samples_per_pixel)));
+    out.u64(std::uint64_t(std::int64_t(h.bits_allocated)));
+    pack(out, h.position);
+    pack(out, h.orientation);
+    pack(out, h.pixel_spacing);
+    out.f64(h.slope);
+    out.f64(h.intercept);
+    out.u64(h.frame_offsets.size());
+    for (double x : h.frame_offsets) out.f64(x);
+    out.u64(h.spacing_between_slices.has_value());
+    out.f64(h.spacing_between_slices.value_or(0.0));
+    return out.take();
+}
+
+std::optional<SliceHeader> unpack_header(const std::string& bytes, std::string* why) {
+    detail::Unpacker in(bytes);
+    if (!in.u64()) {
+        const std::string reason = in.text();
+        if (why) *why = reason;
+        return std::nullopt;
+    }
+    SliceHeader h;
+    h.path = in.text();
+    h.file_size = in.u64();
+    h.series = in.text();
+    h.modality = in.text();
+    h.transfer_syntax = in.text();
+    h.encapsulated = in.u64() != 0;
+    h.rows = in.u64();
+    h.columns = in.u64();
+    h.frames = in.u64();
+    h.samples_per_pixel = int(std::int64_t(in.u64()));
+    h.bits_allocated = int(std::int64_t(in.u64()));
+    unpack(in, h.position);
+    unpack(in, h.orientation);
+    unpack(in, h.pixel_spacing);
+    h.slope = in.f64();
+    h.intercept = in.f64();
+    const std::uint64_t offsets = in.u64();
+    for (std::uint64_t n = 0; n < offsets; ++n) h.frame_offsets.push_back(in.f64());
+    const bool has_spacing = in.u64() != 0;
+    const double spacing = in.f64();
+    if (has_spacing) h.spacing_between_slices = spacing;
+    return h;
+}
+
+/// Seconds GDCM may take on a file before it is taken to hang: generous for decoding compressed data.
+double gdcm_time_limit(const std::string& path) {
+    std::error_code ec;
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    return 60.0 + (ec ? 0.0 : double(size) / (1 << 19)); // plus 2 s per MiB
+}
+
+/// The headers of files, read by GDCM in one child process: GDCM stops the process with a failed
+/// assertion (or worse) on some damaged files that the structure check lets through. A file GDCM
+/// cannot parse gives nothing (and the reason in `why`, for a single file).
+std::vector<std::optional<SliceHeader>> read_headers_quietly(const std::vector<std::string>& paths,
+                                                             std::string* why = nullptr) {
+    double seconds = 0;
+    for (const std::string& p : paths) seconds += gdcm_time_limit(p);
+    const std::vector<std::string> packed = detail::run_isolated(
+        paths.size(), [&](std::size_t k) { return paths[k]; }, "GDCM", seconds,
+        [&](std::size_t k) {
+            std::string reason;
+            const std::optional<SliceHeader> h = read_header_in_process(paths[k], &reason);
+            return pack_header(h, reason);
+        });
+    std::vector<std::optional<SliceHeader>> headers;
+    for (const std::string& bytes : packed) headers.push_back(unpack_header(bytes, why));
+    return headers;
 }
 
 /// A volume axis: which patient axis it follows and in which direction.
@@ -251,7 +363,7 @@ struct Slice {
 
 /// Decoded pixel data of one file, as stored (before rescaling).
 struct Pixels {
-    std::vector<char> bytes;
+    std::string bytes;
     gdcm::PixelFormat::ScalarType type = gdcm::PixelFormat::UINT8;
     std::size_t sample_size = 1;
 
@@ -296,43 +408,12 @@ struct Pixels {
     }
 };
 
-/// Sends stdout and stderr to /dev/null while alive (when `active`), so that an error stays one line
-/// and --quiet stays quiet: the codecs GDCM uses print their complaints on either.
-class QuietOutput {
-public:
-    explicit QuietOutput(bool active) {
-        if (!active) return;
-        std::fflush(stdout);
-        std::fflush(stderr);
-        const int null = ::open("/dev/null", O_WRONLY);
-        for (int fd : {1, 2}) {
-            saved_[fd - 1] = ::dup(fd);
-            if (saved_[fd - 1] >= 0 && null >= 0) ::dup2(null, fd);
-        }
-        if (null >= 0) ::close(null);
-    }
-    ~QuietOutput() {
-        std::fflush(stdout);
-        std::fflush(stderr);
-        for (int fd : {1, 2}) {
-            if (saved_[fd - 1] < 0) continue;
-            ::dup2(saved_[fd - 1], fd);
-            ::close(saved_[fd - 1]);
-        }
-    }
-    QuietOutput(const QuietOutput&) = delete;
-    QuietOutput& operator=(const QuietOutput&) = delete;
-
-private:
-    int saved_[2] = {-1, -1};
-};
-
-Pixels decode(const SliceHeader& h) {
+Pixels decode_in_process(const SliceHeader& h) {
     gdcm::ImageReader reader;
     reader.SetFileName(h.path.c_str());
     bool read = false;
-    // Compressed data are decoded by codecs (libjpeg, pvrg-jpeg...) that print their complaints.
-    const QuietOutput quiet(h.encapsulated);
+    // Compressed data are decoded by codecs (libjpeg, pvrg-jpeg...) that print their complaints: the
+    // child process this runs in has stdout and stderr on /dev/null.
     try {
         read = reader.Read();
     } catch (const std::bad_alloc&) {
@@ -391,6 +472,34 @@ Pixels decode(const SliceHeader& h) {
     return px;
 }
 
+/// The pixel data of files, decoded by GDCM (and its codecs) in one child process.
+std::vector<Pixels> decode(const std::vector<const SliceHeader*>& files) {
+    double seconds = 0;
+    for (const SliceHeader* h : files) seconds += gdcm_time_limit(h->path);
+    std::vector<std::string> packed = detail::run_isolated(
+        files.size(), [&](std::size_t k) { return files[k]->path; }, "GDCM", seconds,
+        [&](std::size_t k) {
+            const Pixels px = decode_in_process(*files[k]);
+            detail::Packer out;
+            out.u64(std::uint64_t(px.type));
+            out.u64(px.sample_size);
+            std::string bytes = out.take();
+            bytes.append(px.bytes.data(), px.bytes.size());
+            return bytes;
+        });
+    std::vector<Pixels> pixels;
+    for (std::string& bytes : packed) {
+        detail::Unpacker in(bytes);
+        Pixels px;
+        px.type = static_cast<gdcm::PixelFormat::ScalarType>(in.u64());
+        px.sample_size = in.u64();
+        bytes.erase(0, 2 * sizeof(std::uint64_t)); // in place: the pixels are not copied
+        px.bytes = std::move(bytes);
+        pixels.push_back(std::move(px));
+    }
+    return pixels;
+}
+
 /// The files of a folder that hold DICOM images, in name order.
 std::vector<SliceHeader> scan_folder(const std::string& folder) {
     namespace fs = std::filesystem;
@@ -405,9 +514,8 @@ std::vector<SliceHeader> scan_folder(const std::string& folder) {
     }
     std::sort(names.begin(), names.end());
     std::vector<SliceHeader> headers;
-    for (const std::string& name : names) {
-        if (auto h = read_header_quietly(name, nullptr)) headers.push_back(std::move(*h));
-    }
+    for (auto& h : read_headers_quietly(names))
+        if (h) headers.push_back(std::move(*h));
     return headers;
 }
 
@@ -558,8 +666,12 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     std::map<const SliceHeader*, Pixels> pixels;
     bool integral = true;
     double low = INFINITY, high = -INFINITY;
-    for (const SliceHeader& h : files) {
-        Pixels px = decode(h);
+    std::vector<const SliceHeader*> order;
+    for (const SliceHeader& h : files) order.push_back(&h);
+    std::vector<Pixels> decoded = decode(order);
+    for (std::size_t f = 0; f < files.size(); ++f) {
+        const SliceHeader& h = files[f];
+        Pixels px = std::move(decoded[f]);
         const bool float_data =
             px.type == gdcm::PixelFormat::FLOAT32 || px.type == gdcm::PixelFormat::FLOAT64;
         if (float_data || h.slope != std::floor(h.slope) || h.intercept != std::floor(h.intercept))
@@ -633,7 +745,7 @@ Volume read_dicom(const std::string& path, const std::string& series_uid) {
     }
     { const detail::InputFile probe(path); }
     std::string why;
-    std::optional<SliceHeader> header = read_header_quietly(path, &why);
+    std::optional<SliceHeader> header = std::move(read_headers_quietly({path}, &why).front());
     if (!header) throw_input_error(path, why);
     if (!series_uid.empty() && header->series != series_uid)
         throw_input_error(path, "the file belongs to series " + quote_text(header->series) + ", not " +

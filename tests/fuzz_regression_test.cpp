@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "fuzz/extract_check.hpp"
+#include "fuzz/read_check.hpp"
 #include "test_files.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/read_mesh.hpp"
@@ -67,26 +68,37 @@ TEST(FuzzCorpus, ReaderInputsAreReadOrRejectedWithInputError) {
          fs::directory_iterator(fs::path(WARPCUBES_TEST_DATA).parent_path() / "fuzz" / "corpus")) {
         const std::string name = dir.path().filename().string();
         if (name.rfind("read_", 0) != 0) continue;
-        // read_NAME holds inputs for files NAME.EXT, as the harnesses of tests/fuzz/CMakeLists.txt.
-        std::string ext = "." + name.substr(5);
-        if (ext == ".niigz") ext = ".nii.gz";
-        const bool mesh = ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off" || ext == ".glb" ||
-                          ext == ".vtp";
+        // read_NAME holds the inputs of harness NAME (read_harnesses in tests/fuzz/read_check.hpp).
+        const auto* harness = warpcubes::fuzz::find_read_harness(name.substr(5));
+        ASSERT_NE(harness, nullptr) << "corpus " << name << " has no harness";
         warpcubes::testing::TempDir tmp;
-        const std::string path = tmp.file("input" + ext);
         for (const fs::path& f : files_in(dir.path())) {
-            warpcubes::testing::write_file(path, bytes_of(f));
-            try {
-                if (mesh)
-                    (void)warpcubes::read_mesh(path);
-                else
-                    (void)warpcubes::read_volume(path);
-            } catch (const warpcubes::InputError&) {
-            } catch (const std::exception& e) {
-                ADD_FAILURE() << name << "/" << f.filename().string() << ": " << e.what();
-            }
+            const std::string b = bytes_of(f);
+            const std::string what = warpcubes::fuzz::check_read_input(
+                *harness, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()), b.size());
+            EXPECT_EQ(what, "") << name << "/" << f.filename().string();
             ++checked;
         }
     }
     EXPECT_GE(checked, 10);
+}
+
+// A harness whose seeds are all rejected explores little beyond the first check of its reader.
+TEST(FuzzCorpus, EveryReaderHarnessHasSeedsItsReaderAccepts) {
+    warpcubes::testing::TempDir tmp;
+    for (const auto& h : warpcubes::fuzz::read_harnesses) {
+        const fs::path dir = corpus(std::string("read_") + h.name);
+        ASSERT_TRUE(fs::is_directory(dir)) << dir;
+        const auto files = files_in(dir);
+        EXPECT_GE(files.size(), 2u) << dir;
+        int accepted = 0;
+        for (const fs::path& f : files) {
+            const std::string b = bytes_of(f);
+            bool ok = false;
+            (void)warpcubes::fuzz::check_read_input(h, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()),
+                                                    b.size(), &ok);
+            accepted += ok;
+        }
+        EXPECT_GE(accepted, 1) << dir;
+    }
 }
