@@ -618,6 +618,11 @@ void print_quality_summary(std::ostream& out, const QualityReport& r) {
                   static_cast<unsigned long long>(r.unreferenced_vertices),
                   static_cast<unsigned long long>(r.edges));
     emit();
+    if (r.triangles == 0) {
+        // Angles, B and the topology of no triangles would be vacuous ("closed yes", "triangle -1").
+        out << "empty mesh: no triangles to measure\n";
+        return;
+    }
     std::snprintf(line, sizeof line, "angles: min %.4f deg, max %.4f deg, mean of min %.4f deg",
                   r.min_angle_deg, r.max_angle_deg, r.mean_min_angle_deg);
     emit();

@@ -327,4 +327,10 @@ void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOption
     out.commit();
 }
 
+void write_text_file(const std::string& path, std::string_view text) {
+    detail::AtomicFileWriter out(path);
+    out.write(text);
+    out.commit();
+}
+
 } // namespace warpcubes

@@ -110,23 +110,6 @@ std::array<double, 3> parse_triple(const std::string& option, const std::string&
     return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
 }
 
-void write_text_file(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream out(tmp, std::ios::binary);
-        out << text;
-        out.close();
-        if (!out) {
-            std::remove(tmp.c_str());
-            throw RuntimeError(path + ": cannot write");
-        }
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        throw RuntimeError(path + ": cannot write: " + std::strerror(errno));
-    }
-}
-
 /// Smallest and largest finite sample, for the default iso value.
 std::pair<double, double> data_range(const Volume& volume) {
     return visit_samples(volume, [&](const auto* s) {

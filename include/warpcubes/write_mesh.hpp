@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "warpcubes/mesh.hpp"
 
@@ -23,5 +24,9 @@ struct MeshWriteOptions {
 /// is left behind and RuntimeError("PATH: cannot write: REASON") is thrown. ASCII formats use the
 /// shortest decimal form of each float, which reads back bit-exactly.
 void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options = {});
+
+/// Writes `text` to `path` the same way: through a uniquely named temporary file in the same folder,
+/// renamed into place when complete, nothing left behind on failure (RuntimeError).
+void write_text_file(const std::string& path, std::string_view text);
 
 } // namespace warpcubes

@@ -96,7 +96,20 @@ def shown_matches(shown, value):
         return value == 0
     if isinstance(value, int):
         return shown == str(value)
-    return any(f"{value:.{n}g}" == shown for n in range(1, 18))
+    if any(f"{value:.{n}g}" == shown for n in range(1, 18)):
+        return True
+    # The page rounds the full double; the JSON holds it to its own precision (about 6 digits), so
+    # a value near a rounding boundary may round the other way here: allow half a unit of the shown
+    # text's last digit, plus the JSON's rounding.
+    try:
+        x = float(shown)
+    except ValueError:
+        return False
+    mantissa = shown.lower().split("e")[0].lstrip("-+").replace(".", "").lstrip("0")
+    if x == 0 or not mantissa:
+        return abs(value) <= 1e-6
+    unit = 10 ** (math.floor(math.log10(abs(x))) - len(mantissa) + 1)
+    return abs(x - value) <= 0.5 * unit + 1e-6 * abs(value)
 
 
 def check_report(label, page, stats, expect_over_bound):
