@@ -88,6 +88,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     const double t0 = seconds_now();
     result.mesh = marching_cubes(volume, extract);
     result.timings.emplace_back("extract", seconds_now() - t0);
+    // The samples are read again only for normals; a mapped file's pages need not stay resident.
+    if (!options.extract.compute_normals) volume.release_resident_pages();
     finish(result, volume.dims(), volume.spacing, volume.origin, &volume, options);
     return result;
 }

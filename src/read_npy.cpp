@@ -324,7 +324,7 @@ Volume read_npy(const std::string& path) {
         mapping = file.map(data_start, bytes, mapped);
     Volume volume;
     if (header.fortran_order && mapping && !swap) {
-        volume = Volume::view(dtype.type, dims, mapped, std::move(mapping));
+        volume = Volume::view(dtype.type, dims, mapped, std::move(mapping), true);
     } else if (header.fortran_order) {
         FileBytes data = read_range(file, data_start, bytes);
         if (swap) swap_bytes(data.data.get(), bytes / sample_size, sample_size);

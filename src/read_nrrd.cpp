@@ -569,7 +569,7 @@ Volume read_nrrd(const std::string& path) {
         std::shared_ptr<const void> mapping;
         if (worth_mapping(loc.start, bytes, sample_size, swap)) mapping = file.map(loc.start, bytes, mapped);
         if (mapping) {
-            Volume volume = Volume::view(type, dims, mapped, std::move(mapping));
+            Volume volume = Volume::view(type, dims, mapped, std::move(mapping), true);
             volume.spacing = spacing;
             volume.origin = origin;
             volume.description = path;

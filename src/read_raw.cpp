@@ -33,7 +33,7 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options) {
     if (worth_mapping(options.header_bytes, bytes, sample_size, swap))
         mapping = file.map(options.header_bytes, bytes, mapped);
     if (mapping) {
-        volume = Volume::view(options.type, options.dims, mapped, std::move(mapping));
+        volume = Volume::view(options.type, options.dims, mapped, std::move(mapping), true);
     } else {
         volume = Volume(options.type, options.dims);
         file.read_exact(options.header_bytes, volume.mutable_data(), bytes);

@@ -1,5 +1,9 @@
 #include "warpcubes/volume.hpp"
 
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <cstdint>
 #include <cstring>
 
 #include "huge_pages.hpp"
@@ -81,13 +85,24 @@ Volume::Volume(ScalarType type, std::array<std::size_t, 3> dims) : type_(type), 
 }
 
 Volume Volume::view(ScalarType type, std::array<std::size_t, 3> dims, const void* data,
-                    std::shared_ptr<const void> keep_alive) {
+                    std::shared_ptr<const void> keep_alive, bool file_mapping) {
     Volume v;
     v.type_ = type;
     v.dims_ = dims;
     v.data_ = data;
     v.keep_alive_ = std::move(keep_alive);
+    v.file_mapping_ = file_mapping;
     return v;
+}
+
+void Volume::release_resident_pages() const noexcept {
+    if (!file_mapping_ || data_ == nullptr) return;
+    const long page_size = ::sysconf(_SC_PAGESIZE);
+    const std::uintptr_t page = page_size > 0 ? std::uintptr_t(page_size) : 4096;
+    const std::uintptr_t begin = reinterpret_cast<std::uintptr_t>(data_);
+    // Whole pages inside the samples only: the first and last may hold bytes of the file's header.
+    const std::uintptr_t first = (begin + page - 1) / page * page, last = (begin + byte_size()) / page * page;
+    if (last > first) ::madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
 }
 
 void* Volume::mutable_data() {

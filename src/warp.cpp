@@ -659,13 +659,9 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                WarpStats* stats) {
     WarpStats local;
     WarpStats& st = stats ? *stats : local;
+    // The editable mesh takes the input's arrays (they go back as they are copied); write() fills
+    // them anew.
     WarpMesh m(mesh);
-    // The editable mesh holds all of it now: the input's arrays go back before the passes run, and
-    // write() fills them anew.
-    mesh.positions = {};
-    mesh.triangles = {};
-    mesh.vertex_grid_edge = {};
-    mesh.normals = {};
     auto progress = [&](double fraction) {
         if (options.progress) options.progress("warp", fraction);
     };

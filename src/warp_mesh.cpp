@@ -124,23 +124,18 @@ double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsi
     return std::max(triangle_b(a, b, c), edge_term);
 }
 
-WarpMesh::WarpMesh(const Mesh& mesh) {
+WarpMesh::WarpMesh(Mesh& mesh) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
     const std::size_t room = nt + nt / 4 + 16, pool_room = 3 * (nt / 4 + 16);
+    // Each input array goes back as soon as it is copied, so that the input and the editable mesh
+    // are never both whole in memory.
     reserve_huge(pos_, nv);
-    reserve_huge(original_, nv);
-    reserve_huge(grid_edge_, nv);
-    reserve_huge(tri_, room);
-    reserve_huge(alive_, room);
-    reserve_huge(pool_tri_, pool_room);
-    reserve_huge(pool_next_, pool_room);
-    reserve_huge(csr_start_, nv + 1);
-    reserve_huge(csr_tri_, 3 * nt);
-    reserve_huge(extra_head_, nv);
-    reserve_huge(ring_next_, nv);
     pos_.resize(nv);
     for (std::size_t v = 0; v < nv; ++v)
         pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
+    mesh.positions = {};
+    mesh.normals = {};
+    reserve_huge(original_, nv);
     original_.assign(pos_.begin(), pos_.end());
     if (nv > 0) {
         lo_ = hi_ = pos(0);
@@ -148,26 +143,35 @@ WarpMesh::WarpMesh(const Mesh& mesh) {
             for (int a = 0; a < 3; ++a)
                 lo_[a] = std::min(lo_[a], double(p[a])), hi_[a] = std::max(hi_[a], double(p[a]));
     }
+    reserve_huge(grid_edge_, nv);
     grid_edge_.assign(mesh.vertex_grid_edge.begin(), mesh.vertex_grid_edge.end());
     grid_edge_.resize(nv, no_grid_edge);
+    mesh.vertex_grid_edge = {};
     // Room for the triangles the passes add (a few percent), so appending never moves the arrays.
-    tri_.reserve(room);
-    alive_.reserve(room);
-    pool_tri_.reserve(pool_room);
-    pool_next_.reserve(pool_room);
+    reserve_huge(tri_, room);
+    reserve_huge(alive_, room);
     tri_.resize(nt);
-    alive_.assign(nt, 1);
+    reserve_huge(csr_start_, nv + 1);
     csr_start_.assign(nv + 1, 0);
     for (std::size_t t = 0; t < nt; ++t) {
         tri_[t] = {mesh.triangles[3 * t], mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]};
         for (std::uint32_t v : tri_[t]) ++csr_start_[v + 1];
     }
+    mesh.triangles = {};
+    alive_.assign(nt, 1);
+    reserve_huge(pool_tri_, pool_room);
+    reserve_huge(pool_next_, pool_room);
     for (std::size_t v = 0; v < nv; ++v) csr_start_[v + 1] += csr_start_[v];
+    reserve_huge(csr_tri_, 3 * nt);
     csr_tri_.resize(csr_start_[nv]);
-    std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
-    for (std::size_t t = 0; t < nt; ++t)
-        for (std::uint32_t v : tri_[t]) csr_tri_[fill[v]++] = static_cast<std::uint32_t>(t);
+    {
+        std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
+        for (std::size_t t = 0; t < nt; ++t)
+            for (std::uint32_t v : tri_[t]) csr_tri_[fill[v]++] = static_cast<std::uint32_t>(t);
+    }
+    reserve_huge(extra_head_, nv);
     extra_head_.assign(nv, no_vertex);
+    reserve_huge(ring_next_, nv);
     ring_next_.resize(nv);
     for (std::size_t v = 0; v < nv; ++v) ring_next_[v] = static_cast<std::uint32_t>(v);
 }

@@ -88,7 +88,8 @@ struct WarpScratch {
 
 class WarpMesh {
 public:
-    explicit WarpMesh(const Mesh& mesh);
+    /// Takes over `mesh`: its arrays are emptied (each as soon as it has been copied).
+    explicit WarpMesh(Mesh& mesh);
 
     std::size_t vertex_count() const { return pos_.size(); }
     std::size_t triangle_count() const { return tri_.size(); }

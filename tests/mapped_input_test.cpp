@@ -57,6 +57,26 @@ bool file_is_mapped(const std::string& path) {
     return false;
 }
 
+/// Resident kilobytes of the mapping holding `p`, per /proc/self/smaps (-1 when not found).
+long resident_kib(const void* p) {
+    const auto address = reinterpret_cast<std::uintptr_t>(p);
+    std::ifstream smaps("/proc/self/smaps");
+    std::string line;
+    bool inside = false;
+    while (std::getline(smaps, line)) {
+        const std::size_t dash = line.find('-');
+        if (dash != std::string::npos && dash > 0 && line.find(' ') > dash &&
+            line.find_first_not_of("0123456789abcdef") == dash) {
+            const std::uintptr_t lo = std::stoull(line.substr(0, dash), nullptr, 16);
+            const std::uintptr_t hi = std::stoull(line.substr(dash + 1), nullptr, 16);
+            inside = address >= lo && address < hi;
+        } else if (inside && line.rfind("Rss:", 0) == 0) {
+            return std::stol(line.substr(4));
+        }
+    }
+    return -1;
+}
+
 constexpr std::size_t nx = 256, ny = 256, nz = 272; // 17.8 MB of u8: above the 16 MiB threshold
 
 /// u8 samples of a ball of radius 100 around the centre, falling off linearly: x fastest.
@@ -248,3 +268,26 @@ TEST(MappedInput, FortranNpyIsMappedCOrderIsTransposed) {
 }
 
 } // namespace
+
+TEST(MappedInput, ReleasedPagesLeaveTheProcessAndReadBackTheSame) {
+    TempDir dir;
+    const std::string path = dir.file("ball.raw");
+    const std::string bytes = ball_u8();
+    write_file(path, bytes);
+    warpcubes::RawVolumeOptions o;
+    o.dims = {nx, ny, nz};
+    o.type = ScalarType::u8;
+    const Volume v = warpcubes::read_raw(path, o);
+    ASSERT_TRUE(in_file_mapping(v.data(), path));
+    expect_same_samples(v, bytes); // touches every page
+    const long before = resident_kib(v.data());
+    EXPECT_GT(before, long(bytes.size() / 1024) * 9 / 10);
+    v.release_resident_pages();
+    const long after = resident_kib(v.data());
+    EXPECT_LT(after, 64) << "resident before " << before << " KiB";
+    expect_same_samples(v, bytes); // read from the file again
+    // A volume in memory is left alone.
+    const Volume copy = copy_volume(ScalarType::u8, {nx, ny, nz}, bytes);
+    copy.release_resident_pages();
+    expect_same_samples(copy, bytes);
+}

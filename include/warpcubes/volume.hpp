@@ -29,8 +29,16 @@ public:
     /// An owning volume of the given shape, zero-filled.
     Volume(ScalarType type, std::array<std::size_t, 3> dims);
     /// A non-owning view of `data`; `keep_alive` (may be null) is retained for its lifetime.
+    /// `file_mapping`: `data` is a read-only mapping of a file (see release_resident_pages).
     static Volume view(ScalarType type, std::array<std::size_t, 3> dims, const void* data,
-                       std::shared_ptr<const void> keep_alive = nullptr);
+                       std::shared_ptr<const void> keep_alive = nullptr, bool file_mapping = false);
+
+    /// For a volume viewing a read-only file mapping (the readers map large raw inputs): gives the
+    /// pages read so far back to the kernel, which reads them from the file again if they are
+    /// touched. The samples do not change. Does nothing for a volume in memory. mesh_isosurface
+    /// calls it once Marching Cubes is done with the samples, so that they do not stay resident
+    /// through the warping phase.
+    void release_resident_pages() const noexcept;
 
     ScalarType type() const { return type_; }
     const std::array<std::size_t, 3>& dims() const { return dims_; }
@@ -58,6 +66,7 @@ private:
     const void* data_ = nullptr;
     std::shared_ptr<void> owned_;
     std::shared_ptr<const void> keep_alive_;
+    bool file_mapping_ = false;
 };
 
 /// Calls `fn(const T* samples)` with the volume's samples typed as their C++ type.
