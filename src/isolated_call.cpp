@@ -40,7 +40,13 @@ bool write_record(int fd, char status, const std::string& payload) {
            write_all(fd, payload.data(), payload.size());
 }
 
+extern "C" void __sanitizer_set_death_callback(void (*)(void)) __attribute__((weak));
+
 [[noreturn]] void child(int fd, std::size_t count, const std::function<std::string(std::size_t)>& work) {
+    // Crash handlers the process installed (a sanitizer's death callback, a fuzzer's signal
+    // handlers that save the input) are the parent's business: this child just dies.
+    if (&__sanitizer_set_death_callback != nullptr) __sanitizer_set_death_callback(nullptr);
+    for (int sig : {SIGABRT, SIGSEGV, SIGBUS, SIGILL, SIGFPE}) ::signal(sig, SIG_DFL);
     // What the library prints (a failed assertion's message, codec complaints) is not the user's
     // error message, which the parent prints as one line.
     const int null = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
