@@ -178,8 +178,9 @@ TEST(Cli, ReadsRawWithSpacingAndOrigin) {
 
 TEST(Cli, QualityOfAnEmptyMeshSaysSo) {
     const fs::path mesh = scratch("empty.ply");
-    std::ofstream(mesh) << "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-                           "property float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n";
+    std::ofstream(mesh)
+        << "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+           "property float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n";
     const CliRun q = run("quality " + mesh.string());
     EXPECT_EQ(q.status, 0) << q.err;
     EXPECT_NE(q.out.find("triangles 0"), std::string::npos) << q.out;

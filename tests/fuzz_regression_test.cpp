@@ -95,8 +95,8 @@ TEST(FuzzCorpus, EveryReaderHarnessHasSeedsItsReaderAccepts) {
         for (const fs::path& f : files) {
             const std::string b = bytes_of(f);
             bool ok = false;
-            (void)warpcubes::fuzz::check_read_input(h, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()),
-                                                    b.size(), &ok);
+            (void)warpcubes::fuzz::check_read_input(
+                h, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), &ok);
             accepted += ok;
         }
         EXPECT_GE(accepted, 1) << dir;

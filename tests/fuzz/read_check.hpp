@@ -40,14 +40,14 @@ struct ReadHarness {
 
 /// Every reader harness; tests/fuzz/CMakeLists.txt builds one per entry.
 inline constexpr ReadHarness read_harnesses[] = {
-    {"nrrd", ".nrrd", ReadKind::volume}, {"nhdr", ".nhdr", ReadKind::volume},
-    {"npy", ".npy", ReadKind::volume},   {"ply", ".ply", ReadKind::mesh},
-    {"obj", ".obj", ReadKind::mesh},     {"stl", ".stl", ReadKind::mesh},
-    {"off", ".off", ReadKind::mesh},     {"nii", ".nii", ReadKind::volume},
+    {"nrrd", ".nrrd", ReadKind::volume},    {"nhdr", ".nhdr", ReadKind::volume},
+    {"npy", ".npy", ReadKind::volume},      {"ply", ".ply", ReadKind::mesh},
+    {"obj", ".obj", ReadKind::mesh},        {"stl", ".stl", ReadKind::mesh},
+    {"off", ".off", ReadKind::mesh},        {"nii", ".nii", ReadKind::volume},
     {"niigz", ".nii.gz", ReadKind::volume}, {"mha", ".mha", ReadKind::volume},
-    {"vtk", ".vtk", ReadKind::volume},   {"glb", ".glb", ReadKind::mesh},
-    {"vtp", ".vtp", ReadKind::mesh},     {"tif", ".tif", ReadKind::volume},
-    {"dcm", ".dcm", ReadKind::volume},   {"dcmdir", ".dcm", ReadKind::series},
+    {"vtk", ".vtk", ReadKind::volume},      {"glb", ".glb", ReadKind::mesh},
+    {"vtp", ".vtp", ReadKind::mesh},        {"tif", ".tif", ReadKind::volume},
+    {"dcm", ".dcm", ReadKind::volume},      {"dcmdir", ".dcm", ReadKind::series},
     {"vdb", ".vdb", ReadKind::blocks},
 };
 

@@ -35,10 +35,18 @@ inline void* allocate_or_null(std::size_t n, std::align_val_t a) noexcept {
 
 } // namespace warpcubes::fuzz::detail
 
-void* operator new(std::size_t n) { return warpcubes::fuzz::detail::allocate(n); }
-void* operator new[](std::size_t n) { return warpcubes::fuzz::detail::allocate(n); }
-void* operator new(std::size_t n, std::align_val_t a) { return warpcubes::fuzz::detail::allocate(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return warpcubes::fuzz::detail::allocate(n, a); }
+void* operator new(std::size_t n) {
+    return warpcubes::fuzz::detail::allocate(n);
+}
+void* operator new[](std::size_t n) {
+    return warpcubes::fuzz::detail::allocate(n);
+}
+void* operator new(std::size_t n, std::align_val_t a) {
+    return warpcubes::fuzz::detail::allocate(n, a);
+}
+void* operator new[](std::size_t n, std::align_val_t a) {
+    return warpcubes::fuzz::detail::allocate(n, a);
+}
 void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
     return warpcubes::fuzz::detail::allocate_or_null(n);
 }
@@ -51,15 +59,39 @@ void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noe
 void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
     return warpcubes::fuzz::detail::allocate_or_null(n, a);
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::align_val_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::align_val_t) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, const std::nothrow_t&) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept {
+    std::free(p);
+}
