@@ -247,14 +247,34 @@ bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint3
     return false;
 }
 
+namespace {
+
+/// Whether a vertex is one of the (at most a few) vertices of a cluster. Most vertices asked about
+/// are not: a 64-bit mask of the members' low bits turns most of them away with one test.
+class ClusterMembers {
+public:
+    ClusterMembers(const std::uint32_t* k, int count) : k_(k), count_(count) {
+        for (int i = 0; i < count; ++i) mask_ |= std::uint64_t{1} << (k[i] & 63);
+    }
+    bool operator()(std::uint32_t x) const {
+        if (!((mask_ >> (x & 63)) & 1)) return false;
+        bool found = false;
+        for (int i = 0; i < count_; ++i) found |= k_[i] == x;
+        return found;
+    }
+
+private:
+    const std::uint32_t* k_;
+    int count_;
+    std::uint64_t mask_ = 0;
+};
+
+} // namespace
+
 WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
                                                  WarpScratch& s) const {
     const Vec3 target = to_float_grid(wanted);
-    auto in_k = [&](std::uint32_t x) {
-        bool found = false;
-        for (int i = 0; i < count; ++i) found |= k[i] == x;
-        return found;
-    };
+    const ClusterMembers in_k(k, count);
     cluster_star(k, count, s.tris);
     // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
     s.verts.clear();
@@ -390,11 +410,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
 std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
                                        WarpScratch& s) {
     const Vec3 target = to_float_grid(wanted);
-    auto in_k = [&](std::uint32_t x) {
-        bool found = false;
-        for (int i = 0; i < count; ++i) found |= k[i] == x;
-        return found;
-    };
+    const ClusterMembers in_k(k, count);
     cluster_star(k, count, s.tris);
     const std::uint32_t keep = *std::min_element(k, k + count);
     bool any_left = false;
