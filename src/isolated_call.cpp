@@ -99,6 +99,22 @@ std::vector<std::string> run_isolated(std::size_t count,
         child(fds[1], count, work);
     }
     ::close(fds[1]);
+    // Should reading fail here (out of memory), the child is still killed and reaped.
+    struct Reaper {
+        pid_t pid;
+        int fd;
+        int status = 0;
+        bool reaped = false;
+        void reap(bool kill_first) {
+            if (fd >= 0) ::close(fd), fd = -1;
+            if (reaped) return;
+            if (kill_first) ::kill(pid, SIGKILL);
+            while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+            }
+            reaped = true;
+        }
+        ~Reaper() { reap(true); }
+    } reaper{pid, fds[0]};
     // Records: status byte, 8-byte length, payload. Parsed as they arrive, so that the item the
     // child was on when it died is known.
     std::string pending;
@@ -148,11 +164,8 @@ std::vector<std::string> run_isolated(std::size_t count,
             }
         }
     }
-    ::close(fds[0]);
-    if (timed_out) ::kill(pid, SIGKILL);
-    int wstatus = 0;
-    while (::waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
-    }
+    reaper.reap(timed_out);
+    const int wstatus = reaper.status;
     switch (failed_status) {
     case result:
         break;
