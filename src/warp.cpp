@@ -78,11 +78,17 @@ using namespace detail;
 
 constexpr double bound_b = 1.5;
 
+/// A vertex near a grid corner, keyed by the corner; 12 bytes (one per vertex near a corner, about
+/// 80% of them, so the key is stored as two 32-bit halves rather than padded to 16 bytes).
 struct CornerVertex {
-    std::uint64_t corner;
-    std::uint32_t vertex;
+    std::uint32_t corner_high, corner_low, vertex;
+    CornerVertex(std::uint64_t corner, std::uint32_t v)
+        : corner_high(std::uint32_t(corner >> 32)), corner_low(std::uint32_t(corner)), vertex(v) {}
+    std::uint64_t corner() const { return std::uint64_t(corner_high) << 32 | corner_low; }
     bool operator<(const CornerVertex& o) const {
-        return corner != o.corner ? corner < o.corner : vertex < o.vertex;
+        if (corner_high != o.corner_high) return corner_high < o.corner_high;
+        if (corner_low != o.corner_low) return corner_low < o.corner_low;
+        return vertex < o.vertex;
     }
 };
 
@@ -269,7 +275,7 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         // wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
         std::uint64_t key = 0;
         for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
-        near.push_back({key, v});
+        near.emplace_back(key, v);
     }
     std::sort(near.begin(), near.end());
     // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
@@ -282,9 +288,9 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     std::uint64_t current_slab = ~std::uint64_t{0};
     for (std::size_t i = 0; i < near.size();) {
         std::size_t j = i;
-        while (j < near.size() && near[j].corner == near[i].corner) ++j;
+        while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
         if (j - i >= 2) {
-            const std::uint64_t slab = (near[i].corner >> 42) / corner_slab;
+            const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
             if (slab != current_slab) {
                 current_slab = slab;
                 slab_start[slab & 1].push_back(groups.size());
@@ -313,7 +319,7 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
                         const auto [i, j] = groups[g];
                         std::vector<std::uint32_t> verts;
                         for (std::size_t v = i; v < j; ++v) verts.push_back(near[v].vertex);
-                        const std::uint64_t key = near[i].corner;
+                        const std::uint64_t key = near[i].corner();
                         const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
                                           double(key >> 42)};
                         collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
