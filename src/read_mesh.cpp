@@ -522,6 +522,9 @@ void read_ply_elements(const std::string& path, const std::vector<PlyElement>& e
             if (with_normals) builder.mesh.normals.reserve(3 * element.count);
         }
         if (is_face) builder.mesh.triangles.reserve(3 * element.count);
+        // An element without properties holds no bytes, whatever its count (which the size check
+        // above cannot bound): nothing to read, and no loop over 10^13 empty items.
+        if (element.properties.empty()) continue;
         float values[6] = {0, 0, 0, 0, 0, 0};
         for (std::uint64_t item = 0; item < element.count; ++item) {
             const std::size_t triangles_before = builder.mesh.triangles.size();
