@@ -59,6 +59,57 @@ struct Damaged {
     std::string what;
 };
 
+std::uint32_t read_u16(const unsigned char* b, bool little) {
+    return little ? std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8
+                  : std::uint32_t(b[1]) | std::uint32_t(b[0]) << 8;
+}
+
+std::uint32_t read_u32(const unsigned char* b, bool little) {
+    return little ? read_u16(b, true) | read_u16(b + 2, true) << 16
+                  : read_u16(b + 2, false) | read_u16(b, false) << 16;
+}
+
+/// The header of one data element: tag, VR (when explicit) and length, and where its value starts.
+struct ElementHeader {
+    std::uint32_t group = 0, element = 0;
+    bool has_vr = false;
+    unsigned char vr[2] = {0, 0};
+    std::uint64_t length = 0, value = 0;
+};
+
+/// Reads the element header at `pos` (at least 8 bytes there, checked by the caller): explicit when
+/// `explicit_vr` and a VR follows the tag, else implicit (a 4-byte length after the tag). Item tags
+/// (FFFE,xxxx) are read as implicit whatever the syntax.
+ElementHeader read_element_header(const InputFile& file, std::uint64_t pos, bool little, bool explicit_vr) {
+    unsigned char b[12];
+    file.read_exact(pos, b, 8);
+    ElementHeader h;
+    h.group = read_u16(b, little);
+    h.element = read_u16(b + 2, little);
+    h.has_vr = explicit_vr && h.group != 0xfffe && is_vr(b + 4);
+    if (!h.has_vr) {
+        h.length = read_u32(b + 4, little);
+        h.value = pos + 8;
+        return h;
+    }
+    h.vr[0] = b[4];
+    h.vr[1] = b[5];
+    if (has_long_length(b + 4)) {
+        if (file.size() - pos < 12) throw Damaged{"truncated element header at byte " + std::to_string(pos)};
+        file.read_exact(pos + 8, b + 8, 4);
+        h.length = read_u32(b + 8, little);
+        h.value = pos + 12;
+    } else {
+        h.length = read_u16(b + 6, little);
+        h.value = pos + 8;
+    }
+    return h;
+}
+
+bool whole_values(const ElementHeader& h) {
+    return !h.has_vr || h.length == undefined_length || h.length % value_size(h.vr) == 0;
+}
+
 class Walker {
 public:
     Walker(const InputFile& file, bool little) : file_(file), size_(file.size()), little_(little) {}
@@ -75,66 +126,45 @@ public:
             if (end - pos < 8) // GDCM fails an assertion on such a partial element
                 throw Damaged{depth == 0 ? "truncated element header at byte " + std::to_string(pos)
                                          : std::string("an element runs past the end of its item")};
-            if (size_ - pos < 8) throw Damaged{"truncated element header at byte " + std::to_string(pos)};
             if (++count_ > max_elements) throw Damaged{"too many elements"};
-            unsigned char b[12];
-            file_.read_exact(pos, b, 8);
-            const std::uint32_t group = u16(b), element = u16(b + 2);
-            if (group == 0xfffe) {
-                if (element == 0xe00d && undefined) return pos + 8; // item delimiter
-                throw Damaged{"unexpected item tag " + tag_text(group, element) + " at byte " +
-                              std::to_string(pos)};
+            const ElementHeader h = read_element_header(file_, pos, little_, explicit_vr);
+            const std::string tag = tag_text(h.group, h.element);
+            if (h.group == 0xfffe) {
+                if (h.element == 0xe00d && undefined) return pos + 8; // item delimiter
+                throw Damaged{"unexpected item tag " + tag + " at byte " + std::to_string(pos)};
             }
-            std::uint64_t length = 0;
-            bool sequence = false, inner_explicit = explicit_vr;
-            if (explicit_vr && is_vr(b + 4)) {
-                if (has_long_length(b + 4)) {
-                    if (size_ - pos < 12)
-                        throw Damaged{"truncated element header at byte " + std::to_string(pos)};
-                    file_.read_exact(pos + 8, b + 8, 4);
-                    length = u32(b + 8);
-                    pos += 12;
-                } else {
-                    length = u16(b + 6);
-                    pos += 8;
-                }
-                if (length != undefined_length && length % value_size(b + 4) != 0)
-                    throw Damaged{"element " + tag_text(group, element) + " has a length of " +
-                                  std::to_string(length) + ", not a whole number of values"};
-                sequence = (b[4] == 'S' && b[5] == 'Q') ||
-                           (b[4] == 'U' && b[5] == 'N' && length == undefined_length);
-                // The items of a UN sequence of undefined length are encoded in implicit VR.
-                inner_explicit = !(b[4] == 'U' && b[5] == 'N');
-            } else if (explicit_vr) {
-                throw Damaged{"element " + tag_text(group, element) + " has no valid value representation"};
-            } else {
-                length = u32(b + 4);
-                pos += 8;
-                sequence = length == undefined_length;
-            }
-            const std::uint64_t limit = end;
-            if (depth == 0 && group == 0x7fe0 && element == 0x0010) {
+            if (explicit_vr && !h.has_vr)
+                throw Damaged{"element " + tag + " has no valid value representation"};
+            if (!whole_values(h))
+                throw Damaged{"element " + tag + " has a length of " + std::to_string(h.length) +
+                              ", not a whole number of values"};
+            pos = h.value;
+            const bool un = h.has_vr && h.vr[0] == 'U' && h.vr[1] == 'N';
+            const bool sequence =
+                h.has_vr ? (h.vr[0] == 'S' && h.vr[1] == 'Q') || (un && h.length == undefined_length)
+                         : h.length == undefined_length;
+            if (depth == 0 && h.group == 0x7fe0 && h.element == 0x0010) {
                 // GDCM reads on past the pixel data when decoding, so the walk goes on too.
-                if (length == undefined_length) {
+                if (h.length == undefined_length) {
                     pos = fragments(pos);
                     continue;
                 }
-                if (length > limit - pos)
+                if (h.length > end - pos)
                     throw Damaged{"truncated: the pixel data run past the end of the file"};
-                pos += length;
+                pos += h.length;
                 continue;
             }
             if (sequence) {
-                pos = items(pos, length, limit, depth + 1, inner_explicit);
+                // The items of a UN sequence of undefined length are encoded in implicit VR.
+                pos = items(pos, h.length, end, depth + 1, explicit_vr && !un);
                 continue;
             }
-            if (length == undefined_length)
-                throw Damaged{"element " + tag_text(group, element) + " has an undefined length"};
-            if (length > limit - pos)
-                throw Damaged{"element " + tag_text(group, element) + " at byte " + std::to_string(pos) +
+            if (h.length == undefined_length) throw Damaged{"element " + tag + " has an undefined length"};
+            if (h.length > end - pos)
+                throw Damaged{"element " + tag + " at byte " + std::to_string(pos) +
                               " runs past the end of " +
-                              (limit == size_ ? "the file" : "its item or sequence")};
-            pos += length;
+                              (end == size_ ? "the file" : "its item or sequence")};
+            pos += h.length;
         }
     }
 
@@ -184,13 +214,8 @@ private:
         }
     }
 
-    std::uint32_t u16(const unsigned char* b) const {
-        return little_ ? std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8
-                       : std::uint32_t(b[1]) | std::uint32_t(b[0]) << 8;
-    }
-    std::uint32_t u32(const unsigned char* b) const {
-        return little_ ? u16(b) | u16(b + 2) << 16 : u16(b + 2) | u16(b) << 16;
-    }
+    std::uint32_t u16(const unsigned char* b) const { return read_u16(b, little_); }
+    std::uint32_t u32(const unsigned char* b) const { return read_u32(b, little_); }
 
     const InputFile& file_;
     std::uint64_t size_;
@@ -198,55 +223,34 @@ private:
     std::uint64_t count_ = 0;
 };
 
-/// The file meta group (always explicit VR little endian); returns the position after it and the
-/// transfer syntax UID.
+/// The file meta group (explicit VR little endian; an implicit element is tolerated); returns the
+/// position after it and the transfer syntax UID.
 std::uint64_t file_meta(const InputFile& file, std::uint64_t pos, std::string& syntax) {
     const std::uint64_t size = file.size();
-    auto u16 = [](const unsigned char* b) { return std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8; };
     std::uint64_t group_end = 0; // where (0002,0000) says the group ends, when present
     while (size - pos >= 8) {
-        unsigned char b[12];
-        file.read_exact(pos, b, 8);
-        const std::uint32_t group = u16(b), element = u16(b + 2);
-        if (group != 0x0002) break;
-        const bool explicit_vr = is_vr(b + 4);
-        std::uint64_t length = 0;
-        if (!explicit_vr) {
-            length = u16(b + 4) | std::uint64_t(u16(b + 6)) << 16; // implicit VR, tolerated
-            pos += 8;
-        } else if (has_long_length(b + 4)) {
-            if (size - pos < 12) throw Damaged{"truncated file meta information"};
-            file.read_exact(pos + 8, b + 8, 4);
-            length = u16(b + 8) | std::uint64_t(u16(b + 10)) << 16;
-            pos += 12;
-        } else {
-            length = u16(b + 6);
-            pos += 8;
-        }
-        if (length == undefined_length)
-            throw Damaged{"damaged file meta information (element " + tag_text(group, element) +
-                          " has an undefined length)"};
-        if (length > size - pos)
-            throw Damaged{"damaged file meta information (element " + tag_text(group, element) +
-                          " runs past the end of the file)"};
-        if (explicit_vr && length % value_size(b + 4) != 0)
-            throw Damaged{"damaged file meta information (element " + tag_text(group, element) +
-                          " has a length of " + std::to_string(length) + ")"};
-        if (element == 0x0000) {
+        const ElementHeader h = read_element_header(file, pos, true, true);
+        if (h.group != 0x0002) break;
+        const std::string damaged = "damaged file meta information (element " + tag_text(h.group, h.element);
+        if (h.length == undefined_length) throw Damaged{damaged + " has an undefined length)"};
+        pos = h.value;
+        if (h.length > size - pos) throw Damaged{damaged + " runs past the end of the file)"};
+        if (!whole_values(h)) throw Damaged{damaged + " has a length of " + std::to_string(h.length) + ")"};
+        if (h.element == 0x0000) {
             // The group length, which GDCM believes: the elements after it must end where it says.
-            if (length != 4)
-                throw Damaged{"damaged file meta information (group length of " + std::to_string(length) +
+            if (h.length != 4)
+                throw Damaged{"damaged file meta information (group length of " + std::to_string(h.length) +
                               " bytes)"};
             unsigned char v[4];
             file.read_exact(pos, v, 4);
-            group_end = pos + 4 + (u16(v) | std::uint64_t(u16(v + 2)) << 16);
+            group_end = pos + 4 + read_u32(v, true);
         }
-        if (element == 0x0010 && length <= 64) {
-            syntax.resize(length);
-            file.read_exact(pos, syntax.data(), length);
+        if (h.element == 0x0010 && h.length <= 64) {
+            syntax.resize(h.length);
+            file.read_exact(pos, syntax.data(), h.length);
             while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' ')) syntax.pop_back();
         }
-        pos += length;
+        pos += h.length;
     }
     if (group_end != 0 && group_end != pos)
         throw Damaged{"damaged file meta information (its group length ends it at byte " +
@@ -270,28 +274,23 @@ std::optional<std::string> dicom_layout_problem(const std::string& path) {
         // parse.
         if (size >= 8) file.read_exact(0, b, 8);
         if (size < 8 || !((b[1] == 0 && b[0] <= 0x08) || (b[0] == 0 && b[1] <= 0x08)))
-            return "not a DICOM file";
+            return std::string(not_dicom_file);
         big_endian_start = b[0] == 0 && b[1] != 0;
     }
     try {
         std::string syntax;
         pos = file_meta(file, pos, syntax);
-        bool little = !big_endian_start, explicit_vr = true;
-        if (syntax == "1.2.840.10008.1.2") {
-            explicit_vr = false;
-        } else if (syntax == "1.2.840.10008.1.2.2") {
-            little = false;
-        } else if (syntax == "1.2.840.10008.1.2.1.99") {
-            return std::nullopt; // deflated: left to GDCM, which inflates it
-        }
-        // Writers get this wrong: the data set is implicit VR when its first element has no VR,
-        // whatever the meta group says (GDCM reads such files too).
+        if (syntax == "1.2.840.10008.1.2.1.99") return std::nullopt; // deflated: GDCM inflates it
+        const bool little = !big_endian_start && syntax != "1.2.840.10008.1.2.2";
+        // GDCM fails an assertion on a file that ends with its meta group.
+        if (pos == size) return "no data set after the file meta information";
+        // Explicit or implicit VR is read off the first element, not the transfer syntax: writers get
+        // the syntax wrong (GDCM reads such files too).
+        bool explicit_vr = false;
         if (size - pos >= 6) {
             file.read_exact(pos, b, 6);
             explicit_vr = is_vr(b + 4);
         }
-        // GDCM fails an assertion on a file that ends with its meta group.
-        if (pos == size) return "no data set after the file meta information";
         Walker(file, little).elements(pos, size, false, 0, explicit_vr);
     } catch (const Damaged& d) {
         return d.what;

@@ -22,15 +22,22 @@ std::vector<std::string> run_isolated(std::size_t count,
                                       const char* library, double seconds,
                                       const std::function<std::string(std::size_t)>& work);
 
+/// Seconds a library may take on a file of `bytes` before it is taken to hang: 60 s plus 2 s per
+/// MiB, generous for decoding compressed data.
+inline double isolated_time_limit(std::uint64_t bytes) {
+    return 60.0 + double(bytes) / double(1 << 19);
+}
+
 /// Appends to and reads from the byte strings run_isolated passes back.
 class Packer {
 public:
-    void u64(std::uint64_t v) { bytes_.append(reinterpret_cast<const char*>(&v), sizeof v); }
-    void f64(double v) { bytes_.append(reinterpret_cast<const char*>(&v), sizeof v); }
+    void u64(std::uint64_t v) { bytes(&v, sizeof v); }
+    void f64(double v) { bytes(&v, sizeof v); }
     void text(const std::string& s) {
         u64(s.size());
         bytes_ += s;
     }
+    void bytes(const void* data, std::size_t n) { bytes_.append(static_cast<const char*>(data), n); }
     std::string take() { return std::move(bytes_); }
 
 private:
@@ -44,6 +51,8 @@ public:
     double f64();
     std::string text();
     void bytes(void* out, std::size_t n) { take(out, n); }
+    /// Bytes read so far.
+    std::size_t position() const { return at_; }
     /// Whether every byte was read.
     bool done() const { return at_ == bytes_.size(); }
 

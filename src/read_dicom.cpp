@@ -133,11 +133,10 @@ private:
 /// Reads the header of a file; returns nothing when GDCM cannot parse it or it holds no image.
 std::optional<SliceHeader> read_header(const std::string& path, std::string* why) {
     // GDCM trusts the lengths it reads (allocating them, or stopping the process with a failed
-    // assertion), so the file's structure is checked first.
-    // A damaged DICOM file is an error even in a folder, where other files are skipped: leaving out a
-    // slice would give a volume with a gap.
+    // assertion), so the file's structure is checked first. A damaged DICOM file is an error even in
+    // a folder, where files that are not DICOM are skipped: leaving out a slice would leave a gap.
     if (const std::optional<std::string> problem = detail::dicom_layout_problem(path)) {
-        if (*problem != "not a DICOM file") throw_input_error(path, *problem);
+        if (*problem != detail::not_dicom_file) throw_input_error(path, *problem);
         if (why) *why = *problem;
         return std::nullopt;
     }
@@ -281,11 +280,10 @@ std::optional<SliceHeader> unpack_header(const std::string& bytes, std::string* 
     return h;
 }
 
-/// Seconds GDCM may take on a file before it is taken to hang: generous for decoding compressed data.
 double gdcm_time_limit(const std::string& path) {
     std::error_code ec;
     const std::uintmax_t size = std::filesystem::file_size(path, ec);
-    return 60.0 + (ec ? 0.0 : double(size) / (1 << 19)); // plus 2 s per MiB
+    return detail::isolated_time_limit(ec ? 0 : size);
 }
 
 /// The headers of files, read by GDCM in one child process: GDCM stops the process with a failed
@@ -472,20 +470,20 @@ Pixels decode_in_process(const SliceHeader& h) {
     return px;
 }
 
-/// The pixel data of files, decoded by GDCM (and its codecs) in one child process.
-std::vector<Pixels> decode(const std::vector<const SliceHeader*>& files) {
+/// The pixel data of the files, in their order, decoded by GDCM (and its codecs) in one child
+/// process.
+std::vector<Pixels> decode(const std::vector<SliceHeader>& files) {
     double seconds = 0;
-    for (const SliceHeader* h : files) seconds += gdcm_time_limit(h->path);
+    for (const SliceHeader& h : files) seconds += gdcm_time_limit(h.path);
     std::vector<std::string> packed = detail::run_isolated(
-        files.size(), [&](std::size_t k) { return files[k]->path; }, "GDCM", seconds,
+        files.size(), [&](std::size_t k) { return files[k].path; }, "GDCM", seconds,
         [&](std::size_t k) {
-            const Pixels px = decode_in_process(*files[k]);
+            const Pixels px = decode_in_process(files[k]);
             detail::Packer out;
             out.u64(std::uint64_t(px.type));
             out.u64(px.sample_size);
-            std::string bytes = out.take();
-            bytes.append(px.bytes.data(), px.bytes.size());
-            return bytes;
+            out.bytes(px.bytes.data(), px.bytes.size());
+            return out.take();
         });
     std::vector<Pixels> pixels;
     for (std::string& bytes : packed) {
@@ -493,7 +491,7 @@ std::vector<Pixels> decode(const std::vector<const SliceHeader*>& files) {
         Pixels px;
         px.type = static_cast<gdcm::PixelFormat::ScalarType>(in.u64());
         px.sample_size = in.u64();
-        bytes.erase(0, 2 * sizeof(std::uint64_t)); // in place: the pixels are not copied
+        bytes.erase(0, in.position()); // in place: the pixels are not copied
         px.bytes = std::move(bytes);
         pixels.push_back(std::move(px));
     }
@@ -662,16 +660,13 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
                                           std::to_string(h.file_size) + " bytes) does not hold");
     }
 
-    // Decode, keeping each file's pixels once; find the range after rescaling.
-    std::map<const SliceHeader*, Pixels> pixels;
+    // Decode, keeping each file's pixels once (pixels[f] for files[f]); find the range after rescaling.
+    const std::vector<Pixels> pixels = decode(files);
     bool integral = true;
     double low = INFINITY, high = -INFINITY;
-    std::vector<const SliceHeader*> order;
-    for (const SliceHeader& h : files) order.push_back(&h);
-    std::vector<Pixels> decoded = decode(order);
     for (std::size_t f = 0; f < files.size(); ++f) {
         const SliceHeader& h = files[f];
-        Pixels px = std::move(decoded[f]);
+        const Pixels& px = pixels[f];
         const bool float_data =
             px.type == gdcm::PixelFormat::FLOAT32 || px.type == gdcm::PixelFormat::FLOAT64;
         if (float_data || h.slope != std::floor(h.slope) || h.intercept != std::floor(h.intercept))
@@ -682,7 +677,6 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
             low = std::min(low, v);
             high = std::max(high, v);
         }
-        pixels.emplace(&h, std::move(px));
     }
     ScalarType type = ScalarType::f32;
     if (integral && low >= -32768 && high <= 32767)
@@ -697,7 +691,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     void* out = volume.mutable_data();
     for (std::size_t k = 0; k < slices.size(); ++k) {
         const Slice& s = slices[k];
-        const Pixels& px = pixels.at(s.header);
+        const Pixels& px = pixels[std::size_t(s.header - files.data())];
         const double slope = s.header->slope, intercept = s.header->intercept;
         for (std::size_t j = 0; j < first.rows; ++j)
             for (std::size_t i = 0; i < first.columns; ++i) {

@@ -19,11 +19,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
-#include <tuple>
 #include <type_traits>
 #include <unordered_map>
 #include <utility>
@@ -122,8 +120,7 @@ template <class T> struct SparseGrid {
 };
 
 /// The grid as the child process passes it back.
-template <class T> std::string pack_grid(const SparseGrid<T>& g) {
-    detail::Packer out;
+template <class T> void pack_grid(const SparseGrid<T>& g, detail::Packer& out) {
     out.u64(g.level_set);
     out.f64(double(g.background));
     for (int a = 0; a < 3; ++a) {
@@ -131,26 +128,19 @@ template <class T> std::string pack_grid(const SparseGrid<T>& g) {
         out.f64(g.translation[a]);
     }
     out.u64(g.leaf_origins.size());
-    for (std::size_t n = 0; n < g.leaf_origins.size(); ++n)
-        for (int a = 0; a < 3; ++a) out.u64(std::uint64_t(std::int64_t(g.leaf_origins[n][a])));
-    std::string bytes = out.take();
-    bytes.append(reinterpret_cast<const char*>(g.leaf_active.data()),
-                 g.leaf_active.size() * sizeof(std::uint64_t));
-    bytes.append(reinterpret_cast<const char*>(g.leaf_values.data()), g.leaf_values.size() * sizeof(T));
-    detail::Packer tiles;
-    tiles.u64(g.tiles.size());
+    out.bytes(g.leaf_origins.data(), g.leaf_origins.size() * sizeof(Coord3));
+    out.bytes(g.leaf_active.data(), g.leaf_active.size() * sizeof(std::uint64_t));
+    out.bytes(g.leaf_values.data(), g.leaf_values.size() * sizeof(T));
+    out.u64(g.tiles.size());
     for (const auto& t : g.tiles) {
-        for (int a = 0; a < 3; ++a) tiles.u64(std::uint64_t(std::int64_t(t.origin[a])));
-        tiles.u64(std::uint64_t(t.edge));
-        tiles.f64(double(t.value));
-        tiles.u64(t.active);
+        out.bytes(t.origin.data(), sizeof(Coord3));
+        out.u64(std::uint64_t(t.edge));
+        out.f64(double(t.value));
+        out.u64(t.active);
     }
-    bytes += tiles.take();
-    return bytes;
 }
 
-template <class T> SparseGrid<T> unpack_grid(const std::string& bytes) {
-    detail::Unpacker in(bytes);
+template <class T> SparseGrid<T> unpack_grid(detail::Unpacker& in) {
     SparseGrid<T> g;
     g.level_set = in.u64() != 0;
     g.background = T(in.f64());
@@ -160,8 +150,7 @@ template <class T> SparseGrid<T> unpack_grid(const std::string& bytes) {
     }
     const std::uint64_t leaves = in.u64();
     g.leaf_origins.resize(leaves);
-    for (auto& o : g.leaf_origins)
-        for (int a = 0; a < 3; ++a) o[a] = std::int32_t(std::int64_t(in.u64()));
+    in.bytes(g.leaf_origins.data(), leaves * sizeof(Coord3));
     g.leaf_active.resize(leaves * 8);
     in.bytes(g.leaf_active.data(), g.leaf_active.size() * sizeof(std::uint64_t));
     g.leaf_values.resize(leaves * 512);
@@ -169,7 +158,7 @@ template <class T> SparseGrid<T> unpack_grid(const std::string& bytes) {
     const std::uint64_t tiles = in.u64();
     for (std::uint64_t n = 0; n < tiles; ++n) {
         typename SparseGrid<T>::Tile t;
-        for (int a = 0; a < 3; ++a) t.origin[a] = std::int32_t(std::int64_t(in.u64()));
+        in.bytes(t.origin.data(), sizeof(Coord3));
         t.edge = int(in.u64());
         t.value = T(in.f64());
         t.active = in.u64() != 0;
@@ -239,9 +228,6 @@ public:
             for (int a = 0; a < 3; ++a) region *= std::min(dims_[a] - 1, bc[a] * b + b) - bc[a] * b + 1;
             if (m.mixed || (m.opposite && m.opposite_samples < region)) blocks.push_back(bc);
         }
-        std::sort(blocks.begin(), blocks.end(), [](const Index3& x, const Index3& y) {
-            return std::make_tuple(x[2], x[1], x[0]) < std::make_tuple(y[2], y[1], y[0]);
-        });
         return blocks;
     }
 
@@ -315,7 +301,8 @@ void placement(const std::string& path, const openvdb::math::Transform& xf, std:
 }
 
 /// In the child process: the grid's leaves and tiles, copied out of OpenVDB's tree.
-template <class GridT> std::string copy_grid(const std::string& path, const GridT& grid) {
+template <class GridT>
+SparseGrid<typename GridT::ValueType> copy_grid(const std::string& path, const GridT& grid) {
     using T = typename GridT::ValueType;
     SparseGrid<T> g;
     const auto& tree = grid.tree();
@@ -344,7 +331,7 @@ template <class GridT> std::string copy_grid(const std::string& path, const Grid
                               "unsupported tree layout (a tile of " + std::to_string(edge) + " voxels)");
         g.tiles.push_back({{box.min()[0], box.min()[1], box.min()[2]}, edge, value, active});
     }
-    return pack_grid(g);
+    return g;
 }
 
 /// In this process: the block volume of a grid passed back by the child.
@@ -593,9 +580,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
     }();
     (void)initialized;
     // The child's reply: the grid's name, its value type (0 float, 1 double), then the grid.
-    const double seconds = 60.0 + double(file_size) / (1 << 19); // plus 2 s per MiB
-    std::vector<std::string> reply = detail::run_isolated(
-        1, [&](std::size_t) { return path; }, "OpenVDB", seconds,
+    const std::vector<std::string> reply = detail::run_isolated(
+        1, [&](std::size_t) { return path; }, "OpenVDB", detail::isolated_time_limit(file_size),
         [&](std::size_t) {
             try {
                 openvdb::io::File file(path);
@@ -616,15 +602,17 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
                 }
                 file.close();
                 const openvdb::GridBase::Ptr base = GuardedGridLoader().load(path, name);
-                detail::Packer head;
-                head.text(name);
+                detail::Packer out;
+                out.text(name);
                 if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
-                    head.u64(0);
-                    return head.take() + copy_grid(path, *g);
+                    out.u64(0);
+                    pack_grid(copy_grid(path, *g), out);
+                    return out.take();
                 }
                 if (auto g = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
-                    head.u64(1);
-                    return head.take() + copy_grid(path, *g);
+                    out.u64(1);
+                    pack_grid(copy_grid(path, *g), out);
+                    return out.take();
                 }
                 throw_input_error(path, "grid " + quote_text(name) + " holds " + base->valueType() +
                                             " values; only float and double grids are supported");
@@ -641,11 +629,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
         });
     detail::Unpacker in(reply[0]);
     const std::string name = in.text();
-    const bool is_double = in.u64() != 0;
-    const std::size_t head = 2 * sizeof(std::uint64_t) + name.size();
-    reply[0].erase(0, head);
-    if (is_double) return block_volume<double>(path, name, unpack_grid<double>(reply[0]));
-    return block_volume<float>(path, name, unpack_grid<float>(reply[0]));
+    if (in.u64() != 0) return block_volume<double>(path, name, unpack_grid<double>(in));
+    return block_volume<float>(path, name, unpack_grid<float>(in));
 #endif
 }
 

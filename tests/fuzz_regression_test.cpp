@@ -62,32 +62,22 @@ TEST(FuzzCorpus, ExtractInputsMeetEveryCheck) {
     }
 }
 
-TEST(FuzzCorpus, ReaderInputsAreReadOrRejectedWithInputError) {
-    int checked = 0;
+// Every corpus input is read or rejected with an InputError, and every harness has a seed its
+// reader accepts (a harness whose seeds are all rejected explores little beyond the first check of
+// its reader).
+TEST(FuzzCorpus, ReaderInputsAreReadOrRejectedAndEachHarnessHasASeedItAccepts) {
     for (const auto& dir :
          fs::directory_iterator(fs::path(WARPCUBES_TEST_DATA).parent_path() / "fuzz" / "corpus")) {
         const std::string name = dir.path().filename().string();
         if (name.rfind("read_", 0) != 0) continue;
         // read_NAME holds the inputs of harness NAME (read_harnesses in tests/fuzz/read_check.hpp).
-        const auto* harness = warpcubes::fuzz::find_read_harness(name.substr(5));
-        ASSERT_NE(harness, nullptr) << "corpus " << name << " has no harness";
-        warpcubes::testing::TempDir tmp;
-        for (const fs::path& f : files_in(dir.path())) {
-            const std::string b = bytes_of(f);
-            const std::string what = warpcubes::fuzz::check_read_input(
-                *harness, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()), b.size());
-            EXPECT_EQ(what, "") << name << "/" << f.filename().string();
-            ++checked;
-        }
+        EXPECT_NE(warpcubes::fuzz::find_read_harness(name.substr(5)), nullptr)
+            << "corpus " << name << " has no harness";
     }
-    EXPECT_GE(checked, 10);
-}
-
-// A harness whose seeds are all rejected explores little beyond the first check of its reader.
-TEST(FuzzCorpus, EveryReaderHarnessHasSeedsItsReaderAccepts) {
+    int checked = 0;
     warpcubes::testing::TempDir tmp;
-    for (const auto& h : warpcubes::fuzz::read_harnesses) {
-        const fs::path dir = corpus(std::string("read_") + h.name);
+    for (const auto& harness : warpcubes::fuzz::read_harnesses) {
+        const fs::path dir = corpus(std::string("read_") + harness.name);
         ASSERT_TRUE(fs::is_directory(dir)) << dir;
         const auto files = files_in(dir);
         EXPECT_GE(files.size(), 2u) << dir;
@@ -95,10 +85,13 @@ TEST(FuzzCorpus, EveryReaderHarnessHasSeedsItsReaderAccepts) {
         for (const fs::path& f : files) {
             const std::string b = bytes_of(f);
             bool ok = false;
-            (void)warpcubes::fuzz::check_read_input(
-                h, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), &ok);
+            const std::string what = warpcubes::fuzz::check_read_input(
+                harness, tmp.path(), reinterpret_cast<const std::uint8_t*>(b.data()), b.size(), &ok);
+            EXPECT_EQ(what, "") << dir.filename().string() << "/" << f.filename().string();
             accepted += ok;
+            ++checked;
         }
         EXPECT_GE(accepted, 1) << dir;
     }
+    EXPECT_GE(checked, 10);
 }

@@ -124,16 +124,26 @@ std::string nrrd_header(const char* type, const std::string& data_file, const st
     return h + "\n";
 }
 
-TEST(MappedInput, LargeRawIsMappedAndMeshesLikeACopy) {
-    TempDir dir;
+/// The ball as a raw u8 file of `dir`, large enough to be mapped; returns its path.
+std::string write_ball_raw(const TempDir& dir, const std::string& bytes) {
     const std::string path = dir.file("ball.raw");
-    const std::string bytes = ball_u8();
     write_file(path, bytes);
+    return path;
+}
+
+Volume read_ball_raw(const std::string& path) {
     warpcubes::RawVolumeOptions o;
     o.dims = {nx, ny, nz};
     o.type = ScalarType::u8;
+    return warpcubes::read_raw(path, o);
+}
+
+TEST(MappedInput, LargeRawIsMappedAndMeshesLikeACopy) {
+    TempDir dir;
+    const std::string bytes = ball_u8();
+    const std::string path = write_ball_raw(dir, bytes);
     {
-        const Volume v = warpcubes::read_raw(path, o);
+        const Volume v = read_ball_raw(path);
         EXPECT_TRUE(in_file_mapping(v.data(), path));
         expect_same_samples(v, bytes);
         expect_same_mesh(v, copy_volume(ScalarType::u8, {nx, ny, nz}, bytes), 100.5);
@@ -267,17 +277,11 @@ TEST(MappedInput, FortranNpyIsMappedCOrderIsTransposed) {
     EXPECT_FALSE(file_is_mapped(c_path)); // the transposition's source mapping is gone
 }
 
-} // namespace
-
 TEST(MappedInput, ReleasedPagesLeaveTheProcessAndReadBackTheSame) {
     TempDir dir;
-    const std::string path = dir.file("ball.raw");
     const std::string bytes = ball_u8();
-    write_file(path, bytes);
-    warpcubes::RawVolumeOptions o;
-    o.dims = {nx, ny, nz};
-    o.type = ScalarType::u8;
-    const Volume v = warpcubes::read_raw(path, o);
+    const std::string path = write_ball_raw(dir, bytes);
+    const Volume v = read_ball_raw(path);
     ASSERT_TRUE(in_file_mapping(v.data(), path));
     expect_same_samples(v, bytes); // touches every page
     const long before = resident_kib(v.data());
@@ -291,3 +295,5 @@ TEST(MappedInput, ReleasedPagesLeaveTheProcessAndReadBackTheSame) {
     copy.release_resident_pages();
     expect_same_samples(copy, bytes);
 }
+
+} // namespace
