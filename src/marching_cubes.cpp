@@ -1,7 +1,11 @@
 // Marching Cubes over z layers, in two passes:
-//   count    - per z layer: crossed grid edges it owns, triangles and interior vertices of its cubes;
+//   count    - per z layer: classify the samples, note which sample rows are all inside or all
+//              outside, count the crossed grid edges the layer owns and the triangles and interior
+//              vertices of its cubes;
 //   generate - per slab of layers: vertex ids in scan order from the counted offsets, positions by
 //              linear interpolation on each crossed edge, triangles from the per-cube triangulation.
+//              Rows found uniform are not read again, and cube rows between four equal uniform
+//              rows are skipped whole (most of a sparse volume).
 // Every output lands at an offset fixed by the counts, so the mesh does not depend on the threads.
 #include <algorithm>
 #include <array>
@@ -59,7 +63,7 @@ public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
           topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads),
-          progress_(options.progress) {
+          progress_(options.progress), counted_(options.counted) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -69,13 +73,16 @@ public:
         Mesh mesh;
         if (nx_ < 2 || ny_ < 2 || nz_ < 2) return mesh;
         std::vector<LayerCounts> counts(nz_);
+        row_state_.resize(ny_ * nz_);
         detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
-            Flags here(nx_ * ny_), above(nx_ * ny_);
-            classify_layer(k0, here);
+            Flags here(nx_ * ny_), above(nx_ * ny_), here_rows(ny_), above_rows(ny_);
+            classify_layer(k0, here, here_rows);
             for (std::size_t k = k0; k < k1; ++k) {
-                if (k + 1 < nz_) classify_layer(k + 1, above);
-                counts[k] = count_layer(k, here, above);
+                std::memcpy(&row_state_[ny_ * k], here_rows.data(), ny_);
+                if (k + 1 < nz_) classify_layer(k + 1, above, above_rows);
+                counts[k] = count_layer(k, here, above, here_rows.data(), above_rows.data());
                 std::swap(here, above);
+                std::swap(here_rows, above_rows);
                 layer_done(k0);
             }
         });
@@ -90,6 +97,7 @@ public:
         const std::size_t vertices = vertex_offset_[nz_];
         if (vertices >= std::numeric_limits<std::uint32_t>::max())
             throw RuntimeError("mesh too large: more than 2^32 - 1 vertices");
+        if (counted_) counted_(MeshSize{vertices, triangle_offset_[nz_]});
         detail::reserve_huge(mesh.positions, 3 * vertices);
         detail::reserve_huge(mesh.vertex_grid_edge, vertices);
         detail::reserve_huge(mesh.triangles, 3 * triangle_offset_[nz_]);
@@ -105,11 +113,55 @@ private:
     /// One z layer of samples classified: 1 where inside (value >= iso), 0 elsewhere (NaN included).
     using Flags = std::vector<std::uint8_t>;
 
-    void classify_layer(std::size_t k, Flags& flags) const {
+    /// What a sample row (fixed j, k) holds: only outside samples, only inside ones, or both.
+    enum RowState : std::uint8_t { row_outside = 0, row_inside = 1, row_mixed = 2 };
+    /// Whether row j of `layer` and, where asked, row j + 1, row j of `above` and row j + 1 of `above`
+    /// are all uniform and alike: then no grid edge among them is crossed.
+    static bool rows_alike(const std::uint8_t* layer, const std::uint8_t* above, std::size_t j, bool next_row,
+                           bool next_layer, bool diagonal) {
+        const std::uint8_t s = layer[j];
+        if (s == row_mixed) return false;
+        if (next_row && layer[j + 1] != s) return false;
+        if (next_layer && above[j] != s) return false;
+        return !diagonal || above[j + 1] == s;
+    }
+    /// The recorded row states of layer k (the generate pass; the counting pass filled them).
+    const std::uint8_t* layer_rows(std::size_t k) const {
+        return row_state_.data() + ny_ * std::min(k, nz_ - 1);
+    }
+
+    /// Classifies layer k into `flags`, and each of its rows' RowState into `rows`.
+    void classify_layer(std::size_t k, Flags& flags, Flags& rows) const {
         const T* s = s_ + nx_ * ny_ * k;
-        std::uint8_t* f = flags.data();
         const double iso = iso_;
-        for (std::size_t n = 0, count = nx_ * ny_; n < count; ++n) f[n] = static_cast<double>(s[n]) >= iso;
+        for (std::size_t j = 0; j < ny_; ++j) {
+            std::uint8_t* f = flags.data() + nx_ * j;
+            const T* row = s + nx_ * j;
+            std::uint8_t any = 0, all = 1;
+            for (std::size_t i = 0; i < nx_; ++i) {
+                const std::uint8_t in = static_cast<double>(row[i]) >= iso;
+                f[i] = in;
+                any |= in;
+                all &= in;
+            }
+            rows[j] = all ? row_inside : any ? row_mixed : row_outside;
+        }
+    }
+
+    /// Classifies layer k again (the generate pass): uniform rows from their recorded state.
+    void reclassify_layer(std::size_t k, Flags& flags) const {
+        const T* s = s_ + nx_ * ny_ * k;
+        const double iso = iso_;
+        for (std::size_t j = 0; j < ny_; ++j) {
+            std::uint8_t* f = flags.data() + nx_ * j;
+            const std::uint8_t state = layer_rows(k)[j];
+            if (state != row_mixed) {
+                std::memset(f, state, nx_);
+                continue;
+            }
+            const T* row = s + nx_ * j;
+            for (std::size_t i = 0; i < nx_; ++i) f[i] = static_cast<double>(row[i]) >= iso;
+        }
     }
 
     /// The eight corner bits of the cube at (i, j) between the classified layers `lo` and `hi`.
@@ -149,13 +201,15 @@ private:
 
     /// Crossed edges owned by the samples of layer k (flags `here`; `above` is layer k + 1 when there is
     /// one), and the triangles and interior vertices of the cubes between the two layers.
-    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above) const {
+    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above,
+                            const std::uint8_t* here_rows, const std::uint8_t* above_rows) const {
         LayerCounts counts;
         const std::uint8_t* f = here.data();
         const std::uint8_t* g = above.data();
         const bool top = k + 1 >= nz_;
         std::size_t crossed = 0;
         for (std::size_t j = 0; j < ny_; ++j) {
+            if (rows_alike(here_rows, above_rows, j, j + 1 < ny_, !top, false)) continue;
             const std::uint8_t* row = f + nx_ * j;
             for (std::size_t i = 0; i + 1 < nx_; ++i) crossed += row[i] != row[i + 1];
             if (j + 1 < ny_)
@@ -166,6 +220,7 @@ private:
         counts.edge_vertices = crossed;
         if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
+            if (rows_alike(here_rows, above_rows, j, true, true, true)) continue;
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
                 if (const std::size_t skip = uniform_run(f, g, i, j)) {
                     i += skip - 1;
@@ -190,7 +245,9 @@ private:
     /// there is one); writes their vertices when `write`.
     void emit_layer(std::size_t k, bool write, const Flags& here, const Flags& above, LayerIds& layer) const {
         const std::size_t slice = nx_ * ny_;
-        for (auto& a : layer.ids) a.assign(slice, 0);
+        // Only crossed edges get an id, and triangles use only those: the stale ids of an earlier layer
+        // elsewhere in the arrays are never read.
+        for (auto& a : layer.ids) a.resize(slice);
         std::size_t id = vertex_offset_[k];
         const std::size_t step[3] = {1, nx_, slice};
         const std::uint8_t* flag[3] = {here.data() + 1, here.data() + nx_, above.data()};
@@ -201,6 +258,7 @@ private:
             return w;
         };
         for (std::size_t j = 0; j < ny_; ++j) {
+            if (rows_alike(layer_rows(k), layer_rows(k + 1), j, j + 1 < ny_, !top, false)) continue;
             for (std::size_t i = 0; i < nx_; ++i) {
                 const std::size_t n = i + nx_ * j;
                 // Seven samples whose eight flags agree with each other and with the rows next to them
@@ -237,12 +295,12 @@ private:
     void generate(std::size_t k0, std::size_t k1) {
         // Classified layers k, k + 1 and k + 2 (those that exist), rolled along as k advances.
         Flags flags[3] = {Flags(nx_ * ny_), Flags(nx_ * ny_), Flags(nx_ * ny_)};
-        classify_layer(k0, flags[0]);
-        if (k0 + 1 < nz_) classify_layer(k0 + 1, flags[1]);
+        reclassify_layer(k0, flags[0]);
+        if (k0 + 1 < nz_) reclassify_layer(k0 + 1, flags[1]);
         LayerIds lower, upper;
         emit_layer(k0, true, flags[0], flags[1], lower);
         for (std::size_t k = k0; k < k1 && k + 1 < nz_; ++k) {
-            if (k + 2 < nz_) classify_layer(k + 2, flags[2]);
+            if (k + 2 < nz_) reclassify_layer(k + 2, flags[2]);
             emit_layer(k + 1, k + 1 < k1, flags[1], flags[2], upper);
             triangulate_layer(k, flags[0], flags[1], lower, upper);
             std::swap(lower, upper);
@@ -258,6 +316,7 @@ private:
         std::size_t interior_id = vertex_offset_[k] + edge_vertex_count_[k];
         const LayerIds* layers[2] = {&lower, &upper};
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
+            if (rows_alike(layer_rows(k), layer_rows(k + 1), j, true, true, true)) continue;
             for (std::size_t i = 0; i + 1 < nx_; ++i) {
                 if (const std::size_t skip = uniform_run(here.data(), above.data(), i, j)) {
                     i += skip - 1;
@@ -323,6 +382,9 @@ private:
     }
 
     const ProgressCallback& progress_;
+    const std::function<void(const MeshSize&)>& counted_;
+    /// Per sample row, ny * k + j: its RowState, from the counting pass.
+    std::vector<std::uint8_t> row_state_;
     std::atomic<std::size_t> layers_done_{0};
     std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];

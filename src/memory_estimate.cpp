@@ -1,6 +1,7 @@
 // The memory estimate of a meshing job and memory size parsing and printing.
 #include "warpcubes/memory_estimate.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -14,13 +15,10 @@ namespace warpcubes {
 
 namespace {
 
-MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options, double crossed) {
+MemoryEstimate estimate_for(const Volume& volume, double vertices, double triangles) {
     using C = MemoryCosts;
     MemoryEstimate e;
     e.volume_bytes = volume.byte_size();
-    const double vertices =
-        crossed * (options.extract.topology == Topology::mc33 ? 1.0 + C::mc33_extra_vertices : 1.0);
-    const double triangles = vertices * C::triangles_per_vertex;
     e.vertices = static_cast<std::uint64_t>(std::ceil(vertices));
     e.triangles = static_cast<std::uint64_t>(std::ceil(triangles));
     e.mesh_bytes =
@@ -29,11 +27,26 @@ MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options
     return e;
 }
 
+MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options, double crossed) {
+    const double vertices =
+        crossed * (options.extract.topology == Topology::mc33 ? 1.0 + MemoryCosts::mc33_extra_vertices : 1.0);
+    return estimate_for(volume, vertices, vertices * MemoryCosts::triangles_per_vertex);
+}
+
 } // namespace
 
 MemoryEstimate estimate_memory(const Volume& volume, const PipelineOptions& options) {
     return estimate_for(volume, options,
                         static_cast<double>(count_crossed_edges(volume, options.extract.iso)));
+}
+
+MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size) {
+    // The per-element costs were measured with triangles_per_vertex triangles per vertex: fewer are
+    // not counted as cheaper.
+    const double vertices = static_cast<double>(size.vertices);
+    return estimate_for(
+        volume, vertices,
+        std::max(static_cast<double>(size.triangles), vertices * MemoryCosts::triangles_per_vertex));
 }
 
 std::uint64_t worst_case_memory(const Volume& volume, const PipelineOptions& options) {

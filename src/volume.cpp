@@ -5,8 +5,12 @@
 
 #include <cstdint>
 #include <cstring>
+#include <limits>
+#include <type_traits>
+#include <vector>
 
 #include "huge_pages.hpp"
+#include "parallel.hpp"
 #include "warpcubes/error.hpp"
 
 namespace warpcubes {
@@ -116,6 +120,57 @@ double Volume::value(std::size_t linear) const {
 
 double Volume::value(std::size_t i, std::size_t j, std::size_t k) const {
     return value(i + dims_[0] * (j + dims_[1] * k));
+}
+
+namespace {
+
+/// Range of n samples. Integers are all finite; for floats the comparisons are written so that a NaN
+/// or an infinity changes nothing and the loop still vectorises.
+template <class T> std::pair<double, double> range_of(const T* s, std::size_t n) {
+    if constexpr (std::is_integral_v<T>) {
+        if (n == 0)
+            return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+        T lo = s[0], hi = s[0];
+        for (std::size_t m = 0; m < n; ++m) {
+            lo = s[m] < lo ? s[m] : lo;
+            hi = s[m] > hi ? s[m] : hi;
+        }
+        return {static_cast<double>(lo), static_cast<double>(hi)};
+    } else {
+        const T big = std::numeric_limits<T>::max();
+        T lo = std::numeric_limits<T>::infinity(), hi = -lo;
+        for (std::size_t m = 0; m < n; ++m) {
+            const T v = s[m];
+            const bool finite = v >= -big && v <= big;
+            lo = finite && v < lo ? v : lo;
+            hi = finite && v > hi ? v : hi;
+        }
+        if (lo > hi)
+            return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+        return {static_cast<double>(lo), static_cast<double>(hi)};
+    }
+}
+
+} // namespace
+
+std::pair<double, double> finite_sample_range(const Volume& volume, unsigned threads) {
+    return visit_samples(volume, [&](const auto* s) {
+        const std::size_t n = volume.sample_count();
+        constexpr std::size_t chunk = std::size_t{1} << 20;
+        const std::size_t chunks = (n + chunk - 1) / chunk;
+        std::vector<std::pair<double, double>> parts(chunks);
+        detail::parallel_for(chunks, threads, [&](std::size_t c0, std::size_t c1) {
+            for (std::size_t c = c0; c < c1; ++c)
+                parts[c] = range_of(s + c * chunk, std::min(chunk, n - c * chunk));
+        });
+        double lo = std::numeric_limits<double>::quiet_NaN(), hi = lo;
+        for (const auto& [a, b] : parts) {
+            if (!(a <= b)) continue;
+            lo = !(lo <= a) ? a : lo;
+            hi = !(hi >= b) ? b : hi;
+        }
+        return std::make_pair(lo, hi);
+    });
 }
 
 } // namespace warpcubes

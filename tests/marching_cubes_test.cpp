@@ -7,6 +7,8 @@
 #include <random>
 #include <set>
 
+#include "cube_geometry.hpp"
+#include "cube_tables.hpp"
 #include "test_volumes.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
@@ -188,6 +190,103 @@ TEST(MarchingCubes, SphereAndTorusHaveTheirEulerCharacteristic) {
             }
         }
     }
+}
+
+namespace {
+
+using Triangle3 = std::array<std::array<float, 3>, 3>;
+
+// A triangle's corners rotated so that the smallest comes first (the winding is kept).
+Triangle3 canonical(Triangle3 t) {
+    int first = 0;
+    for (int c = 1; c < 3; ++c)
+        if (t[c] < t[first]) first = c;
+    return {t[first], t[(first + 1) % 3], t[(first + 2) % 3]};
+}
+
+// Every cube's triangles straight from the classic table, one cube at a time, with vertex positions
+// by the interpolation formula: no layer, row or run is skipped.
+std::vector<Triangle3> cube_by_cube(const Volume& v, double iso) {
+    const auto d = v.dims();
+    std::vector<Triangle3> out;
+    for (std::size_t k = 0; k + 1 < d[2]; ++k)
+        for (std::size_t j = 0; j + 1 < d[1]; ++j)
+            for (std::size_t i = 0; i + 1 < d[0]; ++i) {
+                double value[8];
+                unsigned mask = 0;
+                for (int c = 0; c < 8; ++c) {
+                    value[c] = v.value(i + cube::corner_bit(c, 0), j + cube::corner_bit(c, 1),
+                                       k + cube::corner_bit(c, 2));
+                    mask |= unsigned(value[c] >= iso) << c;
+                }
+                const cube::CubeTriangulation& t = cube::classic_triangulation(mask);
+                for (int n = 0; n < t.triangle_count; ++n) {
+                    Triangle3 tri;
+                    for (int c = 0; c < 3; ++c) {
+                        const int e = t.vertices[3 * n + c];
+                        const int lo = cube::edge_lower_corner(e), hi = cube::edge_upper_corner(e);
+                        const int axis = cube::edge_axis(e);
+                        const double a = value[lo], b = value[hi];
+                        const double at = (iso - a) / (b - a);
+                        const std::size_t base[3] = {i + cube::corner_bit(lo, 0), j + cube::corner_bit(lo, 1),
+                                                     k + cube::corner_bit(lo, 2)};
+                        for (int x = 0; x < 3; ++x)
+                            tri[c][x] = static_cast<float>(double(base[x]) + (x == axis ? at : 0.0));
+                    }
+                    out.push_back(canonical(tri));
+                }
+            }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+std::vector<Triangle3> mesh_triangles(const Mesh& m) {
+    std::vector<Triangle3> out;
+    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+        Triangle3 tri;
+        for (int c = 0; c < 3; ++c)
+            for (int x = 0; x < 3; ++x) tri[c][x] = m.positions[3 * m.triangles[3 * t + c] + x];
+        out.push_back(canonical(tri));
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+} // namespace
+
+// Sparse volumes: rows, cube rows and whole layers all inside or all outside, which extraction
+// skips, around a few samples of the other kind (some exactly at iso, some on the border).
+TEST(MarchingCubes, SparseVolumesGiveEveryCubesTrianglesAndNoOthers) {
+    std::mt19937_64 rng(11);
+    const std::array<std::size_t, 3> shapes[] = {{5, 7, 9}, {16, 3, 11}, {33, 17, 4},
+                                                 {2, 2, 2}, {9, 9, 2},   {64, 5, 5}};
+    int cases = 0;
+    for (const auto& dims : shapes) {
+        for (int round = 0; round < 8; ++round) {
+            Volume v(ScalarType::f32, dims);
+            float* s = static_cast<float*>(v.mutable_data());
+            const bool mostly_inside = round % 2 == 1;
+            for (std::size_t n = 0; n < v.sample_count(); ++n) s[n] = mostly_inside ? 1.0f : -1.0f;
+            const std::size_t specks = 1 + rng() % 6;
+            for (std::size_t n = 0; n < specks; ++n) {
+                // A run of one to nine samples along x, somewhere (borders included).
+                const std::size_t at = rng() % v.sample_count(), length = 1 + rng() % 9;
+                for (std::size_t m = at; m < std::min(at + length, v.sample_count()); ++m)
+                    s[m] = rng() % 3 == 0 ? 0.0f : (mostly_inside ? -0.5f : 0.5f) * float(1 + rng() % 3);
+            }
+            const std::vector<Triangle3> expected = cube_by_cube(v, 0.0);
+            for (unsigned threads : {1u, 3u}) {
+                const Mesh m = extract(v, 0.0, Topology::classic, threads);
+                EXPECT_EQ(m.vertex_count(), count_crossed_edges(v, 0.0));
+                EXPECT_TRUE(mesh_triangles(m) == expected)
+                    << dims[0] << "x" << dims[1] << "x" << dims[2] << " round " << round << " threads "
+                    << threads << ": " << m.triangle_count() << " triangles, " << expected.size()
+                    << " expected";
+            }
+            cases += !expected.empty();
+        }
+    }
+    EXPECT_GT(cases, 30); // the volumes are not all empty
 }
 
 TEST(MarchingCubes, MeshIsIdenticalForEveryThreadCount) {

@@ -9,6 +9,8 @@
 
 #include "cli_process.hpp"
 #include "test_files.hpp"
+#include "warpcubes/error.hpp"
+#include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
 #include "warpcubes/memory_estimate.hpp"
 #include "warpcubes/read_volume.hpp"
@@ -145,12 +147,32 @@ TEST(MemoryEstimate, CoversTheMeasuredPeakWithinAFactorThree) {
         options.extract.iso = job.spec.empty() ? 0.5 : field_iso(job.spec);
         options.extract.topology = job.topology;
         const MemoryEstimate e = estimate_memory(volume, options);
+        // The estimate the command line uses, from the size Marching Cubes counts.
+        const Mesh mesh = marching_cubes(volume, options.extract);
+        const MemoryEstimate counted =
+            estimate_memory(volume, MeshSize{mesh.vertex_count(), mesh.triangle_count()});
+        EXPECT_GE(counted.total_bytes, peak) << job.label;
+        EXPECT_LE(counted.total_bytes, e.total_bytes) << job.label;
         std::printf("%-16s vertices %9llu  estimate %8.1f MiB  measured peak %8.1f MiB  ratio %.2f\n",
                     job.label.c_str(), static_cast<unsigned long long>(e.vertices), e.total_bytes / 1048576.0,
                     peak / 1048576.0, double(e.total_bytes) / double(peak));
         EXPECT_GE(e.total_bytes, peak) << job.label;
         EXPECT_LE(e.total_bytes, 3 * peak) << job.label;
     }
+}
+
+TEST(MemoryEstimate, CountedHookSeesTheMeshSizeBeforeItIsAllocatedAndCanStopIt) {
+    const Volume v = make_field("blobs", 40);
+    ExtractOptions options;
+    options.iso = field_iso("blobs");
+    std::vector<MeshSize> seen;
+    options.counted = [&](const MeshSize& size) { seen.push_back(size); };
+    const Mesh mesh = marching_cubes(v, options);
+    ASSERT_EQ(seen.size(), 1u);
+    EXPECT_EQ(seen[0].vertices, mesh.vertex_count());
+    EXPECT_EQ(seen[0].triangles, mesh.triangle_count());
+    options.counted = [](const MeshSize&) { throw InputError("too big"); };
+    EXPECT_THROW(marching_cubes(v, options), InputError);
 }
 
 TEST(MemoryEstimate, CliRefusesAJobOverTheLimitAndRunsItWithoutOne) {

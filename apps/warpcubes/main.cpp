@@ -110,20 +110,6 @@ std::array<double, 3> parse_triple(const std::string& option, const std::string&
     return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
 }
 
-/// Smallest and largest finite sample, for the default iso value.
-std::pair<double, double> data_range(const Volume& volume) {
-    return visit_samples(volume, [&](const auto* s) {
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-        for (std::size_t n = 0, count = volume.sample_count(); n < count; ++n) {
-            const double v = static_cast<double>(s[n]);
-            if (!std::isfinite(v)) continue;
-            lo = std::min(lo, v);
-            hi = std::max(hi, v);
-        }
-        return std::make_pair(lo, hi);
-    });
-}
-
 struct ExtractArgs {
     std::string input, field, output, stats, report;
     bool quality_attribute = false;
@@ -247,12 +233,15 @@ void refuse_over_limit(const ExtractArgs& a, const std::string& what, std::uint6
                                    : "the " + format_memory_size(limit) + " available (see --max-memory)"));
 }
 
+/// Holds the job to its memory limit: at once when even every grid edge crossed would fit (no pass
+/// over the samples), otherwise from the mesh size Marching Cubes counts, before it allocates.
 void check_memory(const ExtractArgs& a, const std::string& what, const Volume& volume,
-                  const PipelineOptions& options, std::uint64_t available) {
-    // The bound with every grid edge crossed needs no pass over the samples.
+                  PipelineOptions& options, std::uint64_t available) {
     const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
     if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
-    refuse_over_limit(a, what, estimate_memory(volume, options).total_bytes, available);
+    options.extract.counted = [&a, what, &volume, available](const MeshSize& size) {
+        refuse_over_limit(a, what, estimate_memory(volume, size).total_bytes, available);
+    };
 }
 
 /// A built-in field's own samples (f32, RES^3) checked before they are generated.
@@ -269,8 +258,8 @@ void check_field_memory(const ExtractArgs& a, std::uint64_t available) {
 }
 
 /// One line on stderr when an explicit --iso lies outside the data range and the mesh is empty.
-void warn_iso_outside(const Volume& volume, double iso, const std::string& what) {
-    const auto [lo, hi] = data_range(volume);
+void warn_iso_outside(const Volume& volume, double iso, const std::string& what, unsigned threads) {
+    const auto [lo, hi] = finite_sample_range(volume, threads);
     if (std::isfinite(lo) && iso > lo && iso <= hi) return;
     std::ostringstream text;
     text << "warpcubes: warning: " << what << ": --iso " << iso << " is outside the data range";
@@ -330,13 +319,14 @@ int run_extract(const std::vector<std::string>& args) {
     } else if (blocks) {
         options.extract.iso = blocks->default_iso;
     } else {
-        const auto [lo, hi] = data_range(volume);
+        const auto [lo, hi] = finite_sample_range(volume, a.threads);
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
     }
     const std::string what = a.field.empty() ? a.input : "field " + a.field;
     if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
-    if (a.iso && result.mesh.empty() && !blocks) warn_iso_outside(volume, options.extract.iso, what);
+    if (a.iso && result.mesh.empty() && !blocks)
+        warn_iso_outside(volume, options.extract.iso, what, a.threads);
 
     double write_s = 0;
     if (!a.output.empty()) {

@@ -1,6 +1,9 @@
 // Marching Cubes: volume in -> classify -> edge intersections -> triangulate -> indexed mesh.
 #pragma once
 
+#include <cstddef>
+#include <functional>
+
 #include "warpcubes/mesh.hpp"
 #include "warpcubes/progress.hpp"
 #include "warpcubes/volume.hpp"
@@ -16,6 +19,11 @@ enum class Topology {
     mc33,
 };
 
+/// The size of the mesh Marching Cubes is about to write, known after its counting pass.
+struct MeshSize {
+    std::size_t vertices = 0, triangles = 0;
+};
+
 struct ExtractOptions {
     /// Samples with value >= iso are inside. NaN samples are outside.
     double iso = 0.0;
@@ -29,6 +37,9 @@ struct ExtractOptions {
     unsigned threads = 0;
     /// Optional: reports the stage "extract" as its z layers are done.
     ProgressCallback progress;
+    /// Optional: called once the counting pass knows the mesh's size, before any of the mesh is
+    /// allocated; it may throw to stop the job (the command line's memory limit does).
+    std::function<void(const MeshSize&)> counted;
 };
 
 /// Extracts the isosurface. Positions are in grid units (index space: sample (i, j, k) at (i, j, k));

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <string>
 
+#include "warpcubes/extract.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/volume.hpp"
 
@@ -45,6 +46,10 @@ struct MemoryEstimate {
 /// Estimates the peak memory of mesh_isosurface() on `volume` (which is already in memory) plus
 /// writing the result. Costs one pass over the samples (count_crossed_edges).
 MemoryEstimate estimate_memory(const Volume& volume, const PipelineOptions& options);
+
+/// The same estimate from the mesh size Marching Cubes counted (ExtractOptions::counted): no pass of
+/// its own, so the command line checks its limit there, before the mesh is allocated.
+MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size);
 
 /// The estimate when every grid edge is crossed: an upper bound on estimate_memory() that needs no
 /// pass over the samples.

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace warpcubes {
@@ -92,5 +93,9 @@ template <class Fn> decltype(auto) visit_samples(const Volume& volume, Fn&& fn) 
     }
     return fn(static_cast<const double*>(p));
 }
+
+/// The smallest and largest finite sample (NaN and infinities skipped), read in parallel; both are
+/// NaN when no sample is finite. The command line's default iso value is their midpoint.
+std::pair<double, double> finite_sample_range(const Volume& volume, unsigned threads = 0);
 
 } // namespace warpcubes
