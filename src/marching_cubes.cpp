@@ -16,6 +16,7 @@
 #include <limits>
 #include <vector>
 
+#include "classify.hpp"
 #include "cube_geometry.hpp"
 #include "cube_tables.hpp"
 #include "huge_pages.hpp"
@@ -63,7 +64,7 @@ public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
           topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads),
-          progress_(options.progress), counted_(options.counted) {
+          progress_(options.progress), counted_(options.counted), inside_(options.iso) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -105,7 +106,13 @@ public:
         mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);
         mesh_ = &mesh;
-        detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) { generate(k0, k1); });
+        // The generate pass's work is in its mixed rows and its triangles, which a sparse volume holds in
+        // a few layers: each thread gets an equal share of that, not of the layers.
+        const std::vector<std::size_t> slabs = balanced_slabs(counts);
+        detail::parallel_for(slabs.size() - 1, static_cast<unsigned>(slabs.size() - 1),
+                             [&](std::size_t s0, std::size_t s1) {
+                                 for (std::size_t s = s0; s < s1; ++s) generate(slabs[s], slabs[s + 1]);
+                             });
         return mesh;
     }
 
@@ -133,16 +140,13 @@ private:
     /// Classifies layer k into `flags`, and each of its rows' RowState into `rows`.
     void classify_layer(std::size_t k, Flags& flags, Flags& rows) const {
         const T* s = s_ + nx_ * ny_ * k;
-        const double iso = iso_;
         for (std::size_t j = 0; j < ny_; ++j) {
             std::uint8_t* f = flags.data() + nx_ * j;
-            const T* row = s + nx_ * j;
+            inside_.classify(s + nx_ * j, f, nx_);
             std::uint8_t any = 0, all = 1;
             for (std::size_t i = 0; i < nx_; ++i) {
-                const std::uint8_t in = static_cast<double>(row[i]) >= iso;
-                f[i] = in;
-                any |= in;
-                all &= in;
+                any |= f[i];
+                all &= f[i];
             }
             rows[j] = all ? row_inside : any ? row_mixed : row_outside;
         }
@@ -151,16 +155,13 @@ private:
     /// Classifies layer k again (the generate pass): uniform rows from their recorded state.
     void reclassify_layer(std::size_t k, Flags& flags) const {
         const T* s = s_ + nx_ * ny_ * k;
-        const double iso = iso_;
         for (std::size_t j = 0; j < ny_; ++j) {
             std::uint8_t* f = flags.data() + nx_ * j;
             const std::uint8_t state = layer_rows(k)[j];
-            if (state != row_mixed) {
+            if (state != row_mixed)
                 std::memset(f, state, nx_);
-                continue;
-            }
-            const T* row = s + nx_ * j;
-            for (std::size_t i = 0; i < nx_; ++i) f[i] = static_cast<double>(row[i]) >= iso;
+            else
+                inside_.classify(s + nx_ * j, f, nx_);
         }
     }
 
@@ -234,6 +235,27 @@ private:
             }
         }
         return counts;
+    }
+
+    /// Boundaries of one run of layers per thread, cut where the estimated generate work (samples of
+    /// mixed rows, triangles, and a little per row) is shared equally; no run is empty.
+    std::vector<std::size_t> balanced_slabs(const std::vector<LayerCounts>& counts) const {
+        std::vector<double> work(nz_ + 1, 0.0);
+        for (std::size_t k = 0; k < nz_; ++k) {
+            std::size_t mixed = 0;
+            for (std::size_t j = 0; j < ny_; ++j) mixed += layer_rows(k)[j] == row_mixed;
+            work[k + 1] = work[k] + double(mixed * nx_) + 8.0 * double(counts[k].triangles) + double(ny_);
+        }
+        const std::size_t threads = std::min<std::size_t>(detail::resolve_threads(threads_), nz_);
+        std::vector<std::size_t> slabs{0};
+        for (std::size_t t = 1; t < threads; ++t) {
+            const double goal = work[nz_] * double(t) / double(threads);
+            std::size_t k = std::lower_bound(work.begin(), work.end(), goal) - work.begin();
+            k = std::min(std::max(k, slabs.back() + 1), nz_);
+            if (k < nz_) slabs.push_back(k);
+        }
+        slabs.push_back(nz_);
+        return slabs;
     }
 
     /// Vertex ids of one z layer's crossed edges, per axis, at index i + nx * j.
@@ -383,6 +405,8 @@ private:
 
     const ProgressCallback& progress_;
     const std::function<void(const MeshSize&)>& counted_;
+    /// value >= iso, in T's arithmetic.
+    detail::InsideTest<T> inside_;
     /// Per sample row, ny * k + j: its RowState, from the counting pass.
     std::vector<std::uint8_t> row_state_;
     std::atomic<std::size_t> layers_done_{0};
