@@ -150,9 +150,20 @@ struct CornerResult {
     }
 };
 
+/// The vertices within epsilon of one grid corner, ascending: one per grid edge at the corner, so at
+/// most six.
+struct CornerVerts {
+    std::uint32_t v[6];
+    int n = 0;
+    std::size_t size() const { return static_cast<std::size_t>(n); }
+    std::uint32_t operator[](int i) const { return v[i]; }
+    const std::uint32_t* begin() const { return v; }
+    const std::uint32_t* end() const { return v + n; }
+};
+
 /// Collapses the short-edge clusters around one grid corner. `verts` are the vertices within
-/// epsilon of it (at most six); `corner` its position.
-void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& corner, double epsilon,
+/// epsilon of it; `corner` its position.
+void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double epsilon,
                      const std::array<std::size_t, 3>& dims, WarpScratch& s, CornerResult& out) {
     // Moves the corner's vertices along their grid edges to distance epsilon, as if the corner's
     // sample were further from iso. Every edge among them is then at least epsilon long.
@@ -247,12 +258,13 @@ void collapse_corner(WarpMesh& m, std::vector<std::uint32_t> verts, const Vec3& 
                 ++out.bubbles;
             else
                 ++out.clusters[static_cast<int>(classify(size, edges))];
-            std::vector<std::uint32_t> rest;
+            CornerVerts rest;
             for (int i = 0; i < n; ++i)
-                if (std::find(comp, comp + size, i) == comp + size) rest.push_back(verts[i]);
-            if (kept != detail::no_vertex) rest.push_back(kept);
-            std::sort(rest.begin(), rest.end());
-            verts = std::move(rest);
+                if (std::find(comp, comp + size, i) == comp + size) rest.v[rest.n++] = verts[i];
+            if (kept != detail::no_vertex) rest.v[rest.n++] = kept;
+            for (int a = 1; a < rest.n; ++a) // at most six entries: insertion sort
+                for (int b = a; b > 0 && rest.v[b - 1] > rest.v[b]; --b) std::swap(rest.v[b - 1], rest.v[b]);
+            verts = rest;
             continue;
         }
         // Refused: the corner's vertices move away from it instead.
@@ -289,7 +301,9 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     for (std::size_t i = 0; i < near.size();) {
         std::size_t j = i;
         while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
-        if (j - i >= 2) {
+        // At most six: one vertex per grid edge at the corner (a mesh handed in with repeated grid
+        // edges gets no corner collapse there; the later passes still shorten its edges).
+        if (j - i >= 2 && j - i <= 6) {
             const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
             if (slab != current_slab) {
                 current_slab = slab;
@@ -317,12 +331,12 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
                 for (std::size_t n = starts.size() * c / chunks; n < starts.size() * (c + 1) / chunks; ++n) {
                     for (std::size_t g = starts[n], end = slab_end(starts[n]); g < end; ++g) {
                         const auto [i, j] = groups[g];
-                        std::vector<std::uint32_t> verts;
-                        for (std::size_t v = i; v < j; ++v) verts.push_back(near[v].vertex);
+                        CornerVerts verts;
+                        for (std::size_t v = i; v < j; ++v) verts.v[verts.n++] = near[v].vertex;
                         const std::uint64_t key = near[i].corner();
                         const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
                                           double(key >> 42)};
-                        collapse_corner(m, std::move(verts), corner, epsilon, dims, scratch[c], results[c]);
+                        collapse_corner(m, verts, corner, epsilon, dims, scratch[c], results[c]);
                     }
                 }
             }
