@@ -63,8 +63,9 @@ template <class T> class Extractor {
 public:
     Extractor(const T* samples, const Volume& volume, const ExtractOptions& options)
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
-          topology_(options.topology), flip_(options.normals_toward_increasing), threads_(options.threads),
-          progress_(options.progress), counted_(options.counted), inside_(options.iso) {
+          topology_(options.topology), flip_(options.normals_toward_increasing),
+          grid_edges_(options.record_grid_edges), threads_(options.threads), progress_(options.progress),
+          counted_(options.counted), inside_(options.iso) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -100,10 +101,10 @@ public:
             throw RuntimeError("mesh too large: more than 2^32 - 1 vertices");
         if (counted_) counted_(MeshSize{vertices, triangle_offset_[nz_]});
         detail::reserve_huge(mesh.positions, 3 * vertices);
-        detail::reserve_huge(mesh.vertex_grid_edge, vertices);
+        if (grid_edges_) detail::reserve_huge(mesh.vertex_grid_edge, vertices);
         detail::reserve_huge(mesh.triangles, 3 * triangle_offset_[nz_]);
         mesh.positions.resize(3 * vertices);
-        mesh.vertex_grid_edge.resize(vertices);
+        if (grid_edges_) mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);
         mesh_ = &mesh;
         // The generate pass's work is in its mixed rows and its triangles, which a sparse volume holds in
@@ -306,7 +307,7 @@ private:
                         p[0] = static_cast<float>(double(i) + (axis == 0 ? t : 0.0));
                         p[1] = static_cast<float>(double(j) + (axis == 1 ? t : 0.0));
                         p[2] = static_cast<float>(double(k) + (axis == 2 ? t : 0.0));
-                        mesh_->vertex_grid_edge[id] = grid_edge_key(i, j, k, axis, nx_, ny_);
+                        if (grid_edges_) mesh_->vertex_grid_edge[id] = grid_edge_key(i, j, k, axis, nx_, ny_);
                     }
                     ++id;
                 }
@@ -384,14 +385,14 @@ private:
         out[0] = static_cast<float>(double(i) + p[0]);
         out[1] = static_cast<float>(double(j) + p[1]);
         out[2] = static_cast<float>(double(k) + p[2]);
-        mesh_->vertex_grid_edge[id] = no_grid_edge;
+        if (grid_edges_) mesh_->vertex_grid_edge[id] = no_grid_edge;
     }
 
     const T* s_;
     std::size_t nx_, ny_, nz_;
     double iso_;
     Topology topology_;
-    bool flip_;
+    bool flip_, grid_edges_;
     unsigned threads_;
     /// Progress: counts a finished layer of either pass; only the calling thread's chunk (k0 == 0)
     /// reports, about once per 1% of the work.

@@ -83,6 +83,7 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     PipelineResult result;
     ExtractOptions extract = options.extract;
     extract.compute_normals = false;
+    extract.record_grid_edges = options.warp; // only the warp reads them
     if (!extract.progress) extract.progress = options.progress;
     if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();

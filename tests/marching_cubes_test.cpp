@@ -289,6 +289,22 @@ TEST(MarchingCubes, SparseVolumesGiveEveryCubesTrianglesAndNoOthers) {
     EXPECT_GT(cases, 30); // the volumes are not all empty
 }
 
+TEST(MarchingCubes, GridEdgesCanBeLeftOutAndNothingElseChanges) {
+    const Volume v = make_field("tangle", 41);
+    for (Topology t : both_topologies) {
+        ExtractOptions o;
+        o.topology = t;
+        const Mesh with = marching_cubes(v, o);
+        o.record_grid_edges = false;
+        const Mesh without = marching_cubes(v, o);
+        ASSERT_FALSE(with.empty());
+        EXPECT_EQ(with.vertex_grid_edge.size(), with.vertex_count());
+        EXPECT_TRUE(without.vertex_grid_edge.empty());
+        EXPECT_EQ(with.positions, without.positions);
+        EXPECT_EQ(with.triangles, without.triangles);
+    }
+}
+
 TEST(MarchingCubes, MeshIsIdenticalForEveryThreadCount) {
     const Volume v = make_field("gyroid", 37);
     for (Topology t : both_topologies) {

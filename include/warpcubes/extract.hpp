@@ -33,6 +33,9 @@ struct ExtractOptions {
     bool normals_toward_increasing = false;
     /// Compute per-vertex normals from the field's gradient (central differences, world space).
     bool compute_normals = false;
+    /// Fill Mesh::vertex_grid_edge (the warping phase needs it); off, it stays empty and Marching
+    /// Cubes writes 8 bytes less per vertex.
+    bool record_grid_edges = true;
     /// Worker threads; 0 = all hardware threads. The mesh does not depend on this.
     unsigned threads = 0;
     /// Optional: reports the stage "extract" as its z layers are done.
@@ -43,8 +46,9 @@ struct ExtractOptions {
 };
 
 /// Extracts the isosurface. Positions are in grid units (index space: sample (i, j, k) at (i, j, k));
-/// Mesh::vertex_grid_edge records each vertex's grid edge. Vertices are ordered by z layer, then by
-/// scan order within the layer; triangles by cube. Use to_world() for world coordinates.
+/// Mesh::vertex_grid_edge records each vertex's grid edge (unless ExtractOptions::record_grid_edges is off).
+/// Vertices are ordered by z layer, then by scan order within the layer; triangles by cube. Use to_world()
+/// for world coordinates.
 Mesh marching_cubes(const Volume& volume, const ExtractOptions& options);
 
 /// Maps index-space positions to world space: origin + position * spacing, per axis.
