@@ -20,13 +20,13 @@ std::size_t find_root(std::vector<std::size_t>& parent, std::size_t v) {
     return v;
 }
 
-bool same_position(const std::vector<float>& p, std::uint32_t a, std::uint32_t b) {
+bool same_position(const MeshArray<float>& p, std::uint32_t a, std::uint32_t b) {
     return p[3 * a] == p[3 * b] && p[3 * a + 1] == p[3 * b + 1] && p[3 * a + 2] == p[3 * b + 2];
 }
 
 } // namespace
 
-void remove_degenerate_faces(std::vector<float>& positions, std::vector<std::uint32_t>& triangles) {
+void remove_degenerate_faces(MeshArray<float>& positions, MeshArray<std::uint32_t>& triangles) {
     const std::size_t n = positions.size() / 3;
     std::vector<std::size_t> parent(n);
     std::iota(parent.begin(), parent.end(), std::size_t{0});
@@ -48,7 +48,7 @@ void remove_degenerate_faces(std::vector<float>& positions, std::vector<std::uin
         new_index[v] = static_cast<std::uint32_t>(keep.size());
         keep.push_back(v);
     }
-    std::vector<float> kept_positions(3 * keep.size());
+    MeshArray<float> kept_positions(3 * keep.size());
     for (std::size_t i = 0; i < keep.size(); ++i)
         for (int a = 0; a < 3; ++a) kept_positions[3 * i + a] = positions[3 * keep[i] + a];
     std::size_t out = 0;
@@ -62,10 +62,10 @@ void remove_degenerate_faces(std::vector<float>& positions, std::vector<std::uin
     positions = std::move(kept_positions);
 }
 
-std::vector<float> interpolate_values(const Volume& volume, const std::vector<float>& index_positions) {
+MeshArray<float> interpolate_values(const Volume& volume, const MeshArray<float>& index_positions) {
     const auto& d = volume.dims();
     const std::size_t n = index_positions.size() / 3;
-    std::vector<float> values(n);
+    MeshArray<float> values(n);
     visit_samples(volume, [&](const auto* s) {
         for (std::size_t v = 0; v < n; ++v) {
             std::size_t cell[3];
@@ -90,7 +90,7 @@ std::vector<float> interpolate_values(const Volume& volume, const std::vector<fl
     return values;
 }
 
-void reverse_coordinates(std::vector<float>& xyz) {
+void reverse_coordinates(MeshArray<float>& xyz) {
     for (std::size_t i = 0; i + 2 < xyz.size(); i += 3) std::swap(xyz[i], xyz[i + 2]);
 }
 

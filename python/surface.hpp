@@ -27,10 +27,10 @@ struct SurfaceOptions {
 
 /// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.
 struct Surface {
-    std::vector<float> verts;
+    MeshArray<float> verts;
     std::vector<std::int32_t> faces;
-    std::vector<float> normals;
-    std::vector<float> values;
+    MeshArray<float> normals;
+    MeshArray<float> values;
     /// True when Marching Cubes found no crossing at all.
     bool no_crossing = false;
 };
@@ -46,12 +46,12 @@ Surface extract_surface(const Volume& volume, const SurfaceOptions& options);
 /// Merges the vertices that make a triangle degenerate (two corners at exactly the same position) and
 /// drops the triangles that repeat a vertex afterwards. Vertices merged away are removed (the smallest
 /// index of a merged group stays); the others keep their order.
-void remove_degenerate_faces(std::vector<float>& positions, std::vector<std::uint32_t>& triangles);
+void remove_degenerate_faces(MeshArray<float>& positions, MeshArray<std::uint32_t>& triangles);
 
 /// The trilinear interpolant of the volume at each index-space position (clamped to the grid).
-std::vector<float> interpolate_values(const Volume& volume, const std::vector<float>& index_positions);
+MeshArray<float> interpolate_values(const Volume& volume, const MeshArray<float>& index_positions);
 
 /// Reverses the order of the coordinates of every vertex: (x, y, z) -> (z, y, x).
-void reverse_coordinates(std::vector<float>& xyz);
+void reverse_coordinates(MeshArray<float>& xyz);
 
 } // namespace warpcubes::python

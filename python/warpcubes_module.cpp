@@ -23,9 +23,11 @@ using namespace warpcubes::python;
 namespace {
 
 /// A numpy array of `shape` that owns `data` (moved onto the heap, freed with the array).
-template <class T> py::array_t<T> to_numpy(std::vector<T>&& data, std::vector<py::ssize_t> shape) {
-    auto* owner = new std::vector<T>(std::move(data));
-    py::capsule free_owner(owner, [](void* p) { delete static_cast<std::vector<T>*>(p); });
+template <class T, class A>
+py::array_t<T> to_numpy(std::vector<T, A>&& data, std::vector<py::ssize_t> shape) {
+    using Owner = std::vector<T, A>;
+    auto* owner = new Owner(std::move(data));
+    py::capsule free_owner(owner, [](void* p) { delete static_cast<Owner*>(p); });
     return py::array_t<T>(shape, owner->data(), free_owner);
 }
 

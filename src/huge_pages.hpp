@@ -14,7 +14,7 @@ void advise_huge_pages(void* data, std::size_t bytes);
 
 /// Allocates room for `n` elements of an empty vector and advises huge pages for it, so that the
 /// resize() which follows faults the memory in 2 MiB pages.
-template <class T> void reserve_huge(std::vector<T>& v, std::size_t n) {
+template <class T, class A> void reserve_huge(std::vector<T, A>& v, std::size_t n) {
     if (!v.empty() || v.capacity() >= n) return;
     v.reserve(n);
     advise_huge_pages(v.data(), n * sizeof(T));

@@ -460,11 +460,11 @@ std::size_t count_crossed_edges(const Volume& volume, double iso) {
     });
 }
 
-std::vector<float> gradient_normals(const Volume& volume, const std::vector<float>& index_positions,
-                                    bool toward_increasing, unsigned threads) {
+MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& index_positions,
+                                  bool toward_increasing, unsigned threads) {
     const auto& d = volume.dims();
     const std::size_t n = index_positions.size() / 3;
-    std::vector<float> normals(3 * n, 0.0f);
+    MeshArray<float> normals(3 * n, 0.0f);
     if (d[0] < 2 || d[1] < 2 || d[2] < 2) return normals;
     visit_samples(volume, [&](const auto* s) {
         auto sample = [&](std::size_t i, std::size_t j, std::size_t k) {

@@ -56,6 +56,8 @@ public:
         : source_(source), options_(options), b_(block_cubes), n_(source.dims) {
         options_.threads = 1;
         options_.compute_normals = false;
+        options_.record_grid_edges = true; // the merge matches the blocks' vertices by grid edge
+        options_.counted = nullptr;        // a block's size is not the mesh's
     }
 
     BlockPart run(const Index3& block) const {

@@ -412,8 +412,8 @@ bool read_binary_element_fast(const std::string& path, const PlyElement& element
         const bool normals = found[3] && found[4] && found[5];
         if (element.count > in.remaining() / stride) throw_input_error(path, "truncated ply data");
         const std::size_t count = static_cast<std::size_t>(element.count);
-        std::vector<float>& pos = builder.mesh.positions;
-        std::vector<float>& nrm = builder.mesh.normals;
+        auto& pos = builder.mesh.positions;
+        auto& nrm = builder.mesh.normals;
         const std::size_t base = pos.size();
         pos.resize(base + 3 * count);
         if (normals) nrm.resize(base + 3 * count);
@@ -447,7 +447,7 @@ bool read_binary_element_fast(const std::string& path, const PlyElement& element
         if (prop.count_type == PlyType::f32 || prop.count_type == PlyType::f64) return false;
         const bool is_signed = prop.type == PlyType::i32;
         const std::size_t count_size = ply_size(prop.count_type);
-        std::vector<std::uint32_t>& tri = builder.mesh.triangles;
+        auto& tri = builder.mesh.triangles;
         // The count was checked against the file size, so this reservation is bounded by it.
         tri.reserve(tri.size() + 3 * static_cast<std::size_t>(element.count));
         std::vector<std::int64_t> corners;

@@ -347,7 +347,7 @@ TEST(MarchingCubes, WorldCoordinatesFollowSpacingAndOrigin) {
     v.origin = {10.0, -4.0, 1.0};
     ExtractOptions o;
     Mesh m = marching_cubes(v, o);
-    const std::vector<float> index = m.positions;
+    const MeshArray<float> index = m.positions;
     to_world(m, v);
     for (std::size_t n = 0; n < m.vertex_count(); ++n)
         for (int a = 0; a < 3; ++a)

@@ -63,7 +63,7 @@ Mesh random_mesh() {
     return m;
 }
 
-void expect_bit_equal(const std::vector<float>& a, const std::vector<float>& b, const char* what) {
+void expect_bit_equal(const MeshArray<float>& a, const MeshArray<float>& b, const char* what) {
     ASSERT_EQ(a.size(), b.size()) << what;
     for (std::size_t i = 0; i < a.size(); ++i)
         ASSERT_EQ(std::memcmp(&a[i], &b[i], 4), 0) << what << " " << i << ": " << a[i] << " vs " << b[i];
@@ -438,7 +438,7 @@ TEST_F(MeshFormats, ReadsAsciiVtpWithPolygons) {
     MeshAttributes attributes;
     const Mesh m = read_mesh(dir.file("a.vtp"), attributes);
     EXPECT_EQ(m.vertex_count(), 5u);
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4}));
+    EXPECT_EQ(m.triangles, (MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4}));
     // The Verts cell comes first in CellData; the quad's value repeats for both its triangles.
     EXPECT_EQ(attributes.triangle_B, (std::vector<float>{2, 2, 3}));
 }

@@ -100,7 +100,7 @@ Mesh random_mesh(bool with_normals) {
     return m;
 }
 
-void expect_bit_equal(const std::vector<float>& a, const std::vector<float>& b) {
+void expect_bit_equal(const warpcubes::MeshArray<float>& a, const warpcubes::MeshArray<float>& b) {
     ASSERT_EQ(a.size(), b.size());
     for (std::size_t i = 0; i < a.size(); ++i) {
         ASSERT_EQ(std::memcmp(&a[i], &b[i], sizeof(float)), 0)
@@ -375,7 +375,7 @@ TEST_F(MeshIo, ReadsBigEndianPlyWithDoublesExtraPropertiesAndPolygons) {
     ASSERT_EQ(m.vertex_count(), 5u);
     for (int v = 0; v < 5; ++v)
         for (int c = 0; c < 3; ++c) EXPECT_EQ(m.positions[3 * v + c], static_cast<float>(xyz[v][c]));
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4}));
+    EXPECT_EQ(m.triangles, (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4}));
     EXPECT_TRUE(m.normals.empty());
 }
 
@@ -404,7 +404,7 @@ TEST_F(MeshIo, ReadsBigEndianPlyInCommonLayout) {
     EXPECT_EQ(m.normals[3], 0.0f);
     EXPECT_EQ(m.normals[4], -1.0f);
     EXPECT_EQ(m.normals[5], 0.5f);
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 3, 2, 1}));
+    EXPECT_EQ(m.triangles, (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 3, 2, 1}));
 
     std::string negative = ply.substr(0, ply.size() - 12);
     for (std::int32_t i : {3, -2, 1}) put_be(negative, i);
@@ -424,7 +424,7 @@ TEST_F(MeshIo, ReadsAsciiPly) {
     const Mesh m = warpcubes::read_mesh(path);
     EXPECT_EQ(m.vertex_count(), 4u);
     EXPECT_EQ(m.positions[11], -0.5f);
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 3}));
+    EXPECT_EQ(m.triangles, (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 3}));
 }
 
 TEST_F(MeshIo, ReadsObjVariants) {
@@ -436,13 +436,13 @@ TEST_F(MeshIo, ReadsObjVariants) {
     const Mesh m = warpcubes::read_mesh(path);
     EXPECT_EQ(m.vertex_count(), 4u);
     EXPECT_EQ(m.triangles,
-              (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 2, 0, 2, 3, 0, 1, 2, 0, 2, 3}));
+              (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 2, 0, 2, 3, 0, 1, 2, 0, 2, 3}));
     EXPECT_TRUE(m.normals.empty()); // some corners have no normal
 
     const std::string with_normals = dir.file("normals.obj");
     write_file(with_normals, "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 -1\nf 1//1 2//1 3//1\n");
     const Mesh n = warpcubes::read_mesh(with_normals);
-    EXPECT_EQ(n.normals, (std::vector<float>{0, 0, 1, 0, 0, 1, 0, 0, 1}));
+    EXPECT_EQ(n.normals, (warpcubes::MeshArray<float>{0, 0, 1, 0, 0, 1, 0, 0, 1}));
 
     const std::string conflicting = dir.file("conflict.obj");
     write_file(conflicting,
@@ -460,7 +460,7 @@ TEST_F(MeshIo, ReadsAsciiStlAndWelds) {
                      "endsolid my part\n");
     const Mesh m = warpcubes::read_mesh(path);
     EXPECT_EQ(m.vertex_count(), 4u);
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3}));
+    EXPECT_EQ(m.triangles, (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3}));
 }
 
 TEST_F(MeshIo, BinaryStlStartingWithSolidIsBinary) {
@@ -486,7 +486,7 @@ TEST_F(MeshIo, ReadsOffVariants) {
                "4 0 1 2 3\n3 0 1 4 255 0 0\n3 1 2 4\n");
     const Mesh m = warpcubes::read_mesh(path);
     EXPECT_EQ(m.vertex_count(), 5u);
-    EXPECT_EQ(m.triangles, (std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4, 1, 2, 4}));
+    EXPECT_EQ(m.triangles, (warpcubes::MeshArray<std::uint32_t>{0, 1, 2, 0, 2, 3, 0, 1, 4, 1, 2, 4}));
 
     const std::string coff = dir.file("colors.off");
     write_file(coff, "COFF 3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n3 0 1 2\n");

@@ -37,7 +37,7 @@ Mesh make_mesh(const std::vector<P>& points, const std::vector<std::uint32_t>& t
         mesh.positions.push_back(static_cast<float>(p.y));
         mesh.positions.push_back(static_cast<float>(p.z));
     }
-    mesh.triangles = triangles;
+    mesh.triangles.assign(triangles.begin(), triangles.end());
     return mesh;
 }
 

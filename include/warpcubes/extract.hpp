@@ -56,8 +56,8 @@ void to_world(Mesh& mesh, const Volume& volume);
 
 /// Per-vertex unit normals from the trilinear gradient of the volume at each (index-space) vertex,
 /// scaled to world space; pointing toward decreasing values unless `toward_increasing`.
-std::vector<float> gradient_normals(const Volume& volume, const std::vector<float>& index_positions,
-                                    bool toward_increasing, unsigned threads);
+MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& index_positions,
+                                  bool toward_increasing, unsigned threads);
 
 /// Number of grid edges whose two samples are on different sides of iso (value >= iso).
 std::size_t count_crossed_edges(const Volume& volume, double iso);

@@ -3,6 +3,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <new>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace warpcubes {
@@ -17,16 +21,38 @@ inline std::uint64_t grid_edge_key(std::uint64_t i, std::uint64_t j, std::uint64
     return 3 * (i + nx * (j + ny * k)) + axis;
 }
 
+/// The allocator of the mesh arrays: like std::allocator, except that an element made without a value
+/// (resize(n), vector(n)) is left uninitialised instead of zeroed. Whoever sizes an array that way
+/// writes every element: Marching Cubes sizes its output from its counting pass and fills it from
+/// all threads, and a serial zero fill first would cost a tenth of the job. resize(n, value) and
+/// assign() fill as usual.
+template <class T> struct MeshAllocator : std::allocator<T> {
+    using value_type = T;
+    MeshAllocator() noexcept = default;
+    template <class U> MeshAllocator(const MeshAllocator<U>&) noexcept {}
+    template <class U> struct rebind { using other = MeshAllocator<U>; };
+    template <class U> void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args> void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+    template <class U> bool operator==(const MeshAllocator<U>&) const noexcept { return true; }
+};
+
+/// A flat array of a mesh.
+template <class T> using MeshArray = std::vector<T, MeshAllocator<T>>;
+
 struct Mesh {
     /// x, y, z per vertex.
-    std::vector<float> positions;
+    MeshArray<float> positions;
     /// Three vertex indices per triangle, counter-clockwise seen from the side the normal points to.
-    std::vector<std::uint32_t> triangles;
+    MeshArray<std::uint32_t> triangles;
     /// Optional: x, y, z unit normal per vertex (empty when not computed).
-    std::vector<float> normals;
+    MeshArray<float> normals;
     /// Optional: per vertex, the grid edge it was created on (grid_edge_key) or no_grid_edge.
     /// Filled by extraction, consumed by warping; empty for meshes read from files.
-    std::vector<std::uint64_t> vertex_grid_edge;
+    MeshArray<std::uint64_t> vertex_grid_edge;
 
     std::size_t vertex_count() const { return positions.size() / 3; }
     std::size_t triangle_count() const { return triangles.size() / 3; }
