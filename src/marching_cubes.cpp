@@ -66,6 +66,8 @@ public:
           topology_(options.topology), flip_(options.normals_toward_increasing),
           grid_edges_(options.record_grid_edges), threads_(options.threads), progress_(options.progress),
           counted_(options.counted), inside_(options.iso) {
+        for (unsigned mask = 0; mask < 256; ++mask)
+            classic_triangles_[mask] = cube::classic_triangulation(mask).triangle_count;
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -230,6 +232,10 @@ private:
                 }
                 const unsigned mask = cube_mask(f, g, i, j);
                 if (mask == 0 || mask == 255) continue;
+                if (topology_ == Topology::classic) {
+                    counts.triangles += classic_triangles_[mask];
+                    continue;
+                }
                 const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
                 counts.triangles += t->triangle_count;
                 counts.interior_vertices += t->uses_interior_vertex;
@@ -413,6 +419,8 @@ private:
     std::atomic<std::size_t> layers_done_{0};
     std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];
+    /// Triangles per corner mask in the classic table (no interior vertices there), for the count.
+    std::uint8_t classic_triangles_[256];
     std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
     Mesh* mesh_ = nullptr;
 };
@@ -430,14 +438,16 @@ Mesh marching_cubes(const Volume& volume, const ExtractOptions& options) {
     return mesh;
 }
 
-void to_world(Mesh& mesh, const Volume& volume) {
+void to_world(Mesh& mesh, const Volume& volume, unsigned threads) {
     const std::size_t n = mesh.vertex_count();
-    for (std::size_t v = 0; v < n; ++v)
-        for (int a = 0; a < 3; ++a)
-            mesh.positions[3 * v + a] =
-                static_cast<float>(volume.origin[a] + double(mesh.positions[3 * v + a]) * volume.spacing[a]);
-    // A mirroring transform (an odd number of negative spacings) would turn the triangles inside out.
+    const auto& o = volume.origin;
     const auto& h = volume.spacing;
+    float* p = mesh.positions.data();
+    detail::parallel_for(n, n >= (1u << 16) ? threads : 1, [&](std::size_t v0, std::size_t v1) {
+        for (std::size_t v = v0; v < v1; ++v)
+            for (int a = 0; a < 3; ++a) p[3 * v + a] = static_cast<float>(o[a] + double(p[3 * v + a]) * h[a]);
+    });
+    // A mirroring transform (an odd number of negative spacings) would turn the triangles inside out.
     if (h[0] * h[1] * h[2] < 0)
         for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
             std::swap(mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]);

@@ -60,7 +60,7 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
     Volume placement;
     placement.spacing = spacing;
     placement.origin = origin;
-    to_world(result.mesh, placement);
+    to_world(result.mesh, placement, extract.threads);
     for (OverBoundTriangle& o : result.over_bound) {
         for (int c = 0; c < 3; ++c) {
             double sum = 0;

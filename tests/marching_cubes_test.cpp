@@ -352,6 +352,16 @@ TEST(MarchingCubes, WorldCoordinatesFollowSpacingAndOrigin) {
     for (std::size_t n = 0; n < m.vertex_count(); ++n)
         for (int a = 0; a < 3; ++a)
             EXPECT_FLOAT_EQ(m.positions[3 * n + a], float(v.origin[a] + index[3 * n + a] * v.spacing[a]));
+    // Large meshes are mapped on several threads: the same floats.
+    Volume big = make_field("gyroid", 96);
+    big.spacing = v.spacing;
+    big.origin = v.origin;
+    Mesh one = marching_cubes(big, o);
+    ASSERT_GT(one.vertex_count(), 70000u);
+    Mesh three = one;
+    to_world(one, big, 1);
+    to_world(three, big, 3);
+    EXPECT_EQ(one.positions, three.positions);
 }
 
 TEST(MarchingCubes, MirroredSpacingKeepsTheSurfaceOutwardInWorldSpace) {

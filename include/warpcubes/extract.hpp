@@ -52,7 +52,7 @@ struct ExtractOptions {
 Mesh marching_cubes(const Volume& volume, const ExtractOptions& options);
 
 /// Maps index-space positions to world space: origin + position * spacing, per axis.
-void to_world(Mesh& mesh, const Volume& volume);
+void to_world(Mesh& mesh, const Volume& volume, unsigned threads = 1);
 
 /// Per-vertex unit normals from the trilinear gradient of the volume at each (index-space) vertex,
 /// scaled to world space; pointing toward decreasing values unless `toward_increasing`.
