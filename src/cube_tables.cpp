@@ -27,9 +27,13 @@ std::array<CubeTriangulation, 256> make_classic_table() {
 
 } // namespace
 
-const CubeTriangulation& classic_triangulation(unsigned inside_mask) {
+const CubeTriangulation* classic_table() {
     static const std::array<CubeTriangulation, 256> table = make_classic_table();
-    return table[inside_mask & 255u];
+    return table.data();
+}
+
+const CubeTriangulation& classic_triangulation(unsigned inside_mask) {
+    return classic_table()[inside_mask & 255u];
 }
 
 } // namespace warpcubes::cube

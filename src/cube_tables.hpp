@@ -19,5 +19,7 @@ struct CubeTriangulation {
 /// The crack-free 256-case table: ambiguous faces always separate the inside corners, no
 /// vertex other than edge vertices. `inside_mask` bit c: corner c has value >= iso.
 const CubeTriangulation& classic_triangulation(unsigned inside_mask);
+/// The same table as one array of 256 entries, indexed by the inside mask (for per-cube loops).
+const CubeTriangulation* classic_table();
 
 } // namespace warpcubes::cube

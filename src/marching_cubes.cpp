@@ -66,8 +66,7 @@ public:
           topology_(options.topology), flip_(options.normals_toward_increasing),
           grid_edges_(options.record_grid_edges), threads_(options.threads), progress_(options.progress),
           counted_(options.counted), inside_(options.iso) {
-        for (unsigned mask = 0; mask < 256; ++mask)
-            classic_triangles_[mask] = cube::classic_triangulation(mask).triangle_count;
+        for (unsigned mask = 0; mask < 256; ++mask) classic_triangles_[mask] = classic_[mask].triangle_count;
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -197,7 +196,7 @@ private:
 
     const CubeTriangulation* cube_triangulation(std::size_t base, unsigned mask) const {
         if (mask == 0 || mask == 255) return nullptr;
-        if (topology_ == Topology::classic) return &cube::classic_triangulation(mask);
+        if (topology_ == Topology::classic) return classic_ + mask;
         double values[8];
         for (int c = 0; c < 8; ++c) values[c] = static_cast<double>(s_[base + corner_offset_[c]]);
         return &cube::mc33_triangulation(values, iso_, mask);
@@ -419,7 +418,8 @@ private:
     std::atomic<std::size_t> layers_done_{0};
     std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];
-    /// Triangles per corner mask in the classic table (no interior vertices there), for the count.
+    /// The classic table, and its triangles per corner mask (no interior vertices there) for the count.
+    const CubeTriangulation* classic_ = cube::classic_table();
     std::uint8_t classic_triangles_[256];
     std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
     Mesh* mesh_ = nullptr;
