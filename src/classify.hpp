@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 
@@ -16,46 +17,32 @@ public:
     explicit InsideTest(double iso) {
         using L = std::numeric_limits<T>;
         if constexpr (std::is_integral_v<T>) {
+            // No integer reaches a NaN iso or one above the type's range; every one reaches one below it.
             const double t = std::ceil(iso);
-            if (std::isnan(iso) || t > double(L::max())) {
-                kind_ = Kind::none;
-            } else if (t <= double(L::min())) {
-                kind_ = Kind::all;
-            } else {
-                threshold_ = static_cast<T>(t);
-            }
+            none_ = std::isnan(iso) || t > double(L::max());
+            threshold_ = none_ || t <= double(L::min()) ? L::min() : static_cast<T>(t);
         } else if constexpr (std::is_same_v<T, double>) {
             threshold_ = iso;
+        } else if (std::isnan(iso)) {
+            threshold_ = L::quiet_NaN(); // compares false with every value, as iso does
+        } else if (iso > double(L::max())) {
+            // Converting a double beyond the float range is undefined, so the ends are taken apart.
+            threshold_ = L::infinity(); // only +inf reaches an iso beyond every finite float
+        } else if (iso < -double(L::max())) {
+            threshold_ = iso == -std::numeric_limits<double>::infinity() ? -L::infinity() : L::lowest();
         } else {
-            // Floats: the conversion of a double beyond the float range is undefined, so the ends
-            // are taken apart first.
-            if (std::isnan(iso)) {
-                kind_ = Kind::none;
-            } else if (iso > double(L::max())) {
-                threshold_ = L::infinity(); // only +inf reaches an iso beyond every finite float
-            } else if (iso < -double(L::max())) {
-                threshold_ = iso == -std::numeric_limits<double>::infinity() ? -L::infinity() : L::lowest();
-            } else {
-                T f = static_cast<T>(iso);
-                if (double(f) < iso) f = std::nextafter(f, L::infinity());
-                threshold_ = f;
-            }
+            T f = static_cast<T>(iso);
+            if (double(f) < iso) f = std::nextafter(f, L::infinity());
+            threshold_ = f;
         }
     }
 
-    bool operator()(T value) const {
-        if constexpr (std::is_integral_v<T>) {
-            if (kind_ != Kind::compare) return kind_ == Kind::all;
-        } else {
-            if (kind_ == Kind::none) return false;
-        }
-        return value >= threshold_;
-    }
+    bool operator()(T value) const { return !none_ && value >= threshold_; }
 
     /// flags[i] = 1 when values[i] is inside, 0 when not, for i < n.
     void classify(const T* values, std::uint8_t* flags, std::size_t n) const {
-        if (kind_ != Kind::compare) {
-            for (std::size_t i = 0; i < n; ++i) flags[i] = kind_ == Kind::all;
+        if (none_) {
+            std::memset(flags, 0, n);
             return;
         }
         const T t = threshold_;
@@ -63,8 +50,7 @@ public:
     }
 
 private:
-    enum class Kind { compare, none, all };
-    Kind kind_ = Kind::compare;
+    bool none_ = false;
     T threshold_{};
 };
 

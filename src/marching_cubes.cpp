@@ -66,7 +66,6 @@ public:
           topology_(options.topology), flip_(options.normals_toward_increasing),
           grid_edges_(options.record_grid_edges), threads_(options.threads), progress_(options.progress),
           counted_(options.counted), inside_(options.iso) {
-        for (unsigned mask = 0; mask < 256; ++mask) classic_triangles_[mask] = classic_[mask].triangle_count;
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -231,10 +230,6 @@ private:
                 }
                 const unsigned mask = cube_mask(f, g, i, j);
                 if (mask == 0 || mask == 255) continue;
-                if (topology_ == Topology::classic) {
-                    counts.triangles += classic_triangles_[mask];
-                    continue;
-                }
                 const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
                 counts.triangles += t->triangle_count;
                 counts.interior_vertices += t->uses_interior_vertex;
@@ -418,9 +413,8 @@ private:
     std::atomic<std::size_t> layers_done_{0};
     std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];
-    /// The classic table, and its triangles per corner mask (no interior vertices there) for the count.
+    /// The classic table, indexed by corner mask.
     const CubeTriangulation* classic_ = cube::classic_table();
-    std::uint8_t classic_triangles_[256];
     std::vector<std::size_t> vertex_offset_, triangle_offset_, edge_vertex_count_;
     Mesh* mesh_ = nullptr;
 };

@@ -124,12 +124,10 @@ double Volume::value(std::size_t i, std::size_t j, std::size_t k) const {
 
 namespace {
 
-/// Range of n samples. Integers are all finite; for floats the comparisons are written so that a NaN
-/// or an infinity changes nothing and the loop still vectorises.
+/// Range of n >= 1 samples. Integers are all finite; for floats the comparisons are written so that a
+/// NaN or an infinity changes nothing and the loop still vectorises.
 template <class T> std::pair<double, double> range_of(const T* s, std::size_t n) {
     if constexpr (std::is_integral_v<T>) {
-        if (n == 0)
-            return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
         T lo = s[0], hi = s[0];
         for (std::size_t m = 0; m < n; ++m) {
             lo = s[m] < lo ? s[m] : lo;

@@ -150,6 +150,12 @@ struct CornerResult {
     }
 };
 
+/// Sorts the n <= 6 entries of a corner's lists (insertion sort).
+template <class T> void sort_few(T* a, int n) {
+    for (int i = 1; i < n; ++i)
+        for (int j = i; j > 0 && a[j - 1] > a[j]; --j) std::swap(a[j - 1], a[j]);
+}
+
 /// The vertices within epsilon of one grid corner, ascending: one per grid edge at the corner, so at
 /// most six.
 struct CornerVerts {
@@ -230,8 +236,7 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
                     if (short_edge[comp[head]][j] && !in[j]) in[j] = true, comp[size++] = j;
         }
         if (size == 0) return;
-        for (int a = 1; a < size; ++a) // at most six entries: insertion sort
-            for (int b = a; b > 0 && comp[b - 1] > comp[b]; --b) std::swap(comp[b - 1], comp[b]);
+        sort_few(comp, size);
         bool sub[6][6] = {};
         std::uint32_t k[6];
         for (int a = 0; a < size; ++a) {
@@ -262,8 +267,7 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
             for (int i = 0; i < n; ++i)
                 if (std::find(comp, comp + size, i) == comp + size) rest.v[rest.n++] = verts[i];
             if (kept != detail::no_vertex) rest.v[rest.n++] = kept;
-            for (int a = 1; a < rest.n; ++a) // at most six entries: insertion sort
-                for (int b = a; b > 0 && rest.v[b - 1] > rest.v[b]; --b) std::swap(rest.v[b - 1], rest.v[b]);
+            sort_few(rest.v, rest.n);
             verts = rest;
             continue;
         }
