@@ -9,6 +9,7 @@
 #include "warpcubes/warp.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -279,21 +280,52 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
 
 CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims,
                              unsigned threads) {
-    std::vector<CornerVertex> near;
-    near.reserve(m.vertex_count());
-    for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
-        if (!m.on_grid_edge(v)) continue;
-        const Vec3& p = m.pos(v);
-        const int axis = static_cast<int>(m.grid_edge(v) % 3);
-        const double c = std::round(p[axis]);
-        if (!(std::abs(p[axis] - c) < epsilon)) continue;
-        // z, y, x from the high bits down: sorted keys visit the corners in the order Marching Cubes
-        // wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
-        std::uint64_t key = 0;
-        for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
-        near.emplace_back(key, v);
-    }
-    std::sort(near.begin(), near.end());
+    // The vertices within epsilon of a grid corner along their grid edge, sorted by (corner, vertex):
+    // gathered per range of vertices, placed by the corner's z layer, then sorted per layer.
+    const unsigned workers = detail::resolve_threads(threads);
+    const auto nv = static_cast<std::uint32_t>(m.vertex_count());
+    std::vector<std::vector<CornerVertex>> found(workers);
+    std::vector<std::uint64_t> top_layer(workers, 0);
+    detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            auto& out = found[w];
+            for (auto v = std::uint32_t(std::uint64_t(nv) * w / workers);
+                 v < std::uint32_t(std::uint64_t(nv) * (w + 1) / workers); ++v) {
+                if (!m.on_grid_edge(v)) continue;
+                const Vec3& p = m.pos(v);
+                const int axis = static_cast<int>(m.grid_edge(v) % 3);
+                const double c = std::round(p[axis]);
+                if (!(std::abs(p[axis] - c) < epsilon)) continue;
+                // z, y, x from the high bits down: sorted keys visit the corners in the order Marching
+                // Cubes wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
+                std::uint64_t key = 0;
+                for (int a = 2; a >= 0; --a)
+                    key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
+                out.emplace_back(key, v);
+                top_layer[w] = std::max(top_layer[w], key >> 42);
+            }
+        }
+    });
+    const std::size_t layers = *std::max_element(top_layer.begin(), top_layer.end()) + 1;
+    // Where each worker's entries of each layer go: layer by layer, workers in order.
+    std::vector<std::size_t> start(layers * workers + 1, 0);
+    for (unsigned w = 0; w < workers; ++w)
+        for (const CornerVertex& e : found[w]) ++start[(e.corner() >> 42) * workers + w + 1];
+    for (std::size_t i = 0; i + 1 < start.size(); ++i) start[i + 1] += start[i];
+    std::vector<CornerVertex> near(start.back(), CornerVertex(0, 0));
+    detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            std::vector<std::size_t> at(layers);
+            for (std::size_t l = 0; l < layers; ++l) at[l] = start[l * workers + w];
+            for (const CornerVertex& e : found[w]) near[at[e.corner() >> 42]++] = e;
+            found[w] = {};
+        }
+    });
+    detail::parallel_for(layers, workers, [&](std::size_t l0, std::size_t l1) {
+        for (std::size_t l = l0; l < l1; ++l)
+            std::sort(near.begin() + std::ptrdiff_t(start[l * workers]),
+                      near.begin() + std::ptrdiff_t(start[(l + 1) * workers]));
+    });
     // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
     // A collapse at a corner reads the mesh within two cells of it and writes within one, so corners
     // of two even (or two odd) slabs never meet: the even slabs run in parallel, then the odd ones,
@@ -325,7 +357,6 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     auto slab_end = [&](std::size_t start) {
         return *std::upper_bound(all_starts.begin(), all_starts.end(), start);
     };
-    const unsigned workers = detail::resolve_threads(threads);
     std::vector<CornerResult> results(workers);
     std::vector<WarpScratch> scratch(workers);
     for (const auto& starts : slab_start) {
@@ -388,21 +419,155 @@ bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
     return dot(n, n) < eta * eta * longest * (1 + 1e-9);
 }
 
-void altitude_pass(WarpMesh& m, double eta, WarpStats& st) {
-    WarpScratch s;
-    // One sweep over the triangles that exist when it starts: triangles it creates are left to the
-    // passes after it (re-queuing them lets one vertex collect an unbounded fan of flattenings).
-    const auto count = static_cast<std::uint32_t>(m.triangle_count());
-    for (std::uint32_t t = 0; t < count; ++t) {
-        if (!m.alive(t)) continue;
-        if (!may_be_flat(m, t, eta)) continue;
-        const Altitude alt = altitude(m, t);
-        if (!(alt.height < eta)) continue;
-        if (m.try_flatten(t, alt.apex, alt.foot, s))
-            ++st.altitude_collapses;
-        else
-            ++st.altitude_refused;
+/// Slabs of the mesh along z for the passes after the corner pass. Every change starts from a seed
+/// (a triangle, or an edge) and reads the mesh within two edges of the seed's vertices; while a pass
+/// runs no edge is longer than the cap (changes that would make one are refused), and a seed is
+/// worked on only while its lowest vertex lies within `slack` of its slab. Slabs of one parity are
+/// then too far apart (eight caps) to touch one vertex or triangle: the even
+/// slabs run at once, then the odd ones, each in its own order, and the result does not depend on
+/// the thread count.
+struct Slabs {
+    static constexpr double slack = 1.0;
+    double z0 = 0, thickness = 1;
+    std::size_t count = 1;
+    std::size_t of(double z) const {
+        if (!(z > z0)) return 0;
+        return std::min(count - 1, static_cast<std::size_t>(std::min((z - z0) / thickness, 1e15)));
     }
+    bool holds(std::size_t slab, double z) const {
+        const double lower =
+            slab == 0 ? -std::numeric_limits<double>::infinity() : z0 + double(slab) * thickness - slack;
+        const double upper = slab + 1 == count ? std::numeric_limits<double>::infinity()
+                                               : z0 + double(slab + 1) * thickness + slack;
+        return z >= lower && z < upper;
+    }
+};
+
+/// The slabs for an edge cap.
+Slabs make_slabs(const WarpMesh& m, double cap) {
+    Slabs slabs;
+    slabs.z0 = m.low_z();
+    slabs.thickness = 8 * cap;
+    const double span = m.high_z() - m.low_z();
+    if (span > slabs.thickness)
+        slabs.count = static_cast<std::size_t>(std::min(std::ceil(span / slabs.thickness), 1e6));
+    return slabs;
+}
+
+double lowest_z(const WarpMesh& m, std::uint32_t a, std::uint32_t b) {
+    return std::min(m.pos(a)[2], m.pos(b)[2]);
+}
+double lowest_z(const WarpMesh& m, std::uint32_t t) {
+    const auto& tv = m.tri(t);
+    return std::min(lowest_z(m, tv[0], tv[1]), m.pos(tv[2])[2]);
+}
+
+/// Per slab, what emit(t, push) pushes for each live triangle t (push(slab, item)), in triangle
+/// order: each worker sweeps one range of triangles, and the ranges are joined in order.
+template <class Item, class Emit>
+std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& slabs, unsigned threads,
+                                               Emit&& emit) {
+    const auto count = static_cast<std::uint32_t>(m.triangle_count());
+    const unsigned workers = resolve_threads(threads);
+    std::vector<std::vector<std::vector<Item>>> parts(workers, std::vector<std::vector<Item>>(slabs.count));
+    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            auto push = [&](std::size_t slab, const Item& item) { parts[w][slab].push_back(item); };
+            const auto begin = static_cast<std::uint32_t>(std::uint64_t(count) * w / workers);
+            const auto end = static_cast<std::uint32_t>(std::uint64_t(count) * (w + 1) / workers);
+            for (std::uint32_t t = begin; t < end; ++t)
+                if (m.alive(t)) emit(t, push);
+        }
+    });
+    std::vector<std::vector<Item>> out(slabs.count);
+    parallel_for(slabs.count, workers, [&](std::size_t s0, std::size_t s1) {
+        for (std::size_t slab = s0; slab < s1; ++slab) {
+            std::size_t n = 0;
+            for (const auto& part : parts) n += part[slab].size();
+            out[slab].reserve(n);
+            for (auto& part : parts) {
+                out[slab].insert(out[slab].end(), part[slab].begin(), part[slab].end());
+                part[slab] = {};
+            }
+        }
+    });
+    return out;
+}
+
+/// Runs work(slab, scratch) for every slab: the even ones at once, then the odd ones.
+template <class Work>
+void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>& scratch, Work&& work) {
+    const unsigned workers = resolve_threads(threads);
+    if (scratch.size() < workers) scratch.resize(workers);
+    for (std::size_t parity = 0; parity < 2; ++parity) {
+        const std::size_t n = (slabs + 1 - parity) / 2;
+        std::atomic<std::size_t> next{0};
+        const auto used = static_cast<unsigned>(std::min<std::size_t>(workers, n));
+        parallel_for(used, used, [&](std::size_t w0, std::size_t w1) {
+            for (std::size_t w = w0; w < w1; ++w)
+                for (std::size_t i; (i = next.fetch_add(1)) < n;) work(2 * i + parity, scratch[w]);
+        });
+    }
+}
+
+void altitude_pass(WarpMesh& m, double eta, double cap, unsigned threads, std::vector<WarpScratch>& scratch,
+                   WarpStats& st) {
+    const Slabs slabs = make_slabs(m, cap);
+    // One sweep over the triangles there are at the start, in id order per slab: those flat at the
+    // start, and those a flattening before them (in the same slab) makes flat, as a serial sweep over
+    // all of them would find. Triangles the pass creates are left to the passes after it: re-queuing
+    // them lets one vertex collect an unbounded fan of flattenings.
+    const auto original = static_cast<std::uint32_t>(m.triangle_count());
+    auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
+        if (may_be_flat(m, t, eta)) push(slabs.of(lowest_z(m, t)), t);
+    });
+    // Room for half as many flattenings again as there are seeds; one that finds none is refused.
+    std::vector<std::size_t> room(slabs.count);
+    for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 3 * seeds[i].size() + 64;
+    std::vector<TriangleRoom> rooms = m.make_rooms(room);
+    std::vector<std::array<std::uint64_t, 2>> counts(slabs.count, {0, 0});
+    for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
+        s.room = &rooms[slab];
+        std::vector<std::uint32_t> later; // a min-heap of triangles made flat after their seed time
+        const auto& list = seeds[slab];
+        std::size_t next = 0;
+        std::uint32_t last = 0;
+        bool first = true;
+        while (next < list.size() || !later.empty()) {
+            std::uint32_t t;
+            if (later.empty() || (next < list.size() && list[next] < later.front())) {
+                t = list[next++];
+            } else {
+                std::pop_heap(later.begin(), later.end(), std::greater<>());
+                t = later.back();
+                later.pop_back();
+            }
+            if (!first && t <= last) continue;
+            first = false;
+            last = t;
+            if (!m.alive(t)) continue;
+            if (!slabs.holds(slab, lowest_z(m, t))) {
+                ++counts[slab][1];
+                continue;
+            }
+            if (!may_be_flat(m, t, eta)) continue;
+            const Altitude alt = altitude(m, t);
+            if (!(alt.height < eta)) continue;
+            if (s.room->end_tri - s.room->next_tri < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
+                ++counts[slab][1];
+                continue;
+            }
+            ++counts[slab][0];
+            // The apex moved: its triangles after t may be flat now.
+            for (std::uint32_t u : s.tris)
+                if (u > t && u < original) {
+                    later.push_back(u);
+                    std::push_heap(later.begin(), later.end(), std::greater<>());
+                }
+        }
+        s.room = nullptr;
+    });
+    for (const auto& c : counts) st.altitude_collapses += c[0], st.altitude_refused += c[1];
 }
 
 struct ShortEdge {
@@ -413,48 +578,58 @@ struct ShortEdge {
     }
 };
 
-/// Collapses edges shorter than epsilon, shortest first; returns (collapsed, refused).
-std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon) {
-    WarpScratch s;
+/// Collapses edges shorter than epsilon, shortest first in each slab; returns (collapsed, refused).
+std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, double cap,
+                                                                unsigned threads,
+                                                                std::vector<WarpScratch>& scratch) {
     std::uint64_t collapsed = 0, refused = 0;
     for (int round = 0; round < 4; ++round) {
-        std::vector<ShortEdge> edges;
-        for (std::uint32_t t = 0; t < m.triangle_count(); ++t) {
-            if (!m.alive(t)) continue;
+        const Slabs slabs = make_slabs(m, cap);
+        auto edges = collect_by_slab<ShortEdge>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
             const auto& tv = m.tri(t);
             for (int e = 0; e < 3; ++e) {
                 const std::uint32_t a = tv[e], b = tv[(e + 1) % 3];
                 const Vec3 d = m.pos(a) - m.pos(b);
                 if (!(dot(d, d) < epsilon * epsilon * (1 + 1e-9))) continue;
                 const double len = detail::norm(d);
-                if (len < epsilon) edges.push_back({len, std::min(a, b), std::max(a, b)});
+                if (len < epsilon)
+                    push(slabs.of(lowest_z(m, a, b)), ShortEdge{len, std::min(a, b), std::max(a, b)});
             }
-        }
-        std::sort(edges.begin(), edges.end());
-        edges.erase(
-            std::unique(edges.begin(), edges.end(),
-                        [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
-            edges.end());
-        std::uint64_t done = 0;
+        });
+        // Per slab: done, refused, left for the next round.
+        std::vector<std::array<std::uint64_t, 3>> counts(slabs.count, {0, 0, 0});
+        for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
+            auto& list = edges[slab];
+            std::sort(list.begin(), list.end());
+            list.erase(
+                std::unique(list.begin(), list.end(),
+                            [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
+                list.end());
+            for (const ShortEdge& e : list) {
+                if (!slabs.holds(slab, lowest_z(m, e.a, e.b))) {
+                    ++counts[slab][2];
+                    continue;
+                }
+                if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b, s.tmp))
+                    continue;
+                const std::uint32_t k[2] = {e.a, e.b};
+                const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
+                bool ok = false;
+                for (const Vec3& target : candidates) {
+                    if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
+                    m.apply_collapse(k, 2, target, s);
+                    ok = true;
+                    break;
+                }
+                ++counts[slab][ok ? 0 : 1];
+            }
+            list = {};
+        });
+        std::uint64_t done = 0, left = 0;
         refused = 0;
-        for (const ShortEdge& e : edges) {
-            if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b, s.tmp)) continue;
-            const std::uint32_t k[2] = {e.a, e.b};
-            const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
-            bool ok = false;
-            for (const Vec3& target : candidates) {
-                if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                m.apply_collapse(k, 2, target, s);
-                ok = true;
-                break;
-            }
-            if (ok)
-                ++done;
-            else
-                ++refused;
-        }
+        for (const auto& c : counts) done += c[0], refused += c[1], left += c[2];
         collapsed += done;
-        if (done == 0) break;
+        if (done == 0 && left == 0) break;
     }
     return {collapsed, refused};
 }
@@ -529,149 +704,182 @@ bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& 
     return true;
 }
 
-/// Improves triangles over the bound with the best of: flipping one of their edges, collapsing one
-/// of their edges, or moving one of their vertices within its tangent plane. A change is made only
-/// when it lowers the worst badness of the triangles it touches, so the sorted list of badness
-/// values falls at every step and the pass cannot cycle.
-void repair_pass(WarpMesh& m, double epsilon, WarpStats& st) {
-    WarpScratch s;
+struct RepairCounts {
+    std::uint64_t flips = 0, collapses = 0, moves = 0, left = 0;
+};
+
+/// Improves triangle t (over the bound) with the best of: flipping one of its edges, collapsing one
+/// of its edges, or moving one of its vertices within its tangent plane. A change is made only when
+/// it lowers the worst badness of the triangles it touches, so the sorted list of badness values
+/// falls at every step and the pass cannot cycle. Returns whether it changed the mesh.
+bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& s, RepairCounts& counts) {
     const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
+    const auto tv = m.tri(t);
+    enum class Op { none, flip, collapse, move } op = Op::none;
+    double best_gain = 0, best_after = 0;
+    int best_slot = 0;
+    Vec3 best_target{};
+    auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
+        if (!(after < before)) return;
+        // Prefer the lowest result; break ties by the larger improvement.
+        if (op == Op::none || after < best_after || (after == best_after && before - after > best_gain)) {
+            op = o;
+            best_after = after;
+            best_gain = before - after;
+            best_slot = slot;
+            best_target = target;
+        }
+    };
+    // Cheapest first; stop looking once a change brings its region within the bound.
+    auto settled = [&] { return op != Op::none && best_after <= bound_b; };
+    for (int slot = 0; slot < 3; ++slot) {
+        double before = 0, after = 0;
+        if (m.flip_candidate(t, slot, coplanar, epsilon, s, before, after))
+            consider(Op::flip, before, after, slot, {});
+    }
+    for (int slot = 0; slot < 3 && !settled(); ++slot) {
+        const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
+        const double before = m.cluster_badness(k, 2, nullptr, epsilon, s);
+        const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
+        for (const Vec3& target : targets) {
+            const double after = m.cluster_badness(k, 2, &target, epsilon, s);
+            if (!(after < before) || (op != Op::none && after > best_after)) continue;
+            if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
+            consider(Op::collapse, before, after, slot, target);
+        }
+    }
+    for (int slot = 0; slot < 3 && !settled(); ++slot) {
+        const std::uint32_t v = tv[slot];
+        const double before = m.star_badness(v, m.pos(v), epsilon, s);
+        Vec3 centroid;
+        if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
+        // The tangential centroid, half-way to it, and rings of points around the vertex in the
+        // plane it may move in: its tangent plane, or for a border vertex the volume face.
+        Vec3 basis[2] = {};
+        int dims = 0;
+        if (!m.is_boundary_vertex(v, s.tmp)) {
+            const Vec3 normal = vertex_normal(m, v, s);
+            const Vec3 axis = std::abs(normal[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+            basis[0] = cross(normal, axis);
+            basis[0] = (1.0 / norm(basis[0])) * basis[0];
+            basis[1] = cross(normal, basis[0]);
+            dims = 2;
+        } else {
+            const unsigned faces = m.border_axes(m.pos(v));
+            for (int a = 0; a < 3; ++a) {
+                if ((faces >> a) & 1) continue;
+                Vec3 e{0, 0, 0};
+                e[a] = 1;
+                basis[dims++] = e;
+                if (dims == 2) break;
+            }
+        }
+        Vec3 candidates[2 + 32];
+        int n = 0;
+        candidates[n++] = centroid;
+        candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
+        static constexpr double ring[8][2] = {
+            {1, 0},  {0.70710678, 0.70710678},   {0, 1},  {-0.70710678, 0.70710678},
+            {-1, 0}, {-0.70710678, -0.70710678}, {0, -1}, {0.70710678, -0.70710678}};
+        for (double radius : {0.05, 0.1, 0.25, 0.4}) {
+            for (int d = 0; d < 8 && dims > 0; ++d) {
+                if (dims == 1 && d % 4 != 0) continue;
+                Vec3 offset = ring[d][0] * basis[0];
+                if (dims == 2) offset = offset + ring[d][1] * basis[1];
+                candidates[n++] = m.pos(v) + radius * offset;
+            }
+        }
+        for (int c = 0; c < n; ++c) {
+            if (c == 2 && settled()) break;
+            const double after = m.star_badness(v, candidates[c], epsilon, s);
+            if (!(after < before) || (op != Op::none && after > best_after)) continue;
+            if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
+            consider(Op::move, before, after, slot, candidates[c]);
+        }
+    }
+    // Then: a vertex step along a grid axis, staying within half a voxel of where Marching Cubes
+    // put it (for surfaces too rough for a tangent plane to mean much, such as noise).
+    for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
+        const std::uint32_t v = tv[slot];
+        if (m.is_boundary_vertex(v, s.tmp)) continue;
+        const double before = m.star_badness(v, m.pos(v), epsilon, s);
+        for (double step : {0.1, 0.2, 0.3, 0.4}) {
+            for (int axis = 0; axis < 6; ++axis) {
+                Vec3 q = m.pos(v);
+                q[axis / 2] += axis % 2 ? -step : step;
+                if (norm(q - m.original_pos(v)) > 0.5) continue;
+                const double after = m.star_badness(v, q, epsilon, s);
+                if (!(after < before) || (op != Op::none && after > best_after)) continue;
+                if (m.folds(v, q, detail::no_vertex, s)) continue;
+                consider(Op::move, before, after, slot, q);
+            }
+        }
+    }
+    // Last resort: a flip between triangles up to 60 degrees apart.
+    for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
+        double before = 0, after = 0;
+        if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after))
+            consider(Op::flip, before, after, slot, {});
+    }
+    switch (op) {
+    case Op::none:
+        return false;
+    case Op::flip:
+        m.apply_flip(t, best_slot, s);
+        ++counts.flips;
+        break;
+    case Op::collapse: {
+        const std::uint32_t k[2] = {tv[best_slot], tv[(best_slot + 1) % 3]};
+        m.apply_collapse(k, 2, best_target, s);
+        ++counts.collapses;
+        break;
+    }
+    case Op::move:
+        m.set_pos(tv[best_slot], best_target);
+        m.leave_grid_edge(tv[best_slot]);
+        ++counts.moves;
+        break;
+    }
+    return true;
+}
+
+bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
+    const auto& tv = m.tri(t);
+    return may_exceed_bound(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) &&
+           triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b;
+}
+
+/// Repairs the triangles over the bound, in rounds until a round changes nothing: each round takes
+/// the triangles over the bound at its start, slab by slab.
+void repair_pass(WarpMesh& m, double epsilon, double cap, unsigned threads, std::vector<WarpScratch>& scratch,
+                 WarpStats& st) {
     for (int round = 0; round < 16; ++round) {
+        const Slabs slabs = make_slabs(m, cap);
+        auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
+            if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
+        });
+        std::vector<std::size_t> room(slabs.count);
+        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size();
+        std::vector<TriangleRoom> rooms = m.make_rooms(room);
+        std::vector<RepairCounts> counts(slabs.count);
+        for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
+            s.room = &rooms[slab];
+            for (std::uint32_t t : seeds[slab]) {
+                if (!m.alive(t)) continue;
+                if (!slabs.holds(slab, lowest_z(m, t))) {
+                    ++counts[slab].left;
+                    continue;
+                }
+                if (over_bound(m, t, epsilon)) repair_triangle(m, t, epsilon, s, counts[slab]);
+            }
+            s.room = nullptr;
+        });
         std::uint64_t changes = 0;
-        const auto count = static_cast<std::uint32_t>(m.triangle_count());
-        for (std::uint32_t t = 0; t < count; ++t) {
-            if (!m.alive(t)) continue;
-            const auto tv = m.tri(t);
-            if (!may_exceed_bound(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) ||
-                !(triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b))
-                continue;
-            enum class Op { none, flip, collapse, move } op = Op::none;
-            double best_gain = 0, best_after = 0;
-            int best_slot = 0;
-            Vec3 best_target{};
-            auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
-                if (!(after < before)) return;
-                // Prefer the lowest result; break ties by the larger improvement.
-                if (op == Op::none || after < best_after ||
-                    (after == best_after && before - after > best_gain)) {
-                    op = o;
-                    best_after = after;
-                    best_gain = before - after;
-                    best_slot = slot;
-                    best_target = target;
-                }
-            };
-            // Cheapest first; stop looking once a change brings its region within the bound.
-            auto settled = [&] { return op != Op::none && best_after <= bound_b; };
-            for (int slot = 0; slot < 3; ++slot) {
-                double before = 0, after = 0;
-                if (m.flip_candidate(t, slot, coplanar, epsilon, s, before, after))
-                    consider(Op::flip, before, after, slot, {});
-            }
-            for (int slot = 0; slot < 3 && !settled(); ++slot) {
-                const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
-                const double before = m.cluster_badness(k, 2, nullptr, epsilon, s);
-                const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
-                for (const Vec3& target : targets) {
-                    const double after = m.cluster_badness(k, 2, &target, epsilon, s);
-                    if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                    if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                    consider(Op::collapse, before, after, slot, target);
-                }
-            }
-            for (int slot = 0; slot < 3 && !settled(); ++slot) {
-                const std::uint32_t v = tv[slot];
-                const double before = m.star_badness(v, m.pos(v), epsilon, s);
-                Vec3 centroid;
-                if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
-                // The tangential centroid, half-way to it, and rings of points around the vertex in the
-                // plane it may move in: its tangent plane, or for a border vertex the volume face.
-                Vec3 basis[2] = {};
-                int dims = 0;
-                if (!m.is_boundary_vertex(v, s.tmp)) {
-                    const Vec3 normal = vertex_normal(m, v, s);
-                    const Vec3 axis = std::abs(normal[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-                    basis[0] = cross(normal, axis);
-                    basis[0] = (1.0 / norm(basis[0])) * basis[0];
-                    basis[1] = cross(normal, basis[0]);
-                    dims = 2;
-                } else {
-                    const unsigned faces = m.border_axes(m.pos(v));
-                    for (int a = 0; a < 3; ++a) {
-                        if ((faces >> a) & 1) continue;
-                        Vec3 e{0, 0, 0};
-                        e[a] = 1;
-                        basis[dims++] = e;
-                        if (dims == 2) break;
-                    }
-                }
-                Vec3 candidates[2 + 32];
-                int n = 0;
-                candidates[n++] = centroid;
-                candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));
-                static constexpr double ring[8][2] = {
-                    {1, 0},  {0.70710678, 0.70710678},   {0, 1},  {-0.70710678, 0.70710678},
-                    {-1, 0}, {-0.70710678, -0.70710678}, {0, -1}, {0.70710678, -0.70710678}};
-                for (double radius : {0.05, 0.1, 0.25, 0.4}) {
-                    for (int d = 0; d < 8 && dims > 0; ++d) {
-                        if (dims == 1 && d % 4 != 0) continue;
-                        Vec3 offset = ring[d][0] * basis[0];
-                        if (dims == 2) offset = offset + ring[d][1] * basis[1];
-                        candidates[n++] = m.pos(v) + radius * offset;
-                    }
-                }
-                for (int c = 0; c < n; ++c) {
-                    if (c == 2 && settled()) break;
-                    const double after = m.star_badness(v, candidates[c], epsilon, s);
-                    if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                    if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
-                    consider(Op::move, before, after, slot, candidates[c]);
-                }
-            }
-            // Then: a vertex step along a grid axis, staying within half a voxel of where Marching Cubes
-            // put it (for surfaces too rough for a tangent plane to mean much, such as noise).
-            for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
-                const std::uint32_t v = tv[slot];
-                if (m.is_boundary_vertex(v, s.tmp)) continue;
-                const double before = m.star_badness(v, m.pos(v), epsilon, s);
-                for (double step : {0.1, 0.2, 0.3, 0.4}) {
-                    for (int axis = 0; axis < 6; ++axis) {
-                        Vec3 q = m.pos(v);
-                        q[axis / 2] += axis % 2 ? -step : step;
-                        if (norm(q - m.original_pos(v)) > 0.5) continue;
-                        const double after = m.star_badness(v, q, epsilon, s);
-                        if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                        if (m.folds(v, q, detail::no_vertex, s)) continue;
-                        consider(Op::move, before, after, slot, q);
-                    }
-                }
-            }
-            // Last resort: a flip between triangles up to 60 degrees apart.
-            for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
-                double before = 0, after = 0;
-                if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after))
-                    consider(Op::flip, before, after, slot, {});
-            }
-            switch (op) {
-            case Op::none:
-                continue;
-            case Op::flip:
-                m.apply_flip(t, best_slot, s);
-                ++st.repair_flips;
-                break;
-            case Op::collapse: {
-                const std::uint32_t k[2] = {tv[best_slot], tv[(best_slot + 1) % 3]};
-                m.apply_collapse(k, 2, best_target, s);
-                ++st.repair_collapses;
-                break;
-            }
-            case Op::move:
-                m.set_pos(tv[best_slot], best_target);
-                m.leave_grid_edge(tv[best_slot]);
-                ++st.repair_moves;
-                break;
-            }
-            ++changes;
+        for (const RepairCounts& c : counts) {
+            st.repair_flips += c.flips;
+            st.repair_collapses += c.collapses;
+            st.repair_moves += c.moves;
+            changes += c.flips + c.collapses + c.moves + c.left;
         }
         if (changes == 0) break;
     }
@@ -702,19 +910,25 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     st.short_edges_s = t1 - t0;
     progress(0.25);
 
-    altitude_pass(m, options.eta, st);
+    // From here on no change may make an edge longer than the cap (at least 4 voxels, and never below
+    // an edge there is): the slab passes rely on it.
+    const double cap = std::max(4.0, m.longest_edge(options.threads) * (1 + 1e-9));
+    m.set_edge_cap(cap);
+    std::vector<WarpScratch> scratch;
+    altitude_pass(m, options.eta, cap, options.threads, scratch, st);
     t0 = seconds_now();
     st.altitudes_s = t0 - t1;
     progress(0.5);
 
-    const auto [collapsed, refused] = general_short_edge_pass(m, options.epsilon);
+    const auto [collapsed, refused] =
+        general_short_edge_pass(m, options.epsilon, cap, options.threads, scratch);
     st.final_collapses = collapsed;
     st.final_refused = refused;
     t1 = seconds_now();
     st.final_short_edges_s = t1 - t0;
     progress(0.75);
 
-    if (options.repair) repair_pass(m, options.epsilon, st);
+    if (options.repair) repair_pass(m, options.epsilon, cap, options.threads, scratch, st);
     st.repair_s = seconds_now() - t1;
     progress(1);
 

@@ -1,8 +1,10 @@
 #include "warp_mesh.hpp"
 #include "huge_pages.hpp"
+#include "parallel.hpp"
 
 #include <algorithm>
 #include <limits>
+#include <stdexcept>
 
 namespace warpcubes::detail {
 namespace {
@@ -357,6 +359,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     const ll delta_chi =
         (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
     if (delta_chi != 0) return CollapseCheck::topology;
+    for (const auto& e : link)
+        if (too_long(target, pos(e[0])) || too_long(target, pos(e[1]))) return CollapseCheck::fold;
     // A boundary cluster stays on the volume's border: on every face that all its boundary vertices
     // share, and there must be one.
     if (was_boundary) {
@@ -449,6 +453,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         const int i = tv[0] == moved ? 0 : tv[1] == moved ? 1 : 2;
         if (count == 64) return true;
         link[count++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
+        if (too_long(to, pos(tv[(i + 1) % 3])) || too_long(to, pos(tv[(i + 2) % 3]))) return true;
         fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
     }
     const bool closed = skip == no_vertex && !is_boundary_vertex(moved, s.tmp);
@@ -502,15 +507,58 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     return false;
 }
 
-void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-    const auto t = static_cast<std::uint32_t>(tri_.size());
-    tri_.push_back({a, b, c});
-    alive_.push_back(1);
+void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s) {
+    TriangleRoom& room = *s.room;
+    const std::uint32_t t = room.next_tri++;
+    tri_[t] = {a, b, c};
+    alive_[t] = 1;
     for (std::uint32_t v : {a, b, c}) {
-        pool_tri_.push_back(t);
-        pool_next_.push_back(extra_head_[v]);
-        extra_head_[v] = static_cast<std::uint32_t>(pool_tri_.size() - 1);
+        const std::uint32_t n = room.next_entry++;
+        pool_tri_[n] = t;
+        pool_next_[n] = extra_head_[v];
+        extra_head_[v] = n;
     }
+}
+
+std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& triangles) {
+    std::size_t total = 0;
+    for (std::size_t n : triangles) total += n;
+    std::vector<TriangleRoom> rooms(triangles.size());
+    if (tri_.size() + total >= no_vertex || pool_tri_.size() + 3 * total >= no_vertex)
+        throw std::length_error("warp: too many triangles for 32-bit ids");
+    std::size_t t = tri_.size(), e = pool_tri_.size();
+    for (std::size_t i = 0; i < triangles.size(); ++i) {
+        rooms[i] = {std::uint32_t(t), std::uint32_t(t + triangles[i]), std::uint32_t(e),
+                    std::uint32_t(e + 3 * triangles[i])};
+        t += triangles[i];
+        e += 3 * triangles[i];
+    }
+    // Unused room stays dead triangles that no vertex lists.
+    tri_.resize(t, {0, 0, 0});
+    alive_.resize(t, 0);
+    pool_tri_.resize(e);
+    pool_next_.resize(e);
+    return rooms;
+}
+
+double WarpMesh::longest_edge(unsigned threads) const {
+    const unsigned workers = resolve_threads(threads);
+    std::vector<double> longest2(workers, 0.0);
+    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            double l2 = 0;
+            for (std::size_t t = tri_.size() * w / workers; t < tri_.size() * (w + 1) / workers; ++t) {
+                if (!alive_[t]) continue;
+                const auto& tv = tri_[t];
+                for (int i = 0; i < 3; ++i) {
+                    const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
+                    l2 = std::max(l2, dot(d, d));
+                }
+            }
+            longest2[w] = l2;
+        }
+    });
+    return std::sqrt(*std::max_element(longest2.begin(), longest2.end()));
 }
 
 bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, WarpScratch& s) {
@@ -528,7 +576,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     }
     const auto ov = tri_[across];
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
+    if (o == v || too_long(foot, pos(o)) || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
         const unsigned faces = border_axes(pos(v));
@@ -544,8 +592,8 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     alive_[across] = 0;
     pos_[v] = narrow(foot);
     grid_edge_[v] = no_grid_edge;
-    add_triangle(b, v, o);
-    add_triangle(v, a, o);
+    add_triangle(b, v, o, s);
+    add_triangle(v, a, o, s);
     return true;
 }
 
@@ -557,7 +605,7 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
     if (across == no_vertex) return false;
     const auto ov = tri_[across];
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || adjacent(v, o, s.tmp)) return false;
+    if (o == v || too_long(pos(v), pos(o)) || adjacent(v, o, s.tmp)) return false;
     const Vec3 n1 = normal_of(pos(a), pos(b), pos(v)), n2 = normal_of(pos(b), pos(a), pos(o));
     const double l1 = norm(n1), l2 = norm(n2);
     if (!(l1 > 0) || !(l2 > 0) || dot(n1, n2) < min_normal_cos * l1 * l2) return false;
@@ -579,8 +627,8 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     alive_[t] = 0;
     alive_[across] = 0;
-    add_triangle(v, a, o);
-    add_triangle(v, o, b);
+    add_triangle(v, a, o, s);
+    add_triangle(v, o, b, s);
 }
 
 bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s) {

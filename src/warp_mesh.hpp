@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "warpcubes/mesh.hpp"
@@ -78,12 +79,21 @@ inline bool may_exceed_bound(const Vec3& a, const Vec3& b, const Vec3& c, double
 
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
-/// Per-thread scratch space for the checks below.
+/// Where the triangles one slab of a pass creates go: a range of triangle ids and of incidence
+/// entries (three per triangle) made for it before the pass, so that slabs working at once never
+/// append to one array and the ids do not depend on the thread count.
+struct TriangleRoom {
+    std::uint32_t next_tri = 0, end_tri = 0;
+    std::uint32_t next_entry = 0, end_entry = 0;
+};
+
+/// Per-thread scratch space for the checks below, and the room new triangles go to.
 struct WarpScratch {
     std::vector<std::uint32_t> tris, tmp, verts;
     std::vector<std::uint64_t> edges;
     std::vector<std::uint32_t> near;
     std::vector<std::array<std::uint32_t, 2>> link;
+    TriangleRoom* room = nullptr;
 };
 
 class WarpMesh {
@@ -98,6 +108,16 @@ public:
     void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = narrow(p); }
     const std::array<std::uint32_t, 3>& tri(std::uint32_t t) const { return tri_[t]; }
     bool alive(std::uint32_t t) const { return alive_[t] != 0; }
+    /// Lowest and highest z of the input mesh's vertices.
+    double low_z() const { return lo_[2]; }
+    double high_z() const { return hi_[2]; }
+    /// The longest edge of a live triangle.
+    double longest_edge(unsigned threads) const;
+    /// No change may make an edge longer than this (the slab passes rely on it); infinite unless set.
+    void set_edge_cap(double cap) { edge_cap2_ = cap * cap; }
+    /// Makes one room per entry of `triangles` (that many new triangles each), in order, after the
+    /// triangles there are now. Not to be called while a pass runs.
+    std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles);
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
     bool on_grid_edge(std::uint32_t v) const { return grid_edge_[v] != no_grid_edge; }
     std::uint64_t grid_edge(std::uint32_t v) const { return grid_edge_[v]; }
@@ -134,7 +154,8 @@ public:
 
     /// Flattens triangle t (apex v over its longest edge a-b) by moving v to `foot` on a-b and
     /// splitting the triangle across a-b. Returns false (and changes nothing) when that would
-    /// break the manifold or fold a triangle.
+    /// break the manifold or fold a triangle. On success s.tris holds the triangles that were
+    /// around the apex.
     bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
     /// Flips the edge a-b of triangle t (slot = position of a) when both new triangles are better
     /// than the worse old one and the two triangles are nearly coplanar. Returns whether it did.
@@ -164,7 +185,8 @@ private:
     /// around their vertices (other than the `removed` ones they replace), or each other.
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
-    void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c);
+    void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s);
+    bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
 
     std::vector<Float3> pos_, original_;
@@ -175,6 +197,7 @@ private:
     std::vector<std::uint32_t> csr_start_, csr_tri_;
     std::vector<std::uint32_t> extra_head_, pool_next_, pool_tri_;
     std::vector<std::uint32_t> ring_next_;
+    double edge_cap2_ = std::numeric_limits<double>::infinity();
 };
 
 } // namespace warpcubes::detail

@@ -252,6 +252,50 @@ TEST(Warp, SameMeshForEveryThreadCount) {
     }
 }
 
+// The passes after the corner pass work in slabs along z, eight edge caps (32 voxels) thick, the
+// even ones at once and then the odd ones: volumes taller than that cross slab borders everywhere.
+TEST(Warp, TallVolumesAreTheSameForEveryThreadCountAndMeetTheBound) {
+    std::size_t slab_crossing = 0;
+    for (std::uint64_t seed = 1; seed <= 36; ++seed) {
+        const std::array<std::size_t, 3> dims{7 + seed % 4, 8 + seed % 3, 70 + 9 * (seed % 11)};
+        // Noise, smooth blobs, and noise with many samples exactly at iso.
+        Volume v = seed % 3 == 1 ? gaussian_blobs(seed, {dims[0] + 8, dims[1] + 8, dims[2]}, 40)
+                                 : white_noise(seed, dims);
+        if (seed % 3 == 2) {
+            float* samples = static_cast<float*>(v.mutable_data());
+            for (std::size_t k = 0; k < v.sample_count(); ++k)
+                samples[k] = std::round(samples[k] * 2.0f) / 2.0f;
+        }
+        if (seed % 2) fill_border(v, -1.0f);
+        const std::string what = "tall seed " + std::to_string(seed);
+        const Outcome one = extract_and_warp(v, 0.0, Topology::classic, 1);
+        expect_guarantee(one, what);
+        slab_crossing += v.dims()[2] > 64;
+        for (unsigned threads : {2u, 3u}) {
+            const Outcome o = extract_and_warp(v, 0.0, Topology::classic, threads);
+            ASSERT_EQ(o.warped.positions, one.warped.positions) << what << ", " << threads << " threads";
+            ASSERT_EQ(o.warped.triangles, one.warped.triangles) << what << ", " << threads << " threads";
+        }
+        if (HasFailure()) return;
+    }
+    EXPECT_EQ(slab_crossing, 36u);
+    // A smooth surface through many slabs, as large volumes have.
+    const Volume g = float_volume({40, 40, 150}, [](double x, double y, double z) {
+        const double s = 0.45;
+        return std::sin(s * x) * std::cos(s * y) + std::sin(s * y) * std::cos(s * z) +
+               std::sin(s * z) * std::cos(s * x);
+    });
+    const Outcome one = extract_and_warp(g, 0.0, Topology::classic, 1);
+    expect_guarantee(one, "tall gyroid");
+    EXPECT_GT(one.stats.altitude_collapses, 0u);
+    EXPECT_GT(one.stats.repair_flips, 0u);
+    for (unsigned threads : {2u, 4u}) {
+        const Outcome o = extract_and_warp(g, 0.0, Topology::classic, threads);
+        EXPECT_EQ(o.warped.positions, one.warped.positions) << threads;
+        EXPECT_EQ(o.warped.triangles, one.warped.triangles) << threads;
+    }
+}
+
 TEST(Warp, GyroidStaysWithinHalfAVoxelOfItsSurface) {
     // Distance estimate |f - iso| / |grad f| for a field that is not a distance (design definitions).
     for (double scale : {0.35, 0.5, 0.7}) {
