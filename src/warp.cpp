@@ -138,7 +138,7 @@ Vec3 cluster_target(const WarpMesh& m, const std::uint32_t* k, int n, const bool
     return (1.0 / c) * sum;
 }
 
-struct CornerResult {
+struct alignas(64) CornerResult { // one per thread, on its own cache line
     std::array<std::uint64_t, static_cast<int>(ClusterKind::count)> clusters{};
     std::uint64_t refused = 0, pushed = 0, bubbles = 0;
     long long bubble_euler = 0;
@@ -288,9 +288,13 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     std::vector<std::uint64_t> top_layer(workers, 0);
     detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
         for (std::size_t w = w0; w < w1; ++w) {
-            auto& out = found[w];
-            for (auto v = std::uint32_t(std::uint64_t(nv) * w / workers);
-                 v < std::uint32_t(std::uint64_t(nv) * (w + 1) / workers); ++v) {
+            // Local until done: the workers' vectors (and tops) share cache lines.
+            std::vector<CornerVertex> out;
+            std::uint64_t top = 0;
+            const auto begin = std::uint32_t(std::uint64_t(nv) * w / workers);
+            const auto end = std::uint32_t(std::uint64_t(nv) * (w + 1) / workers);
+            out.reserve(end - begin);
+            for (std::uint32_t v = begin; v < end; ++v) {
                 if (!m.on_grid_edge(v)) continue;
                 const Vec3& p = m.pos(v);
                 const int axis = static_cast<int>(m.grid_edge(v) % 3);
@@ -302,8 +306,10 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
                 for (int a = 2; a >= 0; --a)
                     key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
                 out.emplace_back(key, v);
-                top_layer[w] = std::max(top_layer[w], key >> 42);
+                top = std::max(top, key >> 42);
             }
+            found[w] = std::move(out);
+            top_layer[w] = top;
         }
     });
     const std::size_t layers = *std::max_element(top_layer.begin(), top_layer.end()) + 1;
@@ -321,10 +327,28 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
             found[w] = {};
         }
     });
+    // Each layer holds its vertices in ascending order: a stable sort by x, then by y, finishes it.
     detail::parallel_for(layers, workers, [&](std::size_t l0, std::size_t l1) {
-        for (std::size_t l = l0; l < l1; ++l)
-            std::sort(near.begin() + std::ptrdiff_t(start[l * workers]),
-                      near.begin() + std::ptrdiff_t(start[(l + 1) * workers]));
+        std::vector<CornerVertex> tmp;
+        std::vector<std::uint32_t> bucket;
+        for (std::size_t l = l0; l < l1; ++l) {
+            CornerVertex* const first = near.data() + start[l * workers];
+            const std::size_t n = start[(l + 1) * workers] - start[l * workers];
+            if (n < 2) continue;
+            tmp.resize(n, CornerVertex(0, 0));
+            for (int shift : {0, 21}) {
+                auto digit = [&](const CornerVertex& e) {
+                    return std::size_t((e.corner() >> shift) & 0x1FFFFF);
+                };
+                std::size_t top = 0;
+                for (std::size_t i = 0; i < n; ++i) top = std::max(top, digit(first[i]));
+                bucket.assign(top + 2, 0);
+                for (std::size_t i = 0; i < n; ++i) ++bucket[digit(first[i]) + 1];
+                for (std::size_t b = 0; b + 1 < bucket.size(); ++b) bucket[b + 1] += bucket[b];
+                for (std::size_t i = 0; i < n; ++i) tmp[bucket[digit(first[i])]++] = first[i];
+                std::copy(tmp.begin(), tmp.begin() + std::ptrdiff_t(n), first);
+            }
+        }
     });
     // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
     // A collapse at a corner reads the mesh within two cells of it and writes within one, so corners
@@ -472,11 +496,14 @@ std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& s
     std::vector<std::vector<std::vector<Item>>> parts(workers, std::vector<std::vector<Item>>(slabs.count));
     parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
         for (std::size_t w = w0; w < w1; ++w) {
-            auto push = [&](std::size_t slab, const Item& item) { parts[w][slab].push_back(item); };
+            // Local until done: the workers' vectors share cache lines.
+            std::vector<std::vector<Item>> mine(slabs.count);
+            auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
             const auto begin = static_cast<std::uint32_t>(std::uint64_t(count) * w / workers);
             const auto end = static_cast<std::uint32_t>(std::uint64_t(count) * (w + 1) / workers);
             for (std::uint32_t t = begin; t < end; ++t)
                 if (m.alive(t)) emit(t, push);
+            parts[w] = std::move(mine);
         }
     });
     std::vector<std::vector<Item>> out(slabs.count);
@@ -525,7 +552,10 @@ void altitude_pass(WarpMesh& m, double eta, double cap, unsigned threads, std::v
     std::vector<std::size_t> room(slabs.count);
     for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 3 * seeds[i].size() + 64;
     std::vector<TriangleRoom> rooms = m.make_rooms(room);
-    std::vector<std::array<std::uint64_t, 2>> counts(slabs.count, {0, 0});
+    struct alignas(64) Counts { // per slab, on its own cache line
+        std::uint64_t done = 0, refused = 0;
+    };
+    std::vector<Counts> counts(slabs.count);
     for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
         s.room = &rooms[slab];
         std::vector<std::uint32_t> later; // a min-heap of triangles made flat after their seed time
@@ -547,17 +577,17 @@ void altitude_pass(WarpMesh& m, double eta, double cap, unsigned threads, std::v
             last = t;
             if (!m.alive(t)) continue;
             if (!slabs.holds(slab, lowest_z(m, t))) {
-                ++counts[slab][1];
+                ++counts[slab].refused;
                 continue;
             }
             if (!may_be_flat(m, t, eta)) continue;
             const Altitude alt = altitude(m, t);
             if (!(alt.height < eta)) continue;
             if (s.room->end_tri - s.room->next_tri < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
-                ++counts[slab][1];
+                ++counts[slab].refused;
                 continue;
             }
-            ++counts[slab][0];
+            ++counts[slab].done;
             // The apex moved: its triangles after t may be flat now.
             for (std::uint32_t u : s.tris)
                 if (u > t && u < original) {
@@ -567,7 +597,7 @@ void altitude_pass(WarpMesh& m, double eta, double cap, unsigned threads, std::v
         }
         s.room = nullptr;
     });
-    for (const auto& c : counts) st.altitude_collapses += c[0], st.altitude_refused += c[1];
+    for (const Counts& c : counts) st.altitude_collapses += c.done, st.altitude_refused += c.refused;
 }
 
 struct ShortEdge {
@@ -578,26 +608,35 @@ struct ShortEdge {
     }
 };
 
-/// Collapses edges shorter than epsilon, shortest first in each slab; returns (collapsed, refused).
+/// Collapses edges shorter than epsilon, shortest first in each slab, in up to four rounds; returns
+/// (collapsed, refused). Only the first round sweeps the mesh for short edges: a short edge at the
+/// start of a later round is one the round before refused or left, or is at a vertex it merged into.
 std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, double cap,
                                                                 unsigned threads,
                                                                 std::vector<WarpScratch>& scratch) {
+    const Slabs slabs = make_slabs(m, cap);
+    auto short_edge = [&](std::uint32_t a, std::uint32_t b, ShortEdge& out) {
+        const Vec3 d = m.pos(a) - m.pos(b);
+        if (!(dot(d, d) < epsilon * epsilon * (1 + 1e-9))) return false;
+        out = {detail::norm(d), std::min(a, b), std::max(a, b)};
+        return out.length < epsilon;
+    };
+    auto edges = collect_by_slab<ShortEdge>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
+        const auto& tv = m.tri(t);
+        ShortEdge e;
+        for (int i = 0; i < 3; ++i)
+            if (short_edge(tv[i], tv[(i + 1) % 3], e)) push(slabs.of(lowest_z(m, e.a, e.b)), e);
+    });
     std::uint64_t collapsed = 0, refused = 0;
     for (int round = 0; round < 4; ++round) {
-        const Slabs slabs = make_slabs(m, cap);
-        auto edges = collect_by_slab<ShortEdge>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-            const auto& tv = m.tri(t);
-            for (int e = 0; e < 3; ++e) {
-                const std::uint32_t a = tv[e], b = tv[(e + 1) % 3];
-                const Vec3 d = m.pos(a) - m.pos(b);
-                if (!(dot(d, d) < epsilon * epsilon * (1 + 1e-9))) continue;
-                const double len = detail::norm(d);
-                if (len < epsilon)
-                    push(slabs.of(lowest_z(m, a, b)), ShortEdge{len, std::min(a, b), std::max(a, b)});
-            }
-        });
-        // Per slab: done, refused, left for the next round.
-        std::vector<std::array<std::uint64_t, 3>> counts(slabs.count, {0, 0, 0});
+        // Per slab, on its own cache line: collapses done, refused, left for the next round; the edges
+        // to look at again, and the vertices collapses kept.
+        struct alignas(64) Round {
+            std::uint64_t done = 0, refused = 0, left = 0;
+            std::vector<ShortEdge> again;
+            std::vector<std::uint32_t> merged;
+        };
+        std::vector<Round> rounds(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
             auto& list = edges[slab];
             std::sort(list.begin(), list.end());
@@ -607,29 +646,50 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 list.end());
             for (const ShortEdge& e : list) {
                 if (!slabs.holds(slab, lowest_z(m, e.a, e.b))) {
-                    ++counts[slab][2];
+                    ++rounds[slab].left;
+                    rounds[slab].again.push_back(e);
                     continue;
                 }
                 if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b, s.tmp))
                     continue;
                 const std::uint32_t k[2] = {e.a, e.b};
                 const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
-                bool ok = false;
+                std::uint32_t kept = no_vertex;
                 for (const Vec3& target : candidates) {
                     if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                    m.apply_collapse(k, 2, target, s);
-                    ok = true;
+                    kept = m.apply_collapse(k, 2, target, s);
                     break;
                 }
-                ++counts[slab][ok ? 0 : 1];
+                if (kept != no_vertex) {
+                    ++rounds[slab].done;
+                    rounds[slab].merged.push_back(kept);
+                } else {
+                    ++rounds[slab].refused;
+                    rounds[slab].again.push_back(e);
+                }
             }
-            list = {};
+            list.clear();
         });
         std::uint64_t done = 0, left = 0;
         refused = 0;
-        for (const auto& c : counts) done += c[0], refused += c[1], left += c[2];
+        for (const Round& r : rounds) done += r.done, refused += r.refused, left += r.left;
         collapsed += done;
         if (done == 0 && left == 0) break;
+        // The next round's short edges, as a sweep would find them.
+        WarpScratch& s = scratch[0];
+        ShortEdge e;
+        for (const Round& r : rounds)
+            for (const ShortEdge& old : r.again)
+                if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b, s.tmp))
+                    edges[slabs.of(lowest_z(m, e.a, e.b))].push_back(e);
+        for (const Round& r : rounds)
+            for (std::uint32_t v : r.merged) {
+                m.star(v, s.tris);
+                for (std::uint32_t t : s.tris)
+                    for (std::uint32_t w : m.tri(t))
+                        if (w != v && short_edge(v, w, e))
+                            edges[slabs.of(lowest_z(m, e.a, e.b))].push_back(e);
+            }
     }
     return {collapsed, refused};
 }
@@ -704,15 +764,20 @@ bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& 
     return true;
 }
 
-struct RepairCounts {
+/// What a round of the repair pass did in one slab (on its own cache line): changes, seeds left for
+/// the next round, seeds it could not change, and the vertices its changes touched.
+struct alignas(64) RepairCounts {
     std::uint64_t flips = 0, collapses = 0, moves = 0, left = 0;
+    std::vector<std::uint32_t> kept, touched;
 };
 
 /// Improves triangle t (over the bound) with the best of: flipping one of its edges, collapsing one
 /// of its edges, or moving one of its vertices within its tangent plane. A change is made only when
 /// it lowers the worst badness of the triangles it touches, so the sorted list of badness values
-/// falls at every step and the pass cannot cycle. Returns whether it changed the mesh.
-bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& s, RepairCounts& counts) {
+/// falls at every step and the pass cannot cycle. Returns whether it changed the mesh; then every
+/// triangle it changed or made is around `touched`.
+bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& s, RepairCounts& counts,
+                     std::uint32_t& touched) {
     const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
     const auto tv = m.tri(t);
     enum class Op { none, flip, collapse, move } op = Op::none;
@@ -826,17 +891,19 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         return false;
     case Op::flip:
         m.apply_flip(t, best_slot, s);
+        touched = tv[(best_slot + 2) % 3]; // in both new triangles
         ++counts.flips;
         break;
     case Op::collapse: {
         const std::uint32_t k[2] = {tv[best_slot], tv[(best_slot + 1) % 3]};
-        m.apply_collapse(k, 2, best_target, s);
+        touched = m.apply_collapse(k, 2, best_target, s);
         ++counts.collapses;
         break;
     }
     case Op::move:
         m.set_pos(tv[best_slot], best_target);
         m.leave_grid_edge(tv[best_slot]);
+        touched = tv[best_slot];
         ++counts.moves;
         break;
     }
@@ -850,14 +917,16 @@ bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
 }
 
 /// Repairs the triangles over the bound, in rounds until a round changes nothing: each round takes
-/// the triangles over the bound at its start, slab by slab.
+/// the triangles over the bound at its start, slab by slab in id order. Only the first round sweeps
+/// the mesh for them: a triangle over the bound at the start of a later round was one the round
+/// before could not change, or is around a vertex it touched.
 void repair_pass(WarpMesh& m, double epsilon, double cap, unsigned threads, std::vector<WarpScratch>& scratch,
                  WarpStats& st) {
+    const Slabs slabs = make_slabs(m, cap);
+    auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
+        if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
+    });
     for (int round = 0; round < 16; ++round) {
-        const Slabs slabs = make_slabs(m, cap);
-        auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-            if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
-        });
         std::vector<std::size_t> room(slabs.count);
         for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size();
         std::vector<TriangleRoom> rooms = m.make_rooms(room);
@@ -868,9 +937,15 @@ void repair_pass(WarpMesh& m, double epsilon, double cap, unsigned threads, std:
                 if (!m.alive(t)) continue;
                 if (!slabs.holds(slab, lowest_z(m, t))) {
                     ++counts[slab].left;
+                    counts[slab].kept.push_back(t);
                     continue;
                 }
-                if (over_bound(m, t, epsilon)) repair_triangle(m, t, epsilon, s, counts[slab]);
+                if (!over_bound(m, t, epsilon)) continue;
+                std::uint32_t vertex = no_vertex;
+                if (repair_triangle(m, t, epsilon, s, counts[slab], vertex))
+                    counts[slab].touched.push_back(vertex);
+                else
+                    counts[slab].kept.push_back(t);
             }
             s.room = nullptr;
         });
@@ -882,6 +957,23 @@ void repair_pass(WarpMesh& m, double epsilon, double cap, unsigned threads, std:
             changes += c.flips + c.collapses + c.moves + c.left;
         }
         if (changes == 0) break;
+        // The next round's seeds, as a sweep would find them: per slab, in id order.
+        for (auto& list : seeds) list.clear();
+        auto add = [&](std::uint32_t t) {
+            if (m.alive(t) && over_bound(m, t, epsilon)) seeds[slabs.of(lowest_z(m, t))].push_back(t);
+        };
+        for (const RepairCounts& c : counts)
+            for (std::uint32_t t : c.kept) add(t);
+        WarpScratch& s = scratch[0];
+        for (const RepairCounts& c : counts)
+            for (std::uint32_t v : c.touched) {
+                m.star(v, s.tris);
+                for (std::uint32_t t : s.tris) add(t);
+            }
+        for (auto& list : seeds) {
+            std::sort(list.begin(), list.end());
+            list.erase(std::unique(list.begin(), list.end()), list.end());
+        }
     }
 }
 

@@ -87,8 +87,9 @@ struct TriangleRoom {
     std::uint32_t next_entry = 0, end_entry = 0;
 };
 
-/// Per-thread scratch space for the checks below, and the room new triangles go to.
-struct WarpScratch {
+/// Per-thread scratch space for the checks below, and the room new triangles go to (cache-line
+/// aligned, so that two threads' scratch never share a line).
+struct alignas(64) WarpScratch {
     std::vector<std::uint32_t> tris, tmp, verts;
     std::vector<std::uint64_t> edges;
     std::vector<std::uint32_t> near;
