@@ -23,4 +23,19 @@ void advise_huge_pages(void* data, std::size_t bytes) {
 #endif
 }
 
+void release_pages(void* begin, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_DONTNEED)
+    constexpr std::uintptr_t page = 4096;
+    if (begin == nullptr) return;
+    const auto start = reinterpret_cast<std::uintptr_t>(begin);
+    const std::uintptr_t first = (start + page - 1) & ~(page - 1);
+    const std::uintptr_t last = (start + bytes) & ~(page - 1);
+    // Whole pages inside the range only; a failure just keeps them.
+    if (last > first) (void)madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
+#else
+    (void)begin;
+    (void)bytes;
+#endif
+}
+
 } // namespace warpcubes::detail

@@ -102,7 +102,10 @@ public:
         if (counted_) counted_(MeshSize{vertices, triangle_offset_[nz_]});
         detail::reserve_huge(mesh.positions, 3 * vertices);
         if (grid_edges_) detail::reserve_huge(mesh.vertex_grid_edge, vertices);
-        detail::reserve_huge(mesh.triangles, 3 * triangle_offset_[nz_]);
+        // With grid edges the mesh is to be warped, which appends triangles (a few percent; room for
+        // a quarter more): reserving it now saves the warp a copy. Pages never touched cost nothing.
+        const std::size_t triangles = triangle_offset_[nz_];
+        detail::reserve_huge(mesh.triangles, 3 * (grid_edges_ ? triangles + triangles / 4 + 16 : triangles));
         mesh.positions.resize(3 * vertices);
         if (grid_edges_) mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);

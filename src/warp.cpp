@@ -985,7 +985,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     WarpStats& st = stats ? *stats : local;
     // The editable mesh takes the input's arrays (they go back as they are copied); write() fills
     // them anew.
-    WarpMesh m(mesh);
+    WarpMesh m(mesh, options.threads);
     auto progress = [&](double fraction) {
         if (options.progress) options.progress("warp", fraction);
     };
@@ -1024,12 +1024,8 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     st.repair_s = seconds_now() - t1;
     progress(1);
 
+    st.max_displacement = m.max_displacement(options.threads);
     m.write(mesh);
-    using namespace detail;
-    double moved = 0;
-    for (std::uint32_t v = 0; v < m.vertex_count(); ++v)
-        moved = std::max(moved, detail::norm(m.pos(v) - m.original_pos(v)));
-    st.max_displacement = moved;
 }
 
 } // namespace warpcubes

@@ -27,13 +27,13 @@ bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p
 // less than once. A fan that passes this cannot overlap itself, which the per-triangle check alone does not
 // ensure.
 bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, std::size_t count,
-                  const std::vector<Float3>& pos, const Vec3& normal, bool closed) {
+                  const WarpMesh& m, const Vec3& normal, bool closed) {
     const double n_len = norm(normal);
     if (!(n_len > 0)) return false;
     const Vec3 n = (1.0 / n_len) * normal;
     const double min_cos = 0.17364817766693; // cos 80 degrees
     for (std::size_t i = 0; i < count; ++i) {
-        const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
+        const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
         const Vec3 c = cross(u, w);
         const double c_len = norm(c);
         if (!(c_len > 0) || dot(c, n) <= min_cos * c_len) return false;
@@ -43,10 +43,10 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
     // of its first link vertex (touching counts as reaching).
     if (closed) {
         const std::uint32_t first = link[0][0];
-        const Vec3 d = widen(pos[first]) - centre;
+        const Vec3 d = m.pos(first) - centre;
         for (std::size_t i = 0; i < count; ++i) {
             if (link[i][0] == first || link[i][1] == first) continue;
-            const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
+            const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
             if (dot(cross(u, d), n) >= 0 && dot(cross(d, w), n) >= 0) return false;
         }
         return true;
@@ -54,7 +54,7 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
     // An open fan (at the volume border) must not wrap around onto itself either.
     double winding = 0;
     for (std::size_t i = 0; i < count; ++i) {
-        const Vec3 u = widen(pos[link[i][0]]) - centre, w = widen(pos[link[i][1]]) - centre;
+        const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
         const Vec3 c = cross(u, w);
         winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
     }
@@ -63,14 +63,14 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
 
 // Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
 // by its projection, and a change must keep it embedded.
-bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip,
-                 const std::vector<std::array<std::uint32_t, 3>>& tri, const std::vector<Float3>& pos,
+bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip, const WarpMesh& m,
                  const Vec3& normal) {
     const double n_len = norm(normal);
     if (!(n_len > 0)) return false;
     for (std::uint32_t t : tris) {
         if (t == skip) continue;
-        const Vec3 c = normal_of(widen(pos[tri[t][0]]), widen(pos[tri[t][1]]), widen(pos[tri[t][2]]));
+        const auto tv = m.tri(t);
+        const Vec3 c = normal_of(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]));
         if (dot(c, normal) <= 0.17364817766693 * norm(c) * n_len) return false;
     }
     return true;
@@ -126,56 +126,122 @@ double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsi
     return std::max(triangle_b(a, b, c), edge_term);
 }
 
-WarpMesh::WarpMesh(Mesh& mesh) {
+WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
-    const std::size_t room = nt + nt / 4 + 16, pool_room = 3 * (nt / 4 + 16);
-    // Each input array goes back as soon as it is copied, so that the input and the editable mesh
-    // are never both whole in memory.
-    reserve_huge(pos_, nv);
-    pos_.resize(nv);
-    for (std::size_t v = 0; v < nv; ++v)
-        pos_[v] = {mesh.positions[3 * v], mesh.positions[3 * v + 1], mesh.positions[3 * v + 2]};
-    mesh.positions = {};
+    const unsigned workers = resolve_threads(threads);
+    // The arrays the mesh already has move here; the new ones are sized without a fill and
+    // written first on all threads, so that their pages fault in on all of them.
+    auto for_ranges = [&](std::size_t n, auto&& fn) {
+        parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+            for (std::size_t w = w0; w < w1; ++w) fn(w, n * w / workers, n * (w + 1) / workers);
+        });
+    };
+    pos_ = std::move(mesh.positions);
+    pos_.resize(3 * nv);
     mesh.normals = {};
-    reserve_huge(original_, nv);
-    original_.assign(pos_.begin(), pos_.end());
-    if (nv > 0) {
-        lo_ = hi_ = pos(0);
-        for (const Float3& p : pos_)
-            for (int a = 0; a < 3; ++a)
-                lo_[a] = std::min(lo_[a], double(p[a])), hi_[a] = std::max(hi_[a], double(p[a]));
-    }
-    reserve_huge(grid_edge_, nv);
-    grid_edge_.assign(mesh.vertex_grid_edge.begin(), mesh.vertex_grid_edge.end());
+    grid_edge_ = std::move(mesh.vertex_grid_edge);
     grid_edge_.resize(nv, no_grid_edge);
-    mesh.vertex_grid_edge = {};
-    // Room for the triangles the passes add (a few percent), so appending never moves the arrays.
-    reserve_huge(tri_, room);
-    reserve_huge(alive_, room);
-    tri_.resize(nt);
+    tri_ = std::move(mesh.triangles);
+    tri_.resize(3 * nt);
+    // Room for the triangles the passes make (Marching Cubes leaves it when it records grid edges).
+    if (tri_.capacity() < 3 * (nt + nt / 4 + 16)) {
+        MeshArray<std::uint32_t> larger;
+        reserve_huge(larger, 3 * (nt + nt / 4 + 16));
+        larger.assign(tri_.begin(), tri_.end());
+        tri_ = std::move(larger);
+    }
+    mesh = Mesh{};
+    reserve_huge(original_, nv);
+    original_.resize(nv);
+    std::vector<std::array<Vec3, 2>> box(workers);
+    for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        Vec3 lo{0, 0, 0}, hi{0, 0, 0};
+        if (v0 < v1) lo = hi = pos(std::uint32_t(v0));
+        for (std::size_t v = v0; v < v1; ++v) {
+            const Vec3 p = pos(std::uint32_t(v));
+            original_[v] = narrow(p);
+            for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
+        }
+        box[w] = {lo, hi};
+    });
+    bool first = true;
+    for (unsigned w = 0; w < workers; ++w) {
+        if (nv * w / workers == nv * (w + 1) / workers) continue;
+        for (int a = 0; a < 3; ++a) {
+            lo_[a] = first ? box[w][0][a] : std::min(lo_[a], box[w][0][a]);
+            hi_[a] = first ? box[w][1][a] : std::max(hi_[a], box[w][1][a]);
+        }
+        first = false;
+    }
+    reserve_huge(alive_, nt + nt / 4 + 16);
+    alive_.resize(nt);
+    for_ranges(nt, [&](std::size_t, std::size_t t0, std::size_t t1) {
+        std::fill(alive_.begin() + std::ptrdiff_t(t0), alive_.begin() + std::ptrdiff_t(t1), std::uint8_t{1});
+    });
+    // Vertex -> triangles (CSR): each worker owns a range of vertices and sweeps the triangles, in
+    // order, so that every list is in triangle order whatever the thread count. It skips the blocks
+    // of triangles that use none of its vertices (Marching Cubes writes triangles and vertices layer
+    // by layer, so each worker sweeps about its share).
+    constexpr std::size_t block = 4096;
+    const std::size_t blocks = (nt + block - 1) / block;
+    std::vector<std::array<std::uint32_t, 2>> block_span(blocks);
+    parallel_for(blocks, workers, [&](std::size_t b0, std::size_t b1) {
+        for (std::size_t b = b0; b < b1; ++b) {
+            std::uint32_t lo = no_vertex, hi = 0;
+            for (std::size_t i = 3 * b * block; i < 3 * std::min(nt, (b + 1) * block); ++i)
+                lo = std::min(lo, tri_[i]), hi = std::max(hi, tri_[i]);
+            block_span[b] = {lo, hi};
+        }
+    });
+    auto sweep = [&](std::size_t v0, std::size_t v1, auto&& visit) {
+        for (std::size_t b = 0; b < blocks; ++b) {
+            if (block_span[b][1] < v0 || block_span[b][0] >= v1) continue;
+            for (std::size_t i = 3 * b * block; i < 3 * std::min(nt, (b + 1) * block); ++i) {
+                const std::size_t v = tri_[i];
+                if (v - v0 < v1 - v0) visit(v, i / 3);
+            }
+        }
+    };
     reserve_huge(csr_start_, nv + 1);
-    csr_start_.assign(nv + 1, 0);
-    for (std::size_t t = 0; t < nt; ++t) {
-        tri_[t] = {mesh.triangles[3 * t], mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]};
-        for (std::uint32_t v : tri_[t]) ++csr_start_[v + 1];
-    }
-    mesh.triangles = {};
-    alive_.assign(nt, 1);
-    reserve_huge(pool_tri_, pool_room);
-    reserve_huge(pool_next_, pool_room);
-    for (std::size_t v = 0; v < nv; ++v) csr_start_[v + 1] += csr_start_[v];
+    csr_start_.resize(nv + 1);
+    std::vector<std::size_t> range_total(workers, 0);
+    for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        std::fill(csr_start_.begin() + std::ptrdiff_t(v0 + 1), csr_start_.begin() + std::ptrdiff_t(v1 + 1),
+                  0u);
+        sweep(v0, v1, [&](std::size_t v, std::size_t) { ++csr_start_[v + 1]; });
+        std::size_t sum = 0;
+        for (std::size_t v = v0; v < v1; ++v)
+            sum += csr_start_[v + 1], csr_start_[v + 1] = std::uint32_t(sum);
+        range_total[w] = sum;
+    });
+    csr_start_[0] = 0;
+    std::vector<std::size_t> range_base(workers, 0);
+    for (unsigned w = 1; w < workers; ++w) range_base[w] = range_base[w - 1] + range_total[w - 1];
     reserve_huge(csr_tri_, 3 * nt);
-    csr_tri_.resize(csr_start_[nv]);
-    {
-        std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
-        for (std::size_t t = 0; t < nt; ++t)
-            for (std::uint32_t v : tri_[t]) csr_tri_[fill[v]++] = static_cast<std::uint32_t>(t);
-    }
+    csr_tri_.resize(3 * nt);
+    for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        const auto base = static_cast<std::uint32_t>(range_base[w]);
+        for (std::size_t v = v0; v < v1; ++v) csr_start_[v + 1] += base;
+        std::vector<std::uint32_t> fill(v1 - v0);
+        // The range's first list starts at the base (csr_start_[v0] belongs to the worker before).
+        for (std::size_t v = v0; v < v1; ++v) fill[v - v0] = v == v0 ? base : csr_start_[v];
+        sweep(v0, v1, [&](std::size_t v, std::size_t t) {
+            csr_tri_[fill[v - v0]++] = static_cast<std::uint32_t>(t);
+        });
+    });
     reserve_huge(extra_head_, nv);
-    extra_head_.assign(nv, no_vertex);
+    extra_head_.resize(nv);
     reserve_huge(ring_next_, nv);
     ring_next_.resize(nv);
-    for (std::size_t v = 0; v < nv; ++v) ring_next_[v] = static_cast<std::uint32_t>(v);
+    for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
+        for (std::size_t v = v0; v < v1; ++v) {
+            extra_head_[v] = no_vertex;
+            ring_next_[v] = static_cast<std::uint32_t>(v);
+        }
+    });
+    const std::size_t pool_room = 3 * (nt / 4 + 16);
+    reserve_huge(pool_tri_, pool_room);
+    reserve_huge(pool_next_, pool_room);
 }
 
 template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
@@ -183,12 +249,12 @@ template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) cons
     do {
         for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
             const std::uint32_t t = csr_tri_[n];
-            const auto& tv = tri_[t];
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
             if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
         }
         for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
             const std::uint32_t t = pool_tri_[n];
-            const auto& tv = tri_[t];
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
             if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
         }
         m = ring_next_[m];
@@ -205,7 +271,7 @@ void WarpMesh::cluster_star(const std::uint32_t* k, int count, std::vector<std::
     // A triangle at several vertices of k is taken at the first of them only.
     for (int i = 0; i < count; ++i)
         for_each_incident(k[i], [&](std::uint32_t t) {
-            const auto& tv = tri_[t];
+            const auto tv = tri(t);
             for (int j = 0; j < i; ++j)
                 if (tv[0] == k[j] || tv[1] == k[j] || tv[2] == k[j]) return;
             out.push_back(t);
@@ -216,7 +282,7 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
     // Each neighbour x of an interior vertex is reached once as "next" and once as "previous".
     scratch.clear();
     for_each_incident(v, [&](std::uint32_t t) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         const int s = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
         scratch.push_back(tv[(s + 1) % 3] << 1);
         scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
@@ -233,7 +299,7 @@ std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b,
                                            std::vector<std::uint32_t>& scratch) const {
     star(a, scratch);
     for (std::uint32_t t : scratch) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         for (int s = 0; s < 3; ++s)
             if (tv[s] == a && tv[(s + 1) % 3] == b) return t;
     }
@@ -243,7 +309,7 @@ std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b,
 bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const {
     star(a, scratch);
     for (std::uint32_t t : scratch) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         if (tv[0] == b || tv[1] == b || tv[2] == b) return true;
     }
     return false;
@@ -286,7 +352,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     std::size_t remaining = 0;
     bool whole = true;
     for (std::uint32_t t : s.tris) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         int inside = 0, slot = 0;
         bool member[3];
         for (int i = 0; i < 3; ++i) {
@@ -378,9 +444,9 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
     Vec3 fan_normal{0, 0, 0};
     for (std::uint32_t t : s.tris)
-        fan_normal = fan_normal + normal_of(pos(tri_[t][0]), pos(tri_[t][1]), pos(tri_[t][2]));
-    if (faces_along(s.tris, no_vertex, tri_, pos_, fan_normal)) {
-        if (!fan_embedded(target, link.data(), link.size(), pos_, fan_normal, !path))
+        fan_normal = fan_normal + normal_of(pos(tri(t)[0]), pos(tri(t)[1]), pos(tri(t)[2]));
+    if (faces_along(s.tris, no_vertex, *this, fan_normal)) {
+        if (!fan_embedded(target, link.data(), link.size(), *this, fan_normal, !path))
             return CollapseCheck::fold;
     } else {
         // A fan too bent to judge by projection: test the new triangles against their neighbours.
@@ -398,7 +464,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             return CollapseCheck::fold;
     }
     for (std::uint32_t t : s.tris) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         int inside = 0, slot = 0;
         for (int i = 0; i < 3; ++i)
             if (in_k(tv[i])) ++inside, slot = i;
@@ -419,7 +485,7 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     const std::uint32_t keep = *std::min_element(k, k + count);
     bool any_left = false;
     for (std::uint32_t t : s.tris) {
-        auto& tv = tri_[t];
+        std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
         int inside = 0;
         for (int i = 0; i < 3; ++i) inside += in_k(tv[i]);
         if (inside >= 2) {
@@ -427,14 +493,14 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
             continue;
         }
         any_left = true;
-        for (auto& v : tv)
-            if (in_k(v)) v = keep;
+        for (int i = 0; i < 3; ++i)
+            if (in_k(tv[i])) tv[i] = keep;
     }
     if (!any_left) return no_vertex;
     for (int i = 0; i < count; ++i)
         if (k[i] != keep) std::swap(ring_next_[keep], ring_next_[k[i]]);
     if (pos(keep) != target) grid_edge_[keep] = no_grid_edge;
-    pos_[keep] = narrow(target);
+    set_pos(keep, target);
     return keep;
 }
 
@@ -449,7 +515,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
     Vec3 fan_normal{0, 0, 0};
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         const int i = tv[0] == moved ? 0 : tv[1] == moved ? 1 : 2;
         if (count == 64) return true;
         link[count++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
@@ -457,8 +523,8 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
     }
     const bool closed = skip == no_vertex && !is_boundary_vertex(moved, s.tmp);
-    if (faces_along(scratch, skip, tri_, pos_, fan_normal)) {
-        if (!fan_embedded(to, link, count, pos_, fan_normal, closed)) return true;
+    if (faces_along(scratch, skip, *this, fan_normal)) {
+        if (!fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
     } else {
         // A fan too bent to judge by projection: test the moved triangles against their neighbours.
         std::array<std::uint32_t, 3> made[64];
@@ -467,15 +533,15 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         std::size_t n = 0;
         for (std::uint32_t t : scratch) {
             if (t == skip) continue;
-            made[n] = tri_[t];
-            for (int i = 0; i < 3; ++i) pts[n][i] = tri_[t][i] == moved ? to : pos(tri_[t][i]);
+            made[n] = tri(t);
+            for (int i = 0; i < 3; ++i) pts[n][i] = made[n][i] == moved ? to : pos(made[n][i]);
             ++n;
         }
         if (crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
     }
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         const Vec3 before = normal_of(p[0], p[1], p[2]);
         for (int i = 0; i < 3; ++i)
@@ -497,9 +563,10 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     near.erase(std::unique(near.begin(), near.end()), near.end());
     for (std::uint32_t t : near) {
         if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
-        const Vec3 q[3] = {pos(tri_[t][0]), pos(tri_[t][1]), pos(tri_[t][2])};
+        const auto tv = tri(t);
+        const Vec3 q[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         for (std::size_t i = 0; i < count; ++i)
-            if (triangles_cross(pts[i], tris[i].data(), q, tri_[t].data())) return true;
+            if (triangles_cross(pts[i], tris[i].data(), q, tv.data())) return true;
     }
     for (std::size_t i = 0; i < count; ++i)
         for (std::size_t j = i + 1; j < count; ++j)
@@ -510,7 +577,8 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
 void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s) {
     TriangleRoom& room = *s.room;
     const std::uint32_t t = room.next_tri++;
-    tri_[t] = {a, b, c};
+    std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+    tv[0] = a, tv[1] = b, tv[2] = c;
     alive_[t] = 1;
     for (std::uint32_t v : {a, b, c}) {
         const std::uint32_t n = room.next_entry++;
@@ -524,9 +592,9 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
     std::size_t total = 0;
     for (std::size_t n : triangles) total += n;
     std::vector<TriangleRoom> rooms(triangles.size());
-    if (tri_.size() + total >= no_vertex || pool_tri_.size() + 3 * total >= no_vertex)
+    if (triangle_count() + total >= no_vertex || pool_tri_.size() + 3 * total >= no_vertex)
         throw std::length_error("warp: too many triangles for 32-bit ids");
-    std::size_t t = tri_.size(), e = pool_tri_.size();
+    std::size_t t = triangle_count(), e = pool_tri_.size();
     for (std::size_t i = 0; i < triangles.size(); ++i) {
         rooms[i] = {std::uint32_t(t), std::uint32_t(t + triangles[i]), std::uint32_t(e),
                     std::uint32_t(e + 3 * triangles[i])};
@@ -534,7 +602,7 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
         e += 3 * triangles[i];
     }
     // Unused room stays dead triangles that no vertex lists.
-    tri_.resize(t, {0, 0, 0});
+    tri_.resize(3 * t, 0);
     alive_.resize(t, 0);
     pool_tri_.resize(e);
     pool_next_.resize(e);
@@ -547,9 +615,10 @@ double WarpMesh::longest_edge(unsigned threads) const {
     parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
         for (std::size_t w = w0; w < w1; ++w) {
             double l2 = 0;
-            for (std::size_t t = tri_.size() * w / workers; t < tri_.size() * (w + 1) / workers; ++t) {
+            const std::size_t nt = triangle_count();
+            for (std::size_t t = nt * w / workers; t < nt * (w + 1) / workers; ++t) {
                 if (!alive_[t]) continue;
-                const auto& tv = tri_[t];
+                const auto tv = tri(t);
                 for (int i = 0; i < 3; ++i) {
                     const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
                     l2 = std::max(l2, dot(d, d));
@@ -563,18 +632,18 @@ double WarpMesh::longest_edge(unsigned threads) const {
 
 bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, WarpScratch& s) {
     const Vec3 foot = to_float_grid(wanted);
-    const auto tv = tri_[t];
+    const auto tv = tri(t);
     const std::uint32_t v = tv[apex_slot], a = tv[(apex_slot + 1) % 3], b = tv[(apex_slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
     if (across == no_vertex) {
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
         alive_[t] = 0;
-        pos_[v] = narrow(foot);
+        set_pos(v, foot);
         grid_edge_[v] = no_grid_edge;
         return true;
     }
-    const auto ov = tri_[across];
+    const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     if (o == v || too_long(foot, pos(o)) || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
     // A border vertex stays on the volume faces it is on.
@@ -590,7 +659,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
         return false;
     alive_[t] = 0;
     alive_[across] = 0;
-    pos_[v] = narrow(foot);
+    set_pos(v, foot);
     grid_edge_[v] = no_grid_edge;
     add_triangle(b, v, o, s);
     add_triangle(v, a, o, s);
@@ -599,11 +668,11 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
                               WarpScratch& s, double& before, double& after) const {
-    const auto tv = tri_[t];
+    const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
     if (across == no_vertex) return false;
-    const auto ov = tri_[across];
+    const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     if (o == v || too_long(pos(v), pos(o)) || adjacent(v, o, s.tmp)) return false;
     const Vec3 n1 = normal_of(pos(a), pos(b), pos(v)), n2 = normal_of(pos(b), pos(a), pos(o));
@@ -620,10 +689,10 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
 }
 
 void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
-    const auto tv = tri_[t];
+    const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
-    const auto ov = tri_[across];
+    const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     alive_[t] = 0;
     alive_[across] = 0;
@@ -645,7 +714,7 @@ double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* 
     cluster_star(k, count, s.tris);
     double worst = 0;
     for (std::uint32_t t : s.tris) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         if (target) {
             int inside = 0;
@@ -663,7 +732,7 @@ long long WarpMesh::cluster_euler(const std::uint32_t* k, int count, WarpScratch
     s.edges.clear();
     s.verts.clear();
     for (std::uint32_t t : s.tris) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         for (int i = 0; i < 3; ++i) {
             const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
             s.edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
@@ -682,7 +751,7 @@ double WarpMesh::star_badness(std::uint32_t v, const Vec3& wanted, double epsilo
     star(v, s.tris);
     double worst = 0;
     for (std::uint32_t t : s.tris) {
-        const auto& tv = tri_[t];
+        const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         for (int i = 0; i < 3; ++i)
             if (tv[i] == v) p[i] = at;
@@ -691,34 +760,56 @@ double WarpMesh::star_badness(std::uint32_t v, const Vec3& wanted, double epsilo
     return worst;
 }
 
-void WarpMesh::write(Mesh& mesh) const {
-    std::vector<std::uint32_t> remap(pos_.size(), no_vertex);
-    std::size_t live = 0;
-    for (std::size_t t = 0; t < tri_.size(); ++t) {
-        if (!alive_[t]) continue;
-        ++live;
-        for (std::uint32_t v : tri_[t]) remap[v] = 0;
-    }
-    std::uint32_t next = 0;
-    for (std::size_t v = 0; v < pos_.size(); ++v)
-        if (remap[v] != no_vertex) remap[v] = next++;
-    reserve_huge(mesh.positions, 3 * std::size_t(next));
-    reserve_huge(mesh.vertex_grid_edge, next);
-    reserve_huge(mesh.triangles, 3 * live);
-    mesh.positions.resize(3 * std::size_t(next));
-    mesh.vertex_grid_edge.resize(next);
-    mesh.normals.clear();
-    for (std::size_t v = 0; v < pos_.size(); ++v) {
-        const std::uint32_t n = remap[v];
-        if (n == no_vertex) continue;
-        for (int a = 0; a < 3; ++a) mesh.positions[3 * std::size_t(n) + a] = pos_[v][a];
-        mesh.vertex_grid_edge[n] = grid_edge_[v];
-    }
-    mesh.triangles.resize(3 * live);
-    std::uint32_t* out = mesh.triangles.data();
-    for (std::size_t t = 0; t < tri_.size(); ++t)
+double WarpMesh::max_displacement(unsigned threads) const {
+    const unsigned workers = resolve_threads(threads);
+    const std::size_t nv = vertex_count();
+    std::vector<double> worst(workers, 0.0);
+    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            double d = 0;
+            for (std::size_t v = nv * w / workers; v < nv * (w + 1) / workers; ++v)
+                d = std::max(d, norm(pos(std::uint32_t(v)) - original_pos(std::uint32_t(v))));
+            worst[w] = d;
+        }
+    });
+    return *std::max_element(worst.begin(), worst.end());
+}
+
+void WarpMesh::write(Mesh& mesh) {
+    const std::size_t nv = vertex_count(), nt = triangle_count();
+    // The new vertex ids, in the ring array (no longer needed): used vertices in their order.
+    MeshArray<std::uint32_t>& remap = ring_next_;
+    std::fill(remap.begin(), remap.end(), no_vertex);
+    for (std::size_t t = 0; t < nt; ++t)
         if (alive_[t])
-            for (std::uint32_t v : tri_[t]) *out++ = remap[v];
+            for (int i = 0; i < 3; ++i) remap[tri_[3 * t + i]] = 0;
+    // Compacted in place, front to back: an element only ever moves down.
+    std::uint32_t next = 0;
+    for (std::size_t v = 0; v < nv; ++v) {
+        if (remap[v] == no_vertex) continue;
+        remap[v] = next;
+        for (int a = 0; a < 3; ++a) pos_[3 * std::size_t(next) + a] = pos_[3 * v + a];
+        grid_edge_[next] = grid_edge_[v];
+        ++next;
+    }
+    std::size_t live = 0;
+    for (std::size_t t = 0; t < nt; ++t) {
+        if (!alive_[t]) continue;
+        for (int i = 0; i < 3; ++i) tri_[3 * live + i] = remap[tri_[3 * t + i]];
+        ++live;
+    }
+    pos_.resize(3 * std::size_t(next));
+    grid_edge_.resize(next);
+    tri_.resize(3 * live);
+    mesh.positions = std::move(pos_);
+    mesh.vertex_grid_edge = std::move(grid_edge_);
+    mesh.triangles = std::move(tri_);
+    mesh.normals.clear();
+    // The capacity a shrunk array keeps goes back to the system.
+    release_unused_capacity(mesh.positions);
+    release_unused_capacity(mesh.vertex_grid_edge);
+    release_unused_capacity(mesh.triangles);
+    *this = WarpMesh();
 }
 
 } // namespace warpcubes::detail

@@ -99,15 +99,26 @@ struct alignas(64) WarpScratch {
 
 class WarpMesh {
 public:
-    /// Takes over `mesh`: its arrays are emptied (each as soon as it has been copied).
-    explicit WarpMesh(Mesh& mesh);
+    /// Takes over `mesh`'s positions, triangles and grid edges (no copies: the arrays move here and
+    /// back in write()); `mesh` is left empty. Builds what it adds on `threads` threads.
+    WarpMesh(Mesh& mesh, unsigned threads);
+    WarpMesh() = default;
 
-    std::size_t vertex_count() const { return pos_.size(); }
-    std::size_t triangle_count() const { return tri_.size(); }
-    Vec3 pos(std::uint32_t v) const { return widen(pos_[v]); }
+    std::size_t vertex_count() const { return pos_.size() / 3; }
+    std::size_t triangle_count() const { return tri_.size() / 3; }
+    Vec3 pos(std::uint32_t v) const {
+        const float* p = pos_.data() + 3 * std::size_t(v);
+        return {p[0], p[1], p[2]};
+    }
     Vec3 original_pos(std::uint32_t v) const { return widen(original_[v]); }
-    void set_pos(std::uint32_t v, const Vec3& p) { pos_[v] = narrow(p); }
-    const std::array<std::uint32_t, 3>& tri(std::uint32_t t) const { return tri_[t]; }
+    void set_pos(std::uint32_t v, const Vec3& p) {
+        float* q = pos_.data() + 3 * std::size_t(v);
+        q[0] = static_cast<float>(p[0]), q[1] = static_cast<float>(p[1]), q[2] = static_cast<float>(p[2]);
+    }
+    std::array<std::uint32_t, 3> tri(std::uint32_t t) const {
+        const std::uint32_t* p = tri_.data() + 3 * std::size_t(t);
+        return {p[0], p[1], p[2]};
+    }
     bool alive(std::uint32_t t) const { return alive_[t] != 0; }
     /// Lowest and highest z of the input mesh's vertices.
     double low_z() const { return lo_[2]; }
@@ -178,8 +189,11 @@ public:
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s) const;
 
-    /// Writes the live triangles and the vertices they use back, in the original vertex order.
-    void write(Mesh& mesh) const;
+    /// The largest distance of a vertex from where it started.
+    double max_displacement(unsigned threads) const;
+    /// Gives the arrays back to `mesh`, compacted in place: the live triangles in id order, and the
+    /// vertices they use, in their original order. Leaves this mesh empty.
+    void write(Mesh& mesh);
 
 private:
     /// Whether any of the `count` triangles (vertex ids, positions) would cross a live triangle
@@ -190,14 +204,17 @@ private:
     bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
 
-    std::vector<Float3> pos_, original_;
+    // Taken over from the mesh: x, y, z per vertex; three vertex ids per triangle (with room after
+    // them for the triangles the passes make); the grid edge per vertex.
+    MeshArray<float> pos_;
+    MeshArray<std::uint32_t> tri_;
+    MeshArray<std::uint64_t> grid_edge_;
+    MeshArray<Float3> original_;
     Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
-    std::vector<std::uint64_t> grid_edge_;
-    std::vector<std::array<std::uint32_t, 3>> tri_;
-    std::vector<std::uint8_t> alive_;
-    std::vector<std::uint32_t> csr_start_, csr_tri_;
-    std::vector<std::uint32_t> extra_head_, pool_next_, pool_tri_;
-    std::vector<std::uint32_t> ring_next_;
+    MeshArray<std::uint8_t> alive_;
+    MeshArray<std::uint32_t> csr_start_, csr_tri_;
+    MeshArray<std::uint32_t> extra_head_, pool_next_, pool_tri_;
+    MeshArray<std::uint32_t> ring_next_;
     double edge_cap2_ = std::numeric_limits<double>::infinity();
 };
 
