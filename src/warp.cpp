@@ -259,7 +259,9 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
         }
         if (check == WarpMesh::CollapseCheck::bubble) out.bubble_euler += m.cluster_euler(k, size, s);
         if (check == WarpMesh::CollapseCheck::ok || check == WarpMesh::CollapseCheck::bubble) {
-            const std::uint32_t kept = m.apply_collapse(k, size, chosen, s);
+            // After a bubble, cluster_euler has used the scratch star.
+            const std::uint32_t kept =
+                m.apply_collapse(k, size, chosen, s, check == WarpMesh::CollapseCheck::ok);
             if (kept == detail::no_vertex)
                 ++out.bubbles;
             else
@@ -657,7 +659,7 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 std::uint32_t kept = no_vertex;
                 for (const Vec3& target : candidates) {
                     if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                    kept = m.apply_collapse(k, 2, target, s);
+                    kept = m.apply_collapse(k, 2, target, s, true);
                     break;
                 }
                 if (kept != no_vertex) {
@@ -804,10 +806,11 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
-        const double before = m.cluster_badness(k, 2, nullptr, epsilon, s);
+        m.cluster_star(k, 2, s.around); // unchanged until a change is made
+        const double before = m.cluster_badness(s.around, k, 2, nullptr, epsilon);
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         for (const Vec3& target : targets) {
-            const double after = m.cluster_badness(k, 2, &target, epsilon, s);
+            const double after = m.cluster_badness(s.around, k, 2, &target, epsilon);
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
             consider(Op::collapse, before, after, slot, target);
@@ -815,7 +818,8 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
-        const double before = m.star_badness(v, m.pos(v), epsilon, s);
+        m.star(v, s.around);
+        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
         Vec3 centroid;
         if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
         // The tangential centroid, half-way to it, and rings of points around the vertex in the
@@ -856,7 +860,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         }
         for (int c = 0; c < n; ++c) {
             if (c == 2 && settled()) break;
-            const double after = m.star_badness(v, candidates[c], epsilon, s);
+            const double after = m.star_badness(s.around, v, candidates[c], epsilon);
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
             consider(Op::move, before, after, slot, candidates[c]);
@@ -867,13 +871,14 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         const std::uint32_t v = tv[slot];
         if (m.is_boundary_vertex(v, s.tmp)) continue;
-        const double before = m.star_badness(v, m.pos(v), epsilon, s);
+        m.star(v, s.around);
+        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
         for (double step : {0.1, 0.2, 0.3, 0.4}) {
             for (int axis = 0; axis < 6; ++axis) {
                 Vec3 q = m.pos(v);
                 q[axis / 2] += axis % 2 ? -step : step;
                 if (norm(q - m.original_pos(v)) > 0.5) continue;
-                const double after = m.star_badness(v, q, epsilon, s);
+                const double after = m.star_badness(s.around, v, q, epsilon);
                 if (!(after < before) || (op != Op::none && after > best_after)) continue;
                 if (m.folds(v, q, detail::no_vertex, s)) continue;
                 consider(Op::move, before, after, slot, q);

@@ -64,13 +64,14 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
 // Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
 // by its projection, and a change must keep it embedded.
 bool faces_along(const std::vector<std::uint32_t>& tris, std::uint32_t skip, const WarpMesh& m,
-                 const Vec3& normal) {
+                 const Vec3& normal, const Vec3* normals = nullptr) {
     const double n_len = norm(normal);
     if (!(n_len > 0)) return false;
-    for (std::uint32_t t : tris) {
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+        const std::uint32_t t = tris[i];
         if (t == skip) continue;
         const auto tv = m.tri(t);
-        const Vec3 c = normal_of(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]));
+        const Vec3 c = normals ? normals[i] : normal_of(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]));
         if (dot(c, normal) <= 0.17364817766693 * norm(c) * n_len) return false;
     }
     return true;
@@ -371,23 +372,32 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         }
     }
     if (remaining == 0) return whole ? CollapseCheck::bubble : CollapseCheck::topology;
-    std::sort(edges.begin(), edges.end());
-    bool was_boundary = false;
+    // Each edge's uses: an edge used once is on the border, one used more than twice is not manifold.
+    bool was_boundary = false, manifold = true;
     std::size_t unique_edges = 0;
     s.tmp.clear(); // boundary vertices of the cluster
-    for (std::size_t i = 0; i < edges.size();) {
-        std::size_t j = i;
-        while (j < edges.size() && edges[j] == edges[i]) ++j;
+    auto count_uses = [&](std::uint64_t edge, std::size_t uses) {
         ++unique_edges;
-        if (j - i == 1) {
+        if (uses == 1) {
             was_boundary = true;
-            const std::uint32_t a = std::uint32_t(edges[i] >> 32), b = std::uint32_t(edges[i]);
+            const std::uint32_t a = std::uint32_t(edge >> 32), b = std::uint32_t(edge);
             if (in_k(a)) s.tmp.push_back(a);
             if (in_k(b)) s.tmp.push_back(b);
         }
-        if (j - i > 2) return CollapseCheck::topology;
-        i = j;
+        manifold &= uses <= 2;
+    };
+    if (edges.size() <= EdgeTable::slots / 2) {
+        s.edge_table.count(edges.data(), edges.size(), count_uses);
+    } else {
+        std::sort(edges.begin(), edges.end());
+        for (std::size_t i = 0; i < edges.size();) {
+            std::size_t j = i;
+            while (j < edges.size() && edges[j] == edges[i]) ++j;
+            count_uses(edges[i], j - i);
+            i = j;
+        }
     }
+    if (!manifold) return CollapseCheck::topology;
     // The link of the merged vertex: a simple cycle (interior) or a simple path (boundary).
     auto& link = s.link;
     std::sort(link.begin(), link.end());
@@ -442,10 +452,15 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         }
     }
     // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
+    // (Each triangle's normal is worked out once, for the sum and both checks.)
+    s.normals.resize(s.tris.size());
     Vec3 fan_normal{0, 0, 0};
-    for (std::uint32_t t : s.tris)
-        fan_normal = fan_normal + normal_of(pos(tri(t)[0]), pos(tri(t)[1]), pos(tri(t)[2]));
-    if (faces_along(s.tris, no_vertex, *this, fan_normal)) {
+    for (std::size_t i = 0; i < s.tris.size(); ++i) {
+        const auto tv = tri(s.tris[i]);
+        s.normals[i] = normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
+        fan_normal = fan_normal + s.normals[i];
+    }
+    if (faces_along(s.tris, no_vertex, *this, fan_normal, s.normals.data())) {
         if (!fan_embedded(target, link.data(), link.size(), *this, fan_normal, !path))
             return CollapseCheck::fold;
     } else {
@@ -463,25 +478,25 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
             return CollapseCheck::fold;
     }
-    for (std::uint32_t t : s.tris) {
-        const auto tv = tri(t);
+    for (std::size_t n = 0; n < s.tris.size(); ++n) {
+        const auto tv = tri(s.tris[n]);
         int inside = 0, slot = 0;
         for (int i = 0; i < 3; ++i)
             if (in_k(tv[i])) ++inside, slot = i;
         if (inside != 1) continue;
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
-        const Vec3 before = normal_of(p[0], p[1], p[2]);
+        const Vec3& before = s.normals[n];
         p[slot] = target;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;
     }
     return CollapseCheck::ok;
 }
 
-std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
-                                       WarpScratch& s) {
+std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const Vec3& wanted, WarpScratch& s,
+                                       bool star_gathered) {
     const Vec3 target = to_float_grid(wanted);
     const ClusterMembers in_k(k, count);
-    cluster_star(k, count, s.tris);
+    if (!star_gathered) cluster_star(k, count, s.tris);
     const std::uint32_t keep = *std::min_element(k, k + count);
     bool any_left = false;
     for (std::uint32_t t : s.tris) {
@@ -707,13 +722,12 @@ bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpSc
     return true;
 }
 
-double WarpMesh::cluster_badness(const std::uint32_t* k, int count, const Vec3* wanted, double epsilon,
-                                 WarpScratch& s) const {
+double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
+                                 const Vec3* wanted, double epsilon) const {
     const Vec3 snapped = wanted ? to_float_grid(*wanted) : Vec3{};
     const Vec3* target = wanted ? &snapped : nullptr;
-    cluster_star(k, count, s.tris);
     double worst = 0;
-    for (std::uint32_t t : s.tris) {
+    for (std::uint32_t t : tris) {
         const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         if (target) {
@@ -746,11 +760,11 @@ long long WarpMesh::cluster_euler(const std::uint32_t* k, int count, WarpScratch
     return static_cast<long long>(v) - static_cast<long long>(e) + static_cast<long long>(s.tris.size());
 }
 
-double WarpMesh::star_badness(std::uint32_t v, const Vec3& wanted, double epsilon, WarpScratch& s) const {
+double WarpMesh::star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& wanted,
+                              double epsilon) const {
     const Vec3 at = to_float_grid(wanted);
-    star(v, s.tris);
     double worst = 0;
-    for (std::uint32_t t : s.tris) {
+    for (std::uint32_t t : tris) {
         const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         for (int i = 0; i < 3; ++i)

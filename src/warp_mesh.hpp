@@ -87,6 +87,34 @@ struct TriangleRoom {
     std::uint32_t next_entry = 0, end_entry = 0;
 };
 
+/// Use counts of up to 128 distinct 64-bit keys (never ~0), in an open-addressing table that is
+/// left empty after each count.
+class EdgeTable {
+public:
+    static constexpr std::size_t slots = 256;
+    EdgeTable() { key_.fill(empty); }
+    /// Calls report(key, uses) once per distinct key of keys[0, n), n <= slots / 2.
+    template <class Report> void count(const std::uint64_t* keys, std::size_t n, Report&& report) {
+        std::size_t filled = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            std::size_t h = static_cast<std::size_t>((keys[i] * 0x9E3779B97F4A7C15ull) >> 56);
+            while (key_[h] != empty && key_[h] != keys[i]) h = (h + 1) % slots;
+            if (key_[h] == empty) key_[h] = keys[i], uses_[h] = 0, used_[filled++] = std::uint8_t(h);
+            ++uses_[h];
+        }
+        for (std::size_t i = 0; i < filled; ++i) {
+            report(key_[used_[i]], std::size_t(uses_[used_[i]]));
+            key_[used_[i]] = empty;
+        }
+    }
+
+private:
+    static constexpr std::uint64_t empty = ~std::uint64_t{0};
+    std::array<std::uint64_t, slots> key_;
+    std::array<std::uint32_t, slots> uses_{};
+    std::array<std::uint8_t, slots> used_{};
+};
+
 /// Per-thread scratch space for the checks below, and the room new triangles go to (cache-line
 /// aligned, so that two threads' scratch never share a line).
 struct alignas(64) WarpScratch {
@@ -94,6 +122,9 @@ struct alignas(64) WarpScratch {
     std::vector<std::uint64_t> edges;
     std::vector<std::uint32_t> near;
     std::vector<std::array<std::uint32_t, 2>> link;
+    std::vector<std::uint32_t> around; // a star kept while other checks use the vectors above
+    std::vector<Vec3> normals;
+    EdgeTable edge_table;
     TriangleRoom* room = nullptr;
 };
 
@@ -162,7 +193,9 @@ public:
     CollapseCheck check_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s) const;
     /// Merges `k` into its smallest vertex at `target` (after check_collapse said ok), or deletes the
     /// component (after it said bubble). Returns the surviving vertex (no_vertex for a bubble).
-    std::uint32_t apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s);
+    /// `star_gathered`: s.tris still holds the triangles around k, as check_collapse left them.
+    std::uint32_t apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s,
+                                 bool star_gathered = false);
 
     /// Flattens triangle t (apex v over its longest edge a-b) by moving v to `foot` on a-b and
     /// splitting the triangle across a-b. Returns false (and changes nothing) when that would
@@ -177,15 +210,18 @@ public:
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
                         double& before, double& after) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
-    /// Worst badness of the triangles around the cluster `k` now, and of those left after merging it
-    /// at `target` (call after check_collapse said ok).
-    double cluster_badness(const std::uint32_t* k, int count, const Vec3* target, double epsilon,
-                           WarpScratch& s) const;
+    /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
+    /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
+    /// cluster_star(k) gathered, the mesh unchanged since.
+    double cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
+                           const Vec3* target, double epsilon) const;
     /// Euler characteristic V - E + F of the triangles around the cluster `k` (for a bubble: the
     /// whole component).
     long long cluster_euler(const std::uint32_t* k, int count, WarpScratch& s) const;
-    /// Worst badness of the triangles around v, with v at `at`.
-    double star_badness(std::uint32_t v, const Vec3& at, double epsilon, WarpScratch& s) const;
+    /// Worst badness of the triangles around v, with v at `at`; `tris` are the triangles star(v)
+    /// gathered, the mesh unchanged since.
+    double star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& at,
+                        double epsilon) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s) const;
 
