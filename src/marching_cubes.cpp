@@ -65,7 +65,8 @@ public:
         : s_(samples), nx_(volume.dims()[0]), ny_(volume.dims()[1]), nz_(volume.dims()[2]), iso_(options.iso),
           topology_(options.topology), flip_(options.normals_toward_increasing),
           grid_edges_(options.record_grid_edges), threads_(options.threads), progress_(options.progress),
-          counted_(options.counted), inside_(options.iso) {
+          counted_(options.counted), inside_(options.iso),
+          release_(options.release_samples && !options.compute_normals ? &volume : nullptr) {
         for (int c = 0; c < 8; ++c)
             corner_offset_[c] =
                 cube::corner_bit(c, 0) + nx_ * (cube::corner_bit(c, 1) + ny_ * cube::corner_bit(c, 2));
@@ -332,6 +333,8 @@ private:
             std::swap(lower, upper);
             std::swap(flags[0], flags[1]);
             std::swap(flags[1], flags[2]);
+            // Layer k is read no more here (a thread on the slab below may read it again from the file).
+            if (release_) release_->release_resident_pages(k, k + 1);
             layer_done(k0);
         }
     }
@@ -411,6 +414,8 @@ private:
     const std::function<void(const MeshSize&)>& counted_;
     /// value >= iso, in T's arithmetic.
     detail::InsideTest<T> inside_;
+    /// The volume whose layers' pages go back as generate passes them (ExtractOptions::release_samples).
+    const Volume* release_;
     /// Per sample row, ny * k + j: its RowState, from the counting pass.
     std::vector<std::uint8_t> row_state_;
     std::atomic<std::size_t> layers_done_{0};

@@ -84,6 +84,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     ExtractOptions extract = options.extract;
     extract.compute_normals = false;
     extract.record_grid_edges = options.warp; // only the warp reads them
+    // The samples are read again only for normals; a mapped file's layers need not stay resident.
+    extract.release_samples = !options.extract.compute_normals;
     if (!extract.progress) extract.progress = options.progress;
     if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();

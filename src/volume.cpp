@@ -1,4 +1,5 @@
 #include "warpcubes/volume.hpp"
+#include <algorithm>
 
 #include <sys/mman.h>
 #include <unistd.h>
@@ -100,12 +101,20 @@ Volume Volume::view(ScalarType type, std::array<std::size_t, 3> dims, const void
 }
 
 void Volume::release_resident_pages() const noexcept {
-    if (!file_mapping_ || data_ == nullptr) return;
+    release_resident_pages(0, dims_[2]);
+}
+
+void Volume::release_resident_pages(std::size_t first_layer, std::size_t end_layer) const noexcept {
+    if (!file_mapping_ || data_ == nullptr || first_layer >= end_layer) return;
     const long page_size = ::sysconf(_SC_PAGESIZE);
     const std::uintptr_t page = page_size > 0 ? std::uintptr_t(page_size) : 4096;
-    const std::uintptr_t begin = reinterpret_cast<std::uintptr_t>(data_);
-    // Whole pages inside the samples only: the first and last may hold bytes of the file's header.
-    const std::uintptr_t first = (begin + page - 1) / page * page, last = (begin + byte_size()) / page * page;
+    const std::size_t layer_bytes = dims_[0] * dims_[1] * scalar_size(type_);
+    const std::uintptr_t begin = reinterpret_cast<std::uintptr_t>(data_) + first_layer * layer_bytes;
+    const std::uintptr_t end =
+        reinterpret_cast<std::uintptr_t>(data_) + std::min(end_layer, dims_[2]) * layer_bytes;
+    // Whole pages inside the layers only: the first and last may hold bytes of the file's header or
+    // of the layers beside them.
+    const std::uintptr_t first = (begin + page - 1) / page * page, last = end / page * page;
     if (last > first) ::madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
 }
 

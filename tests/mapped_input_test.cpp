@@ -296,4 +296,34 @@ TEST(MappedInput, ReleasedPagesLeaveTheProcessAndReadBackTheSame) {
     expect_same_samples(copy, bytes);
 }
 
+TEST(MappedInput, MarchingCubesGivesBackEachLayerItIsDoneWithAndTheMeshIsTheSame) {
+    TempDir dir;
+    const std::string bytes = ball_u8();
+    const std::string path = write_ball_raw(dir, bytes);
+    const Volume v = read_ball_raw(path);
+    ASSERT_TRUE(in_file_mapping(v.data(), path));
+    // Half the layers, then the rest.
+    expect_same_samples(v, bytes);
+    v.release_resident_pages(0, nz / 2);
+    const long half = resident_kib(v.data());
+    EXPECT_GT(half, long(bytes.size() / 1024) * 4 / 10);
+    EXPECT_LT(half, long(bytes.size() / 1024) * 6 / 10);
+    v.release_resident_pages(nz / 2, nz);
+    EXPECT_LT(resident_kib(v.data()), 64);
+    expect_same_samples(v, bytes);
+    const Volume copy = copy_volume(ScalarType::u8, {nx, ny, nz}, bytes);
+    for (unsigned threads : {1u, 3u}) {
+        warpcubes::ExtractOptions o;
+        o.iso = 100.5;
+        o.threads = threads;
+        const warpcubes::Mesh expected = warpcubes::marching_cubes(copy, o);
+        o.release_samples = true;
+        expect_same_samples(v, bytes); // every page resident again
+        const warpcubes::Mesh m = warpcubes::marching_cubes(v, o);
+        EXPECT_LT(resident_kib(v.data()), 64 + long(threads) * long(nx * ny / 1024) * 2) << threads;
+        EXPECT_EQ(m.positions, expected.positions) << threads;
+        EXPECT_EQ(m.triangles, expected.triangles) << threads;
+    }
+}
+
 } // namespace

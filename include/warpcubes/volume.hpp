@@ -40,6 +40,8 @@ public:
     /// calls it once Marching Cubes is done with the samples, so that they do not stay resident
     /// through the warping phase.
     void release_resident_pages() const noexcept;
+    /// The same for z layers [first, end) only (whole pages inside them).
+    void release_resident_pages(std::size_t first_layer, std::size_t end_layer) const noexcept;
 
     ScalarType type() const { return type_; }
     const std::array<std::size_t, 3>& dims() const { return dims_; }
