@@ -81,8 +81,9 @@ inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
 /// Where the triangles one slab of a pass creates go: a range of triangle ids and of incidence
 /// entries (three per triangle) made for it before the pass, so that slabs working at once never
-/// append to one array and the ids do not depend on the thread count.
-struct TriangleRoom {
+/// append to one array and the ids do not depend on the thread count. One cache line each: the
+/// slabs working at once write theirs all the time.
+struct alignas(64) TriangleRoom {
     std::uint32_t next_tri = 0, end_tri = 0;
     std::uint32_t next_entry = 0, end_entry = 0;
 };

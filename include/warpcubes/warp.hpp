@@ -20,7 +20,7 @@ struct WarpOptions {
     /// Run the repair pass after the paper's three passes (without it the bound is not met: see
     /// docs/warping.md).
     bool repair = true;
-    /// Worker threads for the per-corner pass; 0 = all. The mesh does not depend on it.
+    /// Worker threads for every pass; 0 = all. The mesh does not depend on it.
     unsigned threads = 0;
     /// Optional: reports the stage "warp" at pass boundaries.
     ProgressCallback progress;
