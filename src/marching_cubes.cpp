@@ -326,6 +326,12 @@ private:
         if (k0 + 1 < nz_) reclassify_layer(k0 + 1, flags[1]);
         LayerIds lower, upper;
         emit_layer(k0, true, flags[0], flags[1], lower);
+        // Layers below this one are read no more here; they go back in batches of at least 64 MiB
+        // (each release costs a TLB flush on every thread). A thread on the slab below may still read
+        // the first of them, from the file again.
+        std::size_t kept_from = k0;
+        const std::size_t layer_bytes = nx_ * ny_ * sizeof(T),
+                          batch = std::max<std::size_t>(1, (64u << 20) / layer_bytes);
         for (std::size_t k = k0; k < k1 && k + 1 < nz_; ++k) {
             if (k + 2 < nz_) reclassify_layer(k + 2, flags[2]);
             emit_layer(k + 1, k + 1 < k1, flags[1], flags[2], upper);
@@ -333,10 +339,13 @@ private:
             std::swap(lower, upper);
             std::swap(flags[0], flags[1]);
             std::swap(flags[1], flags[2]);
-            // Layer k is read no more here (a thread on the slab below may read it again from the file).
-            if (release_) release_->release_resident_pages(k, k + 1);
+            if (release_ && k + 1 - kept_from >= batch) {
+                release_->release_resident_pages(kept_from, k + 1);
+                kept_from = k + 1;
+            }
             layer_done(k0);
         }
+        if (release_) release_->release_resident_pages(kept_from, std::min(k1, nz_ - 1));
     }
 
     void triangulate_layer(std::size_t k, const Flags& here, const Flags& above, const LayerIds& lower,
