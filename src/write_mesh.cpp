@@ -282,6 +282,11 @@ void write_off(AtomicFileWriter& out, const Mesh& mesh) {
 
 } // namespace
 
+bool is_mesh_output_format(const std::string& path) {
+    const std::string ext = detail::lowercase_extension(path);
+    return ext == ".ply" || ext == ".obj" || ext == ".stl" || ext == ".off" || ext == ".glb" || ext == ".vtp";
+}
+
 void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options) {
     const std::string ext = detail::lowercase_extension(path);
     enum class Format { ply, obj, stl, off, glb, vtp } format;

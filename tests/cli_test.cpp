@@ -145,6 +145,15 @@ TEST(Cli, BadInputGivesOneLineExitTwoAndNoOutputFile) {
     }
 }
 
+TEST(Cli, AnUnknownOutputFormatIsRefusedBeforeTheWork) {
+    // Without --quiet, the work would print the field's summary lines first.
+    const CliRun r = run("extract --field gyroid:200 -o " + scratch("mesh.xyz").string());
+    EXPECT_EQ(r.status, 2) << r.err;
+    EXPECT_EQ(r.out, "") << r.out;
+    EXPECT_NE(r.err.find("mesh.xyz: unknown mesh format"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
 TEST(Cli, UnwritableOutputExitsOneAndLeavesNothing) {
     const CliRun r = run("extract --field sphere:16 -o /nonexistent_dir/mesh.ply");
     EXPECT_EQ(r.status, 1) << r.err;

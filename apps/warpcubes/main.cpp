@@ -213,6 +213,9 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
+    // Refused now rather than after the work.
+    if (!a.output.empty() && !is_mesh_output_format(a.output))
+        bad_option(a.output + ": unknown mesh format (use .ply, .obj, .stl, .off, .glb or .vtp)");
     if (a.quality_attribute && !a.output.empty()) {
         std::string ext = a.output.size() >= 4 ? a.output.substr(a.output.size() - 4) : "";
         for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));

@@ -25,6 +25,9 @@ struct MeshWriteOptions {
 /// shortest decimal form of each float, which reads back bit-exactly.
 void write_mesh(const std::string& path, const Mesh& mesh, const MeshWriteOptions& options = {});
 
+/// Whether write_mesh knows the format `path`'s extension names (to refuse a job before its work).
+bool is_mesh_output_format(const std::string& path);
+
 /// Writes `text` to `path` the same way: through a uniquely named temporary file in the same folder,
 /// renamed into place when complete, nothing left behind on failure (RuntimeError).
 void write_text_file(const std::string& path, std::string_view text);
