@@ -196,14 +196,16 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
     };
     while (verts.size() >= 2) {
         const int n = static_cast<int>(verts.size());
-        bool short_edge[6][6] = {}, close[6][6] = {};
-        for (int i = 0; i + 1 < n; ++i) {
-            bool any = false;
+        bool short_edge[6][6] = {}, close[6][6] = {}, near_any[6] = {};
+        for (int i = 0; i + 1 < n; ++i)
             for (int j = i + 1; j < n; ++j)
-                any |= close[i][j] = close[j][i] = norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon;
-            if (!any) continue;
-            m.star(verts[i], s.tmp);
-            for (std::uint32_t t : s.tmp)
+                if ((close[i][j] = close[j][i] = norm(m.pos(verts[i]) - m.pos(verts[j])) < epsilon))
+                    near_any[i] = near_any[j] = true;
+        // The stars of the vertices close to another, kept for the collapse check below.
+        for (int i = 0; i < n; ++i) {
+            if (!near_any[i]) continue;
+            m.star(verts[i], s.corner_star[i]);
+            for (std::uint32_t t : s.corner_star[i])
                 for (std::uint32_t w : m.tri(t))
                     for (int j = i + 1; j < n; ++j)
                         if (close[i][j] && w == verts[j]) short_edge[i][j] = short_edge[j][i] = true;
@@ -250,14 +252,24 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
             }
         }
         const Vec3 target = cluster_target(m, k, size, sub);
-        auto check = m.check_collapse(k, size, target, s);
+        // The cluster's star from its vertices' stars, as WarpMesh::cluster_star gathers it: a triangle
+        // at several of them under the first.
+        s.tris.clear();
+        for (int a = 0; a < size; ++a)
+            for (std::uint32_t t : s.corner_star[comp[a]]) {
+                const auto tv = m.tri(t);
+                bool earlier = false;
+                for (int b = 0; b < a; ++b) earlier |= tv[0] == k[b] || tv[1] == k[b] || tv[2] == k[b];
+                if (!earlier) s.tris.push_back(t);
+            }
+        auto check = m.check_collapse(k, size, target, s, true);
         Vec3 chosen = target;
         // Another point of the cluster when the preferred one folds a triangle or leaves the border.
         for (int a = 0; a < size && (check == WarpMesh::CollapseCheck::fold ||
                                      check == WarpMesh::CollapseCheck::boundary);
              ++a) {
             chosen = m.pos(k[a]);
-            check = m.check_collapse(k, size, chosen, s);
+            check = m.check_collapse(k, size, chosen, s, true);
         }
         if (check == WarpMesh::CollapseCheck::bubble) out.bubble_euler += m.cluster_euler(k, size, s);
         if (check == WarpMesh::CollapseCheck::ok || check == WarpMesh::CollapseCheck::bubble) {

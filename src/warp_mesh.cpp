@@ -341,10 +341,10 @@ private:
 } // namespace
 
 WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
-                                                 WarpScratch& s) const {
+                                                 WarpScratch& s, bool star_gathered) const {
     const Vec3 target = to_float_grid(wanted);
     const ClusterMembers in_k(k, count);
-    cluster_star(k, count, s.tris);
+    if (!star_gathered) cluster_star(k, count, s.tris);
     // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
     s.verts.clear();
     s.link.clear();

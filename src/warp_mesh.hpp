@@ -123,7 +123,8 @@ struct alignas(64) WarpScratch {
     std::vector<std::uint64_t> edges;
     std::vector<std::uint32_t> near;
     std::vector<std::array<std::uint32_t, 2>> link;
-    std::vector<std::uint32_t> around; // a star kept while other checks use the vectors above
+    std::vector<std::uint32_t> around;         // a star kept while other checks use the vectors above
+    std::vector<std::uint32_t> corner_star[6]; // the stars of one grid corner's vertices
     std::vector<Vec3> normals;
     EdgeTable edge_table;
     TriangleRoom* room = nullptr;
@@ -191,7 +192,9 @@ public:
     /// result must be a manifold vertex (its link one simple cycle, or one path when the cluster was
     /// on the boundary) with the Euler characteristic unchanged, and no remaining triangle may fold
     /// over or degenerate. A closed component lying wholly in `k` is reported as a bubble.
-    CollapseCheck check_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s) const;
+    /// `star_gathered`: s.tris already holds cluster_star(k) (it is left as it is).
+    CollapseCheck check_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s,
+                                 bool star_gathered = false) const;
     /// Merges `k` into its smallest vertex at `target` (after check_collapse said ok), or deletes the
     /// component (after it said bubble). Returns the surviving vertex (no_vertex for a bubble).
     /// `star_gathered`: s.tris still holds the triangles around k, as check_collapse left them.
