@@ -20,9 +20,10 @@ template <class T, class A> void reserve_huge(std::vector<T, A>& v, std::size_t 
     advise_huge_pages(v.data(), n * sizeof(T));
 }
 
-/// Returns the whole pages of a vector's unused capacity to the system (their contents are not
-/// needed; they read as zero if touched again).
-void release_pages(void* begin, std::size_t bytes);
+/// Gives the whole pages inside [data, data + bytes) back to the system: anonymous memory reads as
+/// zero if touched again, a file mapping reads the file again.
+void release_pages(const void* data, std::size_t bytes);
+/// Returns the whole pages of a vector's unused capacity to the system (their contents are not needed).
 template <class T, class A> void release_unused_capacity(std::vector<T, A>& v) {
     if (v.capacity() > v.size()) release_pages(v.data() + v.size(), (v.capacity() - v.size()) * sizeof(T));
 }

@@ -345,7 +345,7 @@ private:
             }
             layer_done(k0);
         }
-        if (release_) release_->release_resident_pages(kept_from, std::min(k1, nz_ - 1));
+        if (release_) release_->release_resident_pages(kept_from, k1); // the top slab: to the last layer
     }
 
     void triangulate_layer(std::size_t k, const Flags& here, const Flags& above, const LayerIds& lower,

@@ -43,4 +43,13 @@ template <class Fn> void parallel_for(std::size_t n, unsigned threads, Fn&& fn) 
         if (e) std::rethrow_exception(e);
 }
 
+/// Splits [0, n) into `workers` contiguous ranges (workers >= 1; some may be empty) and runs
+/// fn(w, begin, end) for range w, all at once: for per-worker results that are then combined in
+/// range order, so the outcome does not depend on the worker count when fn's results combine in order.
+template <class Fn> void parallel_ranges(std::size_t n, unsigned workers, Fn&& fn) {
+    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) fn(w, n * w / workers, n * (w + 1) / workers);
+    });
+}
+
 } // namespace warpcubes::detail

@@ -84,15 +84,14 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     ExtractOptions extract = options.extract;
     extract.compute_normals = false;
     extract.record_grid_edges = options.warp; // only the warp reads them
-    // The samples are read again only for normals; a mapped file's layers need not stay resident.
+    // The samples are read again only for normals; a mapped file's layers need not stay resident
+    // (Marching Cubes gives them back as it finishes them).
     extract.release_samples = !options.extract.compute_normals;
     if (!extract.progress) extract.progress = options.progress;
     if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();
     result.mesh = marching_cubes(volume, extract);
     result.timings.emplace_back("extract", seconds_now() - t0);
-    // The samples are read again only for normals; a mapped file's pages need not stay resident.
-    if (!options.extract.compute_normals) volume.release_resident_pages();
     finish(result, volume.dims(), volume.spacing, volume.origin, &volume, options);
     return result;
 }

@@ -1,9 +1,6 @@
 #include "warpcubes/volume.hpp"
+
 #include <algorithm>
-
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -105,17 +102,13 @@ void Volume::release_resident_pages() const noexcept {
 }
 
 void Volume::release_resident_pages(std::size_t first_layer, std::size_t end_layer) const noexcept {
+    end_layer = std::min(end_layer, dims_[2]);
     if (!file_mapping_ || data_ == nullptr || first_layer >= end_layer) return;
-    const long page_size = ::sysconf(_SC_PAGESIZE);
-    const std::uintptr_t page = page_size > 0 ? std::uintptr_t(page_size) : 4096;
     const std::size_t layer_bytes = dims_[0] * dims_[1] * scalar_size(type_);
-    const std::uintptr_t begin = reinterpret_cast<std::uintptr_t>(data_) + first_layer * layer_bytes;
-    const std::uintptr_t end =
-        reinterpret_cast<std::uintptr_t>(data_) + std::min(end_layer, dims_[2]) * layer_bytes;
     // Whole pages inside the layers only: the first and last may hold bytes of the file's header or
     // of the layers beside them.
-    const std::uintptr_t first = (begin + page - 1) / page * page, last = end / page * page;
-    if (last > first) ::madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
+    detail::release_pages(static_cast<const char*>(data_) + first_layer * layer_bytes,
+                          (end_layer - first_layer) * layer_bytes);
 }
 
 void* Volume::mutable_data() {

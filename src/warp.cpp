@@ -302,31 +302,26 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     const auto nv = static_cast<std::uint32_t>(m.vertex_count());
     std::vector<std::vector<CornerVertex>> found(workers);
     std::vector<std::uint64_t> top_layer(workers, 0);
-    detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-        for (std::size_t w = w0; w < w1; ++w) {
-            // Local until done: the workers' vectors (and tops) share cache lines.
-            std::vector<CornerVertex> out;
-            std::uint64_t top = 0;
-            const auto begin = std::uint32_t(std::uint64_t(nv) * w / workers);
-            const auto end = std::uint32_t(std::uint64_t(nv) * (w + 1) / workers);
-            out.reserve(end - begin);
-            for (std::uint32_t v = begin; v < end; ++v) {
-                if (!m.on_grid_edge(v)) continue;
-                const Vec3& p = m.pos(v);
-                const int axis = static_cast<int>(m.grid_edge(v) % 3);
-                const double c = std::round(p[axis]);
-                if (!(std::abs(p[axis] - c) < epsilon)) continue;
-                // z, y, x from the high bits down: sorted keys visit the corners in the order Marching
-                // Cubes wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
-                std::uint64_t key = 0;
-                for (int a = 2; a >= 0; --a)
-                    key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
-                out.emplace_back(key, v);
-                top = std::max(top, key >> 42);
-            }
-            found[w] = std::move(out);
-            top_layer[w] = top;
+    detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        // Local until done: the workers' vectors (and tops) share cache lines.
+        std::vector<CornerVertex> out;
+        std::uint64_t top = 0;
+        out.reserve(end - begin);
+        for (auto v = std::uint32_t(begin); v < end; ++v) {
+            if (!m.on_grid_edge(v)) continue;
+            const Vec3 p = m.pos(v);
+            const int axis = static_cast<int>(m.grid_edge(v) % 3);
+            const double c = std::round(p[axis]);
+            if (!(std::abs(p[axis] - c) < epsilon)) continue;
+            // z, y, x from the high bits down: sorted keys visit the corners in the order Marching
+            // Cubes wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
+            std::uint64_t key = 0;
+            for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
+            out.emplace_back(key, v);
+            top = std::max(top, key >> 42);
         }
+        found[w] = std::move(out);
+        top_layer[w] = top;
     });
     const std::size_t layers = *std::max_element(top_layer.begin(), top_layer.end()) + 1;
     // Where each worker's entries of each layer go: layer by layer, workers in order.
@@ -430,7 +425,7 @@ struct Altitude {
 };
 
 Altitude altitude(const WarpMesh& m, std::uint32_t t) {
-    const auto& tv = m.tri(t);
+    const auto tv = m.tri(t);
     Altitude best{0, std::numeric_limits<double>::infinity(), {}};
     double longest = -1;
     for (int s = 0; s < 3; ++s) {
@@ -451,7 +446,7 @@ Altitude altitude(const WarpMesh& m, std::uint32_t t) {
 /// False when triangle t's altitude onto its longest edge is certainly at least eta (no square roots;
 /// the apex over the longest edge always projects inside it, so the altitude is 2 area / longest).
 bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
-    const auto& tv = m.tri(t);
+    const auto tv = m.tri(t);
     const Vec3 &a = m.pos(tv[0]), &b = m.pos(tv[1]), &c = m.pos(tv[2]);
     const Vec3 ab = b - a, bc = c - b, ca = a - c;
     const double longest = std::max({dot(ab, ab), dot(bc, bc), dot(ca, ca)});
@@ -483,11 +478,11 @@ struct Slabs {
     }
 };
 
-/// The slabs for an edge cap.
-Slabs make_slabs(const WarpMesh& m, double cap) {
+/// The slabs for the mesh's edge cap.
+Slabs make_slabs(const WarpMesh& m) {
     Slabs slabs;
     slabs.z0 = m.low_z();
-    slabs.thickness = 8 * cap;
+    slabs.thickness = 8 * m.edge_cap();
     const double span = m.high_z() - m.low_z();
     if (span > slabs.thickness)
         slabs.count = static_cast<std::size_t>(std::min(std::ceil(span / slabs.thickness), 1e6));
@@ -498,7 +493,7 @@ double lowest_z(const WarpMesh& m, std::uint32_t a, std::uint32_t b) {
     return std::min(m.pos(a)[2], m.pos(b)[2]);
 }
 double lowest_z(const WarpMesh& m, std::uint32_t t) {
-    const auto& tv = m.tri(t);
+    const auto tv = m.tri(t);
     return std::min(lowest_z(m, tv[0], tv[1]), m.pos(tv[2])[2]);
 }
 
@@ -509,18 +504,14 @@ std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& s
                                                Emit&& emit) {
     const auto count = static_cast<std::uint32_t>(m.triangle_count());
     const unsigned workers = resolve_threads(threads);
-    std::vector<std::vector<std::vector<Item>>> parts(workers, std::vector<std::vector<Item>>(slabs.count));
-    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-        for (std::size_t w = w0; w < w1; ++w) {
-            // Local until done: the workers' vectors share cache lines.
-            std::vector<std::vector<Item>> mine(slabs.count);
-            auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
-            const auto begin = static_cast<std::uint32_t>(std::uint64_t(count) * w / workers);
-            const auto end = static_cast<std::uint32_t>(std::uint64_t(count) * (w + 1) / workers);
-            for (std::uint32_t t = begin; t < end; ++t)
-                if (m.alive(t)) emit(t, push);
-            parts[w] = std::move(mine);
-        }
+    std::vector<std::vector<std::vector<Item>>> parts(workers);
+    parallel_ranges(count, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        // Local until done: the workers' vectors share cache lines.
+        std::vector<std::vector<Item>> mine(slabs.count);
+        auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
+        for (auto t = std::uint32_t(begin); t < end; ++t)
+            if (m.alive(t)) emit(t, push);
+        parts[w] = std::move(mine);
     });
     std::vector<std::vector<Item>> out(slabs.count);
     parallel_for(slabs.count, workers, [&](std::size_t s0, std::size_t s1) {
@@ -553,9 +544,9 @@ void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>
     }
 }
 
-void altitude_pass(WarpMesh& m, double eta, double cap, unsigned threads, std::vector<WarpScratch>& scratch,
+void altitude_pass(WarpMesh& m, double eta, unsigned threads, std::vector<WarpScratch>& scratch,
                    WarpStats& st) {
-    const Slabs slabs = make_slabs(m, cap);
+    const Slabs slabs = make_slabs(m);
     // One sweep over the triangles there are at the start, in id order per slab: those flat at the
     // start, and those a flattening before them (in the same slab) makes flat, as a serial sweep over
     // all of them would find. Triangles the pass creates are left to the passes after it: re-queuing
@@ -627,10 +618,9 @@ struct ShortEdge {
 /// Collapses edges shorter than epsilon, shortest first in each slab, in up to four rounds; returns
 /// (collapsed, refused). Only the first round sweeps the mesh for short edges: a short edge at the
 /// start of a later round is one the round before refused or left, or is at a vertex it merged into.
-std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, double cap,
-                                                                unsigned threads,
+std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads,
                                                                 std::vector<WarpScratch>& scratch) {
-    const Slabs slabs = make_slabs(m, cap);
+    const Slabs slabs = make_slabs(m);
     auto short_edge = [&](std::uint32_t a, std::uint32_t b, ShortEdge& out) {
         const Vec3 d = m.pos(a) - m.pos(b);
         if (!(dot(d, d) < epsilon * epsilon * (1 + 1e-9))) return false;
@@ -638,7 +628,7 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
         return out.length < epsilon;
     };
     auto edges = collect_by_slab<ShortEdge>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-        const auto& tv = m.tri(t);
+        const auto tv = m.tri(t);
         ShortEdge e;
         for (int i = 0; i < 3; ++i)
             if (short_edge(tv[i], tv[(i + 1) % 3], e)) push(slabs.of(lowest_z(m, e.a, e.b)), e);
@@ -671,9 +661,11 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 const std::uint32_t k[2] = {e.a, e.b};
                 const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
                 std::uint32_t kept = no_vertex;
-                for (const Vec3& target : candidates) {
-                    if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
-                    kept = m.apply_collapse(k, 2, target, s, true);
+                for (int c = 0; c < 3; ++c) {
+                    // The first check gathers the edge's star; the others use it.
+                    if (m.check_collapse(k, 2, candidates[c], s, c > 0) != WarpMesh::CollapseCheck::ok)
+                        continue;
+                    kept = m.apply_collapse(k, 2, candidates[c], s, true);
                     break;
                 }
                 if (kept != no_vertex) {
@@ -718,7 +710,7 @@ bool border_midpoint(const WarpMesh& m, std::uint32_t v, double step, Vec3& out,
     std::vector<std::uint32_t>& ends = s.tmp;
     ends.clear();
     for (std::uint32_t t : s.verts) {
-        const auto& tv = m.tri(t);
+        const auto tv = m.tri(t);
         const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
         ends.push_back(tv[(i + 1) % 3] << 1);
         ends.push_back(tv[(i + 2) % 3] << 1 | 1);
@@ -750,7 +742,7 @@ Vec3 vertex_normal(const WarpMesh& m, std::uint32_t v, WarpScratch& s) {
     m.star(v, s.verts);
     Vec3 normal{0, 0, 0};
     for (std::uint32_t t : s.verts) {
-        const auto& tv = m.tri(t);
+        const auto tv = m.tri(t);
         normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
     }
     const double len = norm(normal);
@@ -766,7 +758,7 @@ bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& 
     Vec3 centroid{0, 0, 0}, normal{0, 0, 0};
     double weight = 0;
     for (std::uint32_t t : s.verts) {
-        const auto& tv = m.tri(t);
+        const auto tv = m.tri(t);
         normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
         for (std::uint32_t w : tv)
             if (w != v) centroid = centroid + m.pos(w), weight += 1;
@@ -823,10 +815,12 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         m.cluster_star(k, 2, s.around); // unchanged until a change is made
         const double before = m.cluster_badness(s.around, k, 2, nullptr, epsilon);
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
+        bool star_in_tris = false; // the collapse check's copy of it
         for (const Vec3& target : targets) {
             const double after = m.cluster_badness(s.around, k, 2, &target, epsilon);
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
-            if (m.check_collapse(k, 2, target, s) != WarpMesh::CollapseCheck::ok) continue;
+            if (!star_in_tris) s.tris = s.around, star_in_tris = true;
+            if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;
             consider(Op::collapse, before, after, slot, target);
         }
     }
@@ -930,7 +924,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
 }
 
 bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
-    const auto& tv = m.tri(t);
+    const auto tv = m.tri(t);
     return may_exceed_bound(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) &&
            triangle_badness(m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2]), epsilon) > bound_b;
 }
@@ -939,9 +933,9 @@ bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
 /// the triangles over the bound at its start, slab by slab in id order. Only the first round sweeps
 /// the mesh for them: a triangle over the bound at the start of a later round was one the round
 /// before could not change, or is around a vertex it touched.
-void repair_pass(WarpMesh& m, double epsilon, double cap, unsigned threads, std::vector<WarpScratch>& scratch,
+void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
                  WarpStats& st) {
-    const Slabs slabs = make_slabs(m, cap);
+    const Slabs slabs = make_slabs(m);
     auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
         if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
     });
@@ -1002,8 +996,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                WarpStats* stats) {
     WarpStats local;
     WarpStats& st = stats ? *stats : local;
-    // The editable mesh takes the input's arrays (they go back as they are copied); write() fills
-    // them anew.
+    // The editable mesh takes the input's arrays over; write() gives them back, compacted.
     WarpMesh m(mesh, options.threads);
     auto progress = [&](double fraction) {
         if (options.progress) options.progress("warp", fraction);
@@ -1023,23 +1016,21 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
 
     // From here on no change may make an edge longer than the cap (at least 4 voxels, and never below
     // an edge there is): the slab passes rely on it.
-    const double cap = std::max(4.0, m.longest_edge(options.threads) * (1 + 1e-9));
-    m.set_edge_cap(cap);
+    m.set_edge_cap(std::max(4.0, m.longest_edge(options.threads) * (1 + 1e-9)));
     std::vector<WarpScratch> scratch;
-    altitude_pass(m, options.eta, cap, options.threads, scratch, st);
+    altitude_pass(m, options.eta, options.threads, scratch, st);
     t0 = seconds_now();
     st.altitudes_s = t0 - t1;
     progress(0.5);
 
-    const auto [collapsed, refused] =
-        general_short_edge_pass(m, options.epsilon, cap, options.threads, scratch);
+    const auto [collapsed, refused] = general_short_edge_pass(m, options.epsilon, options.threads, scratch);
     st.final_collapses = collapsed;
     st.final_refused = refused;
     t1 = seconds_now();
     st.final_short_edges_s = t1 - t0;
     progress(0.75);
 
-    if (options.repair) repair_pass(m, options.epsilon, cap, options.threads, scratch, st);
+    if (options.repair) repair_pass(m, options.epsilon, options.threads, scratch, st);
     st.repair_s = seconds_now() - t1;
     progress(1);
 

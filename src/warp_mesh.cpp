@@ -132,11 +132,7 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     const unsigned workers = resolve_threads(threads);
     // The arrays the mesh already has move here; the new ones are sized without a fill and
     // written first on all threads, so that their pages fault in on all of them.
-    auto for_ranges = [&](std::size_t n, auto&& fn) {
-        parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-            for (std::size_t w = w0; w < w1; ++w) fn(w, n * w / workers, n * (w + 1) / workers);
-        });
-    };
+    auto for_ranges = [&](std::size_t n, auto&& fn) { parallel_ranges(n, workers, fn); };
     pos_ = std::move(mesh.positions);
     pos_.resize(3 * nv);
     mesh.normals = {};
@@ -154,25 +150,21 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     mesh = Mesh{};
     reserve_huge(original_, nv);
     original_.resize(nv);
-    std::vector<std::array<Vec3, 2>> box(workers);
+    // The bounding box: per range, then together (an empty range leaves +inf / -inf).
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::array<Vec3, 2>> box(workers, {Vec3{inf, inf, inf}, Vec3{-inf, -inf, -inf}});
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
-        Vec3 lo{0, 0, 0}, hi{0, 0, 0};
-        if (v0 < v1) lo = hi = pos(std::uint32_t(v0));
+        auto& [lo, hi] = box[w];
         for (std::size_t v = v0; v < v1; ++v) {
             const Vec3 p = pos(std::uint32_t(v));
             original_[v] = narrow(p);
             for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
         }
-        box[w] = {lo, hi};
     });
-    bool first = true;
-    for (unsigned w = 0; w < workers; ++w) {
-        if (nv * w / workers == nv * (w + 1) / workers) continue;
-        for (int a = 0; a < 3; ++a) {
-            lo_[a] = first ? box[w][0][a] : std::min(lo_[a], box[w][0][a]);
-            hi_[a] = first ? box[w][1][a] : std::max(hi_[a], box[w][1][a]);
-        }
-        first = false;
+    if (nv > 0) {
+        lo_ = box[0][0], hi_ = box[0][1];
+        for (const auto& [lo, hi] : box)
+            for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], lo[a]), hi_[a] = std::max(hi_[a], hi[a]);
     }
     reserve_huge(alive_, nt + nt / 4 + 16);
     alive_.resize(nt);
@@ -627,20 +619,17 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
 double WarpMesh::longest_edge(unsigned threads) const {
     const unsigned workers = resolve_threads(threads);
     std::vector<double> longest2(workers, 0.0);
-    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-        for (std::size_t w = w0; w < w1; ++w) {
-            double l2 = 0;
-            const std::size_t nt = triangle_count();
-            for (std::size_t t = nt * w / workers; t < nt * (w + 1) / workers; ++t) {
-                if (!alive_[t]) continue;
-                const auto tv = tri(t);
-                for (int i = 0; i < 3; ++i) {
-                    const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
-                    l2 = std::max(l2, dot(d, d));
-                }
+    parallel_ranges(triangle_count(), workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
+        double l2 = 0;
+        for (std::size_t t = t0; t < t1; ++t) {
+            if (!alive_[t]) continue;
+            const auto tv = tri(std::uint32_t(t));
+            for (int i = 0; i < 3; ++i) {
+                const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
+                l2 = std::max(l2, dot(d, d));
             }
-            longest2[w] = l2;
         }
+        longest2[w] = l2;
     });
     return std::sqrt(*std::max_element(longest2.begin(), longest2.end()));
 }
@@ -715,13 +704,6 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     add_triangle(v, o, b, s);
 }
 
-bool WarpMesh::try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s) {
-    double before = 0, after = 0;
-    if (!flip_candidate(t, slot, min_normal_cos, 0.0, s, before, after) || !(after < before)) return false;
-    apply_flip(t, slot, s);
-    return true;
-}
-
 double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
                                  const Vec3* wanted, double epsilon) const {
     const Vec3 snapped = wanted ? to_float_grid(*wanted) : Vec3{};
@@ -776,15 +758,12 @@ double WarpMesh::star_badness(const std::vector<std::uint32_t>& tris, std::uint3
 
 double WarpMesh::max_displacement(unsigned threads) const {
     const unsigned workers = resolve_threads(threads);
-    const std::size_t nv = vertex_count();
     std::vector<double> worst(workers, 0.0);
-    parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-        for (std::size_t w = w0; w < w1; ++w) {
-            double d = 0;
-            for (std::size_t v = nv * w / workers; v < nv * (w + 1) / workers; ++v)
-                d = std::max(d, norm(pos(std::uint32_t(v)) - original_pos(std::uint32_t(v))));
-            worst[w] = d;
-        }
+    parallel_ranges(vertex_count(), workers, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        double d = 0;
+        for (std::size_t v = v0; v < v1; ++v)
+            d = std::max(d, norm(pos(std::uint32_t(v)) - original_pos(std::uint32_t(v))));
+        worst[w] = d;
     });
     return *std::max_element(worst.begin(), worst.end());
 }

@@ -159,7 +159,8 @@ public:
     /// The longest edge of a live triangle.
     double longest_edge(unsigned threads) const;
     /// No change may make an edge longer than this (the slab passes rely on it); infinite unless set.
-    void set_edge_cap(double cap) { edge_cap2_ = cap * cap; }
+    void set_edge_cap(double cap) { edge_cap_ = cap, edge_cap2_ = cap * cap; }
+    double edge_cap() const { return edge_cap_; }
     /// Makes one room per entry of `triangles` (that many new triangles each), in order, after the
     /// triangles there are now. Not to be called while a pass runs.
     std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles);
@@ -206,9 +207,6 @@ public:
     /// break the manifold or fold a triangle. On success s.tris holds the triangles that were
     /// around the apex.
     bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
-    /// Flips the edge a-b of triangle t (slot = position of a) when both new triangles are better
-    /// than the worse old one and the two triangles are nearly coplanar. Returns whether it did.
-    bool try_flip(std::uint32_t t, int slot, double min_normal_cos, WarpScratch& s);
     /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
@@ -255,6 +253,7 @@ private:
     MeshArray<std::uint32_t> csr_start_, csr_tri_;
     MeshArray<std::uint32_t> extra_head_, pool_next_, pool_tri_;
     MeshArray<std::uint32_t> ring_next_;
+    double edge_cap_ = std::numeric_limits<double>::infinity();
     double edge_cap2_ = std::numeric_limits<double>::infinity();
 };
 

@@ -290,20 +290,7 @@ TEST(MappedInput, ReleasedPagesLeaveTheProcessAndReadBackTheSame) {
     const long after = resident_kib(v.data());
     EXPECT_LT(after, 64) << "resident before " << before << " KiB";
     expect_same_samples(v, bytes); // read from the file again
-    // A volume in memory is left alone.
-    const Volume copy = copy_volume(ScalarType::u8, {nx, ny, nz}, bytes);
-    copy.release_resident_pages();
-    expect_same_samples(copy, bytes);
-}
-
-TEST(MappedInput, MarchingCubesGivesBackEachLayerItIsDoneWithAndTheMeshIsTheSame) {
-    TempDir dir;
-    const std::string bytes = ball_u8();
-    const std::string path = write_ball_raw(dir, bytes);
-    const Volume v = read_ball_raw(path);
-    ASSERT_TRUE(in_file_mapping(v.data(), path));
     // Half the layers, then the rest.
-    expect_same_samples(v, bytes);
     v.release_resident_pages(0, nz / 2);
     const long half = resident_kib(v.data());
     EXPECT_GT(half, long(bytes.size() / 1024) * 4 / 10);
@@ -311,6 +298,18 @@ TEST(MappedInput, MarchingCubesGivesBackEachLayerItIsDoneWithAndTheMeshIsTheSame
     v.release_resident_pages(nz / 2, nz);
     EXPECT_LT(resident_kib(v.data()), 64);
     expect_same_samples(v, bytes);
+    // A volume in memory is left alone.
+    const Volume copy = copy_volume(ScalarType::u8, {nx, ny, nz}, bytes);
+    copy.release_resident_pages();
+    expect_same_samples(copy, bytes);
+}
+
+TEST(MappedInput, MarchingCubesGivesBackTheLayersItIsDoneWithAndTheMeshIsTheSame) {
+    TempDir dir;
+    const std::string bytes = ball_u8();
+    const std::string path = write_ball_raw(dir, bytes);
+    const Volume v = read_ball_raw(path);
+    ASSERT_TRUE(in_file_mapping(v.data(), path));
     const Volume copy = copy_volume(ScalarType::u8, {nx, ny, nz}, bytes);
     for (unsigned threads : {1u, 3u}) {
         warpcubes::ExtractOptions o;

@@ -255,7 +255,6 @@ TEST(Warp, SameMeshForEveryThreadCount) {
 // The passes after the corner pass work in slabs along z, eight edge caps (32 voxels) thick, the
 // even ones at once and then the odd ones: volumes taller than that cross slab borders everywhere.
 TEST(Warp, TallVolumesAreTheSameForEveryThreadCountAndMeetTheBound) {
-    std::size_t slab_crossing = 0;
     for (std::uint64_t seed = 1; seed <= 36; ++seed) {
         const std::array<std::size_t, 3> dims{7 + seed % 4, 8 + seed % 3, 70 + 9 * (seed % 11)};
         // Noise, smooth blobs, and noise with many samples exactly at iso.
@@ -270,7 +269,11 @@ TEST(Warp, TallVolumesAreTheSameForEveryThreadCountAndMeetTheBound) {
         const std::string what = "tall seed " + std::to_string(seed);
         const Outcome one = extract_and_warp(v, 0.0, Topology::classic, 1);
         expect_guarantee(one, what);
-        slab_crossing += v.dims()[2] > 64;
+        // The surface spans more than two slabs, so slabs of both parities hold some of it.
+        float z_lo = 1e30f, z_hi = -1e30f;
+        for (std::size_t i = 2; i < one.warped.positions.size(); i += 3)
+            z_lo = std::min(z_lo, one.warped.positions[i]), z_hi = std::max(z_hi, one.warped.positions[i]);
+        EXPECT_GT(z_hi - z_lo, 64.0f) << what;
         for (unsigned threads : {2u, 3u}) {
             const Outcome o = extract_and_warp(v, 0.0, Topology::classic, threads);
             ASSERT_EQ(o.warped.positions, one.warped.positions) << what << ", " << threads << " threads";
@@ -278,7 +281,6 @@ TEST(Warp, TallVolumesAreTheSameForEveryThreadCountAndMeetTheBound) {
         }
         if (HasFailure()) return;
     }
-    EXPECT_EQ(slab_crossing, 36u);
     // A smooth surface through many slabs, as large volumes have.
     const Volume g = float_volume({40, 40, 150}, [](double x, double y, double z) {
         const double s = 0.45;

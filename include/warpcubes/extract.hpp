@@ -36,10 +36,10 @@ struct ExtractOptions {
     /// Fill Mesh::vertex_grid_edge (the warping phase needs it); off, it stays empty and Marching
     /// Cubes writes 8 bytes less per vertex.
     bool record_grid_edges = true;
-    /// For a volume viewing a file mapping (Volume::release_resident_pages): give each z layer's
-    /// pages back as soon as the generate pass is done with it, so that the peak memory holds the
-    /// volume or the mesh rather than both. Only when nothing reads the samples afterwards (ignored
-    /// with compute_normals); the samples themselves do not change.
+    /// For a volume viewing a file mapping (Volume::release_resident_pages): give the z layers'
+    /// pages back as the generate pass finishes them (in batches of 64 MiB, and the rest at the end),
+    /// so that the peak memory holds the volume or the mesh rather than both. Only when nothing reads
+    /// the samples afterwards (ignored with compute_normals); the samples themselves do not change.
     bool release_samples = false;
     /// Worker threads; 0 = all hardware threads. The mesh does not depend on this.
     unsigned threads = 0;

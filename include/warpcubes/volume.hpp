@@ -36,9 +36,9 @@ public:
 
     /// For a volume viewing a read-only file mapping (the readers map large raw inputs): gives the
     /// pages read so far back to the kernel, which reads them from the file again if they are
-    /// touched. The samples do not change. Does nothing for a volume in memory. mesh_isosurface
-    /// calls it once Marching Cubes is done with the samples, so that they do not stay resident
-    /// through the warping phase.
+    /// touched. The samples do not change. Does nothing for a volume in memory. Marching Cubes
+    /// calls it for the layers it has finished when asked (ExtractOptions::release_samples, which
+    /// mesh_isosurface sets), so that they do not stay resident beside the mesh.
     void release_resident_pages() const noexcept;
     /// The same for z layers [first, end) only (whole pages inside them).
     void release_resident_pages(std::size_t first_layer, std::size_t end_layer) const noexcept;
