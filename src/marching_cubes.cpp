@@ -1,11 +1,11 @@
 // Marching Cubes over z layers, in two passes:
-//   count    - per z layer: classify the samples, note which sample rows are all inside or all
-//              outside, count the crossed grid edges the layer owns and the triangles and interior
-//              vertices of its cubes;
+//   count    - per z layer: classify the samples, note for each sample row the stretch between its
+//              first and last crossed x edge (outside it the row is uniform), count the crossed grid
+//              edges the layer owns and the triangles and interior vertices of its cubes;
 //   generate - per slab of layers: vertex ids in scan order from the counted offsets, positions by
 //              linear interpolation on each crossed edge, triangles from the per-cube triangulation.
-//              Rows found uniform are not read again, and cube rows between four equal uniform
-//              rows are skipped whole (most of a sparse volume).
+//              Only the rows' mixed stretches are read again, and grid edges and cubes are visited
+//              only where the stretches of the rows around them reach (most of a sparse volume is not).
 // Every output lands at an offset fixed by the counts, so the mesh does not depend on the threads.
 #include <algorithm>
 #include <array>
@@ -75,17 +75,17 @@ public:
     Mesh run() {
         Mesh mesh;
         if (nx_ < 2 || ny_ < 2 || nz_ < 2) return mesh;
+        if (nx_ >= std::numeric_limits<std::uint32_t>::max())
+            throw RuntimeError("volume rows longer than 2^32 - 2 samples are not supported");
         std::vector<LayerCounts> counts(nz_);
-        row_state_.resize(ny_ * nz_);
+        row_spans_.resize(ny_ * nz_);
         detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
-            Flags here(nx_ * ny_), above(nx_ * ny_), here_rows(ny_), above_rows(ny_);
-            classify_layer(k0, here, here_rows);
+            Flags here(nx_ * ny_), above(nx_ * ny_);
+            classify_layer(k0, here);
             for (std::size_t k = k0; k < k1; ++k) {
-                std::memcpy(&row_state_[ny_ * k], here_rows.data(), ny_);
-                if (k + 1 < nz_) classify_layer(k + 1, above, above_rows);
-                counts[k] = count_layer(k, here, above, here_rows.data(), above_rows.data());
+                if (k + 1 < nz_) classify_layer(k + 1, above);
+                counts[k] = count_layer(k, here, above);
                 std::swap(here, above);
-                std::swap(here_rows, above_rows);
                 layer_done(k0);
             }
         });
@@ -125,48 +125,105 @@ private:
     /// One z layer of samples classified: 1 where inside (value >= iso), 0 elsewhere (NaN included).
     using Flags = std::vector<std::uint8_t>;
 
-    /// What a sample row (fixed j, k) holds: only outside samples, only inside ones, or both.
-    enum RowState : std::uint8_t { row_outside = 0, row_inside = 1, row_mixed = 2 };
-    /// Whether row j of `layer` and, where asked, row j + 1, row j of `above` and row j + 1 of `above`
-    /// are all uniform and alike: then no grid edge among them is crossed.
-    static bool rows_alike(const std::uint8_t* layer, const std::uint8_t* above, std::size_t j, bool next_row,
-                           bool next_layer, bool diagonal) {
-        const std::uint8_t s = layer[j];
-        if (s == row_mixed) return false;
-        if (next_row && layer[j + 1] != s) return false;
-        if (next_layer && above[j] != s) return false;
-        return !diagonal || above[j + 1] == s;
+    /// A classified sample row (fixed j, k) in short: samples 0..lo all have the flag `left` and
+    /// samples hi..nx - 1 all have the flag `right`, so every crossed x edge lies between lo and hi.
+    /// A uniform row has lo = nx and hi = 0 (both sides are the whole row).
+    struct RowSpan {
+        std::uint32_t lo, hi;
+        std::uint8_t left, right;
+    };
+    /// Samples begin..end of some neighbouring rows, outside which all of them hold one flag on the
+    /// left and one on the right: no grid edge between those rows, and no cube on them, is crossed
+    /// outside it. Empty (begin > end) when every row is uniform with the same flag.
+    struct SampleRange {
+        std::size_t begin, end;
+        bool empty() const { return begin > end; }
+    };
+    SampleRange mixed_range(std::initializer_list<RowSpan> rows) const {
+        const RowSpan& first = *rows.begin();
+        std::size_t begin = first.lo, end = first.hi;
+        bool same_left = true, same_right = true;
+        for (const RowSpan& r : rows) {
+            begin = std::min<std::size_t>(begin, r.lo);
+            end = std::max<std::size_t>(end, r.hi);
+            same_left &= r.left == first.left;
+            same_right &= r.right == first.right;
+        }
+        return {same_left ? begin : 0, same_right ? end : nx_ - 1};
     }
-    /// The recorded row states of layer k (the generate pass; the counting pass filled them).
-    const std::uint8_t* layer_rows(std::size_t k) const {
-        return row_state_.data() + ny_ * std::min(k, nz_ - 1);
+    /// The rows of layer k (the counting pass records them; the top layer stands in for one above it).
+    const RowSpan* layer_rows(std::size_t k) const { return row_spans_.data() + ny_ * std::min(k, nz_ - 1); }
+    /// The mixed range of the grid edges owned by the samples of row j of layer k (x, y and z edges).
+    SampleRange edge_range(std::size_t k, std::size_t j) const {
+        const RowSpan* here = layer_rows(k);
+        const RowSpan* above = layer_rows(k + 1);
+        const bool next_row = j + 1 < ny_, next_layer = k + 1 < nz_;
+        if (next_row && next_layer) return mixed_range({here[j], here[j + 1], above[j]});
+        if (next_row) return mixed_range({here[j], here[j + 1]});
+        if (next_layer) return mixed_range({here[j], above[j]});
+        return mixed_range({here[j]});
+    }
+    /// The mixed range of the cube row j between layers k and k + 1.
+    SampleRange cube_range(std::size_t k, std::size_t j) const {
+        const RowSpan* here = layer_rows(k);
+        const RowSpan* above = layer_rows(k + 1);
+        return mixed_range({here[j], here[j + 1], above[j], above[j + 1]});
     }
 
-    /// Classifies layer k into `flags`, and each of its rows' RowState into `rows`.
-    void classify_layer(std::size_t k, Flags& flags, Flags& rows) const {
+    static std::uint64_t word(const std::uint8_t* p) {
+        std::uint64_t w;
+        std::memcpy(&w, p, sizeof w);
+        return w;
+    }
+
+    /// Classifies layer k into `flags` and records each of its rows' RowSpan.
+    void classify_layer(std::size_t k, Flags& flags) {
         const T* s = s_ + nx_ * ny_ * k;
+        RowSpan* spans = row_spans_.data() + ny_ * k;
         for (std::size_t j = 0; j < ny_; ++j) {
-            std::uint8_t* f = flags.data() + nx_ * j;
-            inside_.classify(s + nx_ * j, f, nx_);
-            std::uint8_t any = 0, all = 1;
-            for (std::size_t i = 0; i < nx_; ++i) {
-                any |= f[i];
-                all &= f[i];
+            const std::uint8_t* f = flags.data() + nx_ * j;
+            inside_.classify(s + nx_ * j, flags.data() + nx_ * j, nx_);
+            const std::uint8_t left = f[0], right = f[nx_ - 1];
+            // The last sample of the leading run and the first of the trailing one, eight at a time.
+            const std::uint64_t lefts = left * 0x0101010101010101ull, rights = right * 0x0101010101010101ull;
+            std::size_t lo = 0;
+            while (lo + 9 <= nx_ && word(f + lo + 1) == lefts) lo += 8;
+            while (lo + 1 < nx_ && f[lo + 1] == left) ++lo;
+            if (lo + 1 == nx_) {
+                spans[j] = {static_cast<std::uint32_t>(nx_), 0, left, left};
+                continue;
             }
-            rows[j] = all ? row_inside : any ? row_mixed : row_outside;
+            std::size_t hi = nx_ - 1;
+            while (hi >= lo + 9 && word(f + hi - 8) == rights) hi -= 8;
+            while (f[hi - 1] == right) --hi;
+            spans[j] = {static_cast<std::uint32_t>(lo), static_cast<std::uint32_t>(hi), left, right};
         }
     }
 
-    /// Classifies layer k again (the generate pass): uniform rows from their recorded state.
+    /// Classifies layer k again (the generate pass): only the samples between a row's runs are read.
     void reclassify_layer(std::size_t k, Flags& flags) const {
         const T* s = s_ + nx_ * ny_ * k;
+        const RowSpan* rows = layer_rows(k);
+        // The stretches are short and scattered, which the hardware does not foresee: each row's is
+        // fetched two rows ahead.
+        auto prefetch = [&](std::size_t j) {
+            if (j < ny_ && rows[j].lo < nx_)
+                for (std::size_t i = rows[j].lo; i <= rows[j].hi; i += 64 / sizeof(T))
+                    __builtin_prefetch(s + nx_ * j + i);
+        };
+        prefetch(0);
+        prefetch(1);
         for (std::size_t j = 0; j < ny_; ++j) {
+            prefetch(j + 2);
             std::uint8_t* f = flags.data() + nx_ * j;
-            const std::uint8_t state = layer_rows(k)[j];
-            if (state != row_mixed)
-                std::memset(f, state, nx_);
-            else
-                inside_.classify(s + nx_ * j, f, nx_);
+            const RowSpan& r = rows[j];
+            if (r.lo >= nx_) {
+                std::memset(f, r.left, nx_);
+                continue;
+            }
+            std::memset(f, r.left, std::size_t(r.lo) + 1);
+            inside_.classify(s + nx_ * j + r.lo + 1, f + r.lo + 1, r.hi - r.lo - 1);
+            std::memset(f + r.hi, r.right, nx_ - r.hi);
         }
     }
 
@@ -185,11 +242,6 @@ private:
     std::size_t uniform_run(const std::uint8_t* lo, const std::uint8_t* hi, std::size_t i,
                             std::size_t j) const {
         if (i + 8 > nx_) return 0;
-        auto word = [](const std::uint8_t* p) {
-            std::uint64_t w;
-            std::memcpy(&w, p, sizeof w);
-            return w;
-        };
         const std::size_t n = nx_ * j + i;
         const std::uint64_t a = word(lo + n), b = word(lo + n + nx_), c = word(hi + n),
                             d = word(hi + n + nx_);
@@ -207,27 +259,28 @@ private:
 
     /// Crossed edges owned by the samples of layer k (flags `here`; `above` is layer k + 1 when there is
     /// one), and the triangles and interior vertices of the cubes between the two layers.
-    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above,
-                            const std::uint8_t* here_rows, const std::uint8_t* above_rows) const {
+    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above) const {
         LayerCounts counts;
         const std::uint8_t* f = here.data();
         const std::uint8_t* g = above.data();
         const bool top = k + 1 >= nz_;
         std::size_t crossed = 0;
         for (std::size_t j = 0; j < ny_; ++j) {
-            if (rows_alike(here_rows, above_rows, j, j + 1 < ny_, !top, false)) continue;
+            const SampleRange r = edge_range(k, j);
+            if (r.empty()) continue;
             const std::uint8_t* row = f + nx_ * j;
-            for (std::size_t i = 0; i + 1 < nx_; ++i) crossed += row[i] != row[i + 1];
+            for (std::size_t i = r.begin; i < r.end; ++i) crossed += row[i] != row[i + 1];
             if (j + 1 < ny_)
-                for (std::size_t i = 0; i < nx_; ++i) crossed += row[i] != row[i + nx_];
+                for (std::size_t i = r.begin; i <= r.end; ++i) crossed += row[i] != row[i + nx_];
             if (!top)
-                for (std::size_t i = 0; i < nx_; ++i) crossed += row[i] != g[nx_ * j + i];
+                for (std::size_t i = r.begin; i <= r.end; ++i) crossed += row[i] != g[nx_ * j + i];
         }
         counts.edge_vertices = crossed;
         if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
-            if (rows_alike(here_rows, above_rows, j, true, true, true)) continue;
-            for (std::size_t i = 0; i + 1 < nx_; ++i) {
+            const SampleRange r = cube_range(k, j);
+            if (r.empty()) continue;
+            for (std::size_t i = r.begin; i < r.end; ++i) {
                 if (const std::size_t skip = uniform_run(f, g, i, j)) {
                     i += skip - 1;
                     continue;
@@ -242,14 +295,17 @@ private:
         return counts;
     }
 
-    /// Boundaries of one run of layers per thread, cut where the estimated generate work (samples of
-    /// mixed rows, triangles, and a little per row) is shared equally; no run is empty.
+    /// Boundaries of one run of layers per thread, cut where the estimated generate work (samples
+    /// between the rows' runs, triangles, and a little per row) is shared equally; no run is empty.
     std::vector<std::size_t> balanced_slabs(const std::vector<LayerCounts>& counts) const {
         std::vector<double> work(nz_ + 1, 0.0);
         for (std::size_t k = 0; k < nz_; ++k) {
             std::size_t mixed = 0;
-            for (std::size_t j = 0; j < ny_; ++j) mixed += layer_rows(k)[j] == row_mixed;
-            work[k + 1] = work[k] + double(mixed * nx_) + 8.0 * double(counts[k].triangles) + double(ny_);
+            for (std::size_t j = 0; j < ny_; ++j) {
+                const RowSpan& r = layer_rows(k)[j];
+                if (r.lo < nx_) mixed += r.hi - r.lo + 1;
+            }
+            work[k + 1] = work[k] + double(mixed) + 8.0 * double(counts[k].triangles) + double(ny_);
         }
         const std::size_t threads = std::min<std::size_t>(detail::resolve_threads(threads_), nz_);
         std::vector<std::size_t> slabs{0};
@@ -279,14 +335,10 @@ private:
         const std::size_t step[3] = {1, nx_, slice};
         const std::uint8_t* flag[3] = {here.data() + 1, here.data() + nx_, above.data()};
         const bool top = k + 1 >= nz_;
-        auto word = [](const std::uint8_t* p) {
-            std::uint64_t w;
-            std::memcpy(&w, p, sizeof w);
-            return w;
-        };
         for (std::size_t j = 0; j < ny_; ++j) {
-            if (rows_alike(layer_rows(k), layer_rows(k + 1), j, j + 1 < ny_, !top, false)) continue;
-            for (std::size_t i = 0; i < nx_; ++i) {
+            const SampleRange r = edge_range(k, j);
+            if (r.empty()) continue;
+            for (std::size_t i = r.begin; i <= r.end; ++i) {
                 const std::size_t n = i + nx_ * j;
                 // Seven samples whose eight flags agree with each other and with the rows next to them
                 // along y and z own no crossed edge.
@@ -354,8 +406,9 @@ private:
         std::size_t interior_id = vertex_offset_[k] + edge_vertex_count_[k];
         const LayerIds* layers[2] = {&lower, &upper};
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
-            if (rows_alike(layer_rows(k), layer_rows(k + 1), j, true, true, true)) continue;
-            for (std::size_t i = 0; i + 1 < nx_; ++i) {
+            const SampleRange r = cube_range(k, j);
+            if (r.empty()) continue;
+            for (std::size_t i = r.begin; i < r.end; ++i) {
                 if (const std::size_t skip = uniform_run(here.data(), above.data(), i, j)) {
                     i += skip - 1;
                     continue;
@@ -425,8 +478,8 @@ private:
     detail::InsideTest<T> inside_;
     /// The volume whose layers' pages go back as generate passes them (ExtractOptions::release_samples).
     const Volume* release_;
-    /// Per sample row, ny * k + j: its RowState, from the counting pass.
-    std::vector<std::uint8_t> row_state_;
+    /// Per sample row, ny * k + j: its RowSpan, from the counting pass.
+    std::vector<RowSpan> row_spans_;
     std::atomic<std::size_t> layers_done_{0};
     std::size_t next_report_ = 0;
     std::size_t corner_offset_[8];

@@ -255,18 +255,26 @@ std::vector<Triangle3> mesh_triangles(const Mesh& m) {
 } // namespace
 
 // Sparse volumes: rows, cube rows and whole layers all inside or all outside, which extraction
-// skips, around a few samples of the other kind (some exactly at iso, some on the border).
+// skips, around a few samples of the other kind (some exactly at iso, some on the border). Half the
+// volumes are steps: each row changes from one side to the other at its own place, or not at all, so
+// that rows begin and end on different sides, and neighbouring uniform rows differ.
 TEST(MarchingCubes, SparseVolumesGiveEveryCubesTrianglesAndNoOthers) {
     std::mt19937_64 rng(11);
-    const std::array<std::size_t, 3> shapes[] = {{5, 7, 9}, {16, 3, 11}, {33, 17, 4},
-                                                 {2, 2, 2}, {9, 9, 2},   {64, 5, 5}};
+    const std::array<std::size_t, 3> shapes[] = {{5, 7, 9}, {16, 3, 11}, {33, 17, 4}, {2, 2, 2},
+                                                 {9, 9, 2}, {64, 5, 5},  {41, 6, 5},  {3, 8, 8}};
     int cases = 0;
     for (const auto& dims : shapes) {
         for (int round = 0; round < 8; ++round) {
             Volume v(ScalarType::f32, dims);
             float* s = static_cast<float*>(v.mutable_data());
-            const bool mostly_inside = round % 2 == 1;
+            const bool mostly_inside = round % 2 == 1, steps = round % 4 >= 2;
             for (std::size_t n = 0; n < v.sample_count(); ++n) s[n] = mostly_inside ? 1.0f : -1.0f;
+            if (steps)
+                for (std::size_t row = 0; row < dims[1] * dims[2]; ++row) {
+                    // Where the row crosses over (0: all the other side; nx: none), most rows near one place.
+                    const std::size_t cut = rng() % 4 == 0 ? rng() % (dims[0] + 1) : dims[0] / 2;
+                    for (std::size_t i = 0; i < cut; ++i) s[dims[0] * row + i] = -s[dims[0] * row + i];
+                }
             const std::size_t specks = 1 + rng() % 6;
             for (std::size_t n = 0; n < specks; ++n) {
                 // A run of one to nine samples along x, somewhere (borders included).
@@ -286,7 +294,7 @@ TEST(MarchingCubes, SparseVolumesGiveEveryCubesTrianglesAndNoOthers) {
             cases += !expected.empty();
         }
     }
-    EXPECT_GT(cases, 30); // the volumes are not all empty
+    EXPECT_GT(cases, 40); // the volumes are not all empty
 }
 
 TEST(MarchingCubes, GridEdgesCanBeLeftOutAndNothingElseChanges) {
