@@ -237,16 +237,41 @@ private:
                unsigned(h0[0]) << 4 | unsigned(h0[1]) << 5 | unsigned(h1[0]) << 6 | unsigned(h1[1]) << 7;
     }
 
-    /// How many cubes from (i, j) on can be skipped because all their corners agree: the flags of the
-    /// four sample rows around them are equal and the same, eight at a time (0 when none can).
-    std::size_t uniform_run(const std::uint8_t* lo, const std::uint8_t* hi, std::size_t i,
-                            std::size_t j) const {
-        if (i + 8 > nx_) return 0;
-        const std::size_t n = nx_ * j + i;
-        const std::uint64_t a = word(lo + n), b = word(lo + n + nx_), c = word(hi + n),
-                            d = word(hi + n + nx_);
-        if (a != b || a != c || a != d) return 0;
-        return a == 0 || a == 0x0101010101010101ull ? 7 : 0;
+    /// Calls fn(i, mask) for each cube i of cube row j within `range` whose corners are not all alike,
+    /// in order of i. The masks are made eight cubes at a time: a flag is 0 or 1 in its byte, so a word
+    /// of flags shifted by up to 7 bits keeps each flag in its own byte.
+    template <class Fn>
+    void for_each_mixed_cube(const std::uint8_t* lo, const std::uint8_t* hi, std::size_t j, SampleRange range,
+                             Fn&& fn) const {
+        const std::uint8_t* l0 = lo + nx_ * j;
+        const std::uint8_t* l1 = l0 + nx_;
+        const std::uint8_t* h0 = hi + nx_ * j;
+        const std::uint8_t* h1 = h0 + nx_;
+        std::size_t i = range.begin;
+        for (; i < range.end && i + 9 <= nx_; i += 8) {
+            const std::uint64_t m = word(l0 + i) | word(l0 + i + 1) << 1 | word(l1 + i) << 2 |
+                                    word(l1 + i + 1) << 3 | word(h0 + i) << 4 | word(h0 + i + 1) << 5 |
+                                    word(h1 + i) << 6 | word(h1 + i + 1) << 7;
+            if (m == 0 || m == ~std::uint64_t{0}) continue;
+            std::uint8_t masks[8];
+            std::memcpy(masks, &m, sizeof masks);
+            for (std::size_t c = 0; c < 8; ++c)
+                if (masks[c] != 0 && masks[c] != 255) fn(i + c, unsigned(masks[c]));
+        }
+        for (; i < range.end; ++i) {
+            const unsigned mask = cube_mask(lo, hi, i, j);
+            if (mask != 0 && mask != 255) fn(i, mask);
+        }
+    }
+
+    /// How many of a[begin..end) differ from b[begin..end), for arrays of 0/1 flags: eight at a time,
+    /// the bytes of a word's xor summed by a multiplication.
+    static std::size_t count_different(const std::uint8_t* a, const std::uint8_t* b, std::size_t begin,
+                                       std::size_t end) {
+        std::size_t n = 0, i = begin;
+        for (; i + 8 <= end; i += 8) n += ((word(a + i) ^ word(b + i)) * 0x0101010101010101ull) >> 56;
+        for (; i < end; ++i) n += a[i] != b[i];
+        return n;
     }
 
     const CubeTriangulation* cube_triangulation(std::size_t base, unsigned mask) const {
@@ -269,28 +294,20 @@ private:
             const SampleRange r = edge_range(k, j);
             if (r.empty()) continue;
             const std::uint8_t* row = f + nx_ * j;
-            for (std::size_t i = r.begin; i < r.end; ++i) crossed += row[i] != row[i + 1];
-            if (j + 1 < ny_)
-                for (std::size_t i = r.begin; i <= r.end; ++i) crossed += row[i] != row[i + nx_];
-            if (!top)
-                for (std::size_t i = r.begin; i <= r.end; ++i) crossed += row[i] != g[nx_ * j + i];
+            crossed += count_different(row, row + 1, r.begin, r.end);
+            if (j + 1 < ny_) crossed += count_different(row, row + nx_, r.begin, r.end + 1);
+            if (!top) crossed += count_different(row, g + nx_ * j, r.begin, r.end + 1);
         }
         counts.edge_vertices = crossed;
         if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             const SampleRange r = cube_range(k, j);
             if (r.empty()) continue;
-            for (std::size_t i = r.begin; i < r.end; ++i) {
-                if (const std::size_t skip = uniform_run(f, g, i, j)) {
-                    i += skip - 1;
-                    continue;
-                }
-                const unsigned mask = cube_mask(f, g, i, j);
-                if (mask == 0 || mask == 255) continue;
+            for_each_mixed_cube(f, g, j, r, [&](std::size_t i, unsigned mask) {
                 const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
                 counts.triangles += t->triangle_count;
                 counts.interior_vertices += t->uses_interior_vertex;
-            }
+            });
         }
         return counts;
     }
@@ -333,40 +350,47 @@ private:
         for (auto& a : layer.ids) a.resize(slice);
         std::size_t id = vertex_offset_[k];
         const std::size_t step[3] = {1, nx_, slice};
-        const std::uint8_t* flag[3] = {here.data() + 1, here.data() + nx_, above.data()};
         const bool top = k + 1 >= nz_;
+        auto emit = [&](std::size_t i, std::size_t j, int axis) {
+            const std::size_t n = i + nx_ * j;
+            layer.ids[axis][n] = static_cast<std::uint32_t>(id);
+            if (write) {
+                const std::size_t idx = n + slice * k;
+                const double t =
+                    crossing(static_cast<double>(s_[idx]), static_cast<double>(s_[idx + step[axis]]), iso_);
+                float* p = &mesh_->positions[3 * id];
+                p[0] = static_cast<float>(double(i) + (axis == 0 ? t : 0.0));
+                p[1] = static_cast<float>(double(j) + (axis == 1 ? t : 0.0));
+                p[2] = static_cast<float>(double(k) + (axis == 2 ? t : 0.0));
+                if (grid_edges_) mesh_->vertex_grid_edge[id] = grid_edge_key(i, j, k, axis, nx_, ny_);
+            }
+            ++id;
+        };
         for (std::size_t j = 0; j < ny_; ++j) {
             const SampleRange r = edge_range(k, j);
             if (r.empty()) continue;
-            for (std::size_t i = r.begin; i <= r.end; ++i) {
-                const std::size_t n = i + nx_ * j;
-                // Seven samples whose eight flags agree with each other and with the rows next to them
-                // along y and z own no crossed edge.
-                if (i + 8 <= nx_) {
-                    const std::uint64_t w = word(&here[n]);
-                    if ((w == 0 || w == 0x0101010101010101ull) &&
-                        (j + 1 >= ny_ || word(&here[n + nx_]) == w) && (top || word(&above[n]) == w)) {
-                        i += 6;
-                        continue;
-                    }
-                }
-                const std::uint8_t in = here[n];
-                const bool has[3] = {i + 1 < nx_, j + 1 < ny_, !top};
-                for (int axis = 0; axis < 3; ++axis) {
-                    if (!has[axis] || in == flag[axis][n]) continue;
-                    layer.ids[axis][n] = static_cast<std::uint32_t>(id);
-                    if (write) {
-                        const std::size_t idx = n + slice * k;
-                        const double t = crossing(static_cast<double>(s_[idx]),
-                                                  static_cast<double>(s_[idx + step[axis]]), iso_);
-                        float* p = &mesh_->positions[3 * id];
-                        p[0] = static_cast<float>(double(i) + (axis == 0 ? t : 0.0));
-                        p[1] = static_cast<float>(double(j) + (axis == 1 ? t : 0.0));
-                        p[2] = static_cast<float>(double(k) + (axis == 2 ? t : 0.0));
-                        if (grid_edges_) mesh_->vertex_grid_edge[id] = grid_edge_key(i, j, k, axis, nx_, ny_);
-                    }
-                    ++id;
-                }
+            const std::uint8_t* row = here.data() + nx_ * j;
+            const std::uint8_t* next_row = j + 1 < ny_ ? row + nx_ : nullptr;
+            const std::uint8_t* row_above = top ? nullptr : above.data() + nx_ * j;
+            std::size_t i = r.begin;
+            // Eight samples at a time: the xor of two words of flags has a 1 in each byte whose edge
+            // is crossed.
+            for (; i <= r.end && i + 9 <= nx_; i += 8) {
+                const std::uint64_t w = word(row + i);
+                std::uint64_t crossed[3] = {w ^ word(row + i + 1), next_row ? w ^ word(next_row + i) : 0,
+                                            row_above ? w ^ word(row_above + i) : 0};
+                if ((crossed[0] | crossed[1] | crossed[2]) == 0) continue;
+                std::uint8_t bytes[3][8];
+                for (int axis = 0; axis < 3; ++axis) std::memcpy(bytes[axis], &crossed[axis], 8);
+                for (std::size_t c = 0; c < 8; ++c)
+                    for (int axis = 0; axis < 3; ++axis)
+                        if (bytes[axis][c]) emit(i + c, j, axis);
+            }
+            for (; i <= r.end; ++i) {
+                const std::uint8_t in = row[i];
+                if (i + 1 < nx_ && in != row[i + 1]) emit(i, j, 0);
+                if (next_row && in != next_row[i]) emit(i, j, 1);
+                if (row_above && in != row_above[i]) emit(i, j, 2);
             }
         }
     }
@@ -408,13 +432,7 @@ private:
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
             const SampleRange r = cube_range(k, j);
             if (r.empty()) continue;
-            for (std::size_t i = r.begin; i < r.end; ++i) {
-                if (const std::size_t skip = uniform_run(here.data(), above.data(), i, j)) {
-                    i += skip - 1;
-                    continue;
-                }
-                const unsigned mask = cube_mask(here.data(), above.data(), i, j);
-                if (mask == 0 || mask == 255) continue;
+            for_each_mixed_cube(here.data(), above.data(), j, r, [&](std::size_t i, unsigned mask) {
                 const std::size_t base = i + nx_ * (j + ny_ * k);
                 const CubeTriangulation* t = cube_triangulation(base, mask);
                 std::uint32_t local[13];
@@ -434,7 +452,7 @@ private:
                     out[3 * n + 2] = local[flip_ ? v[1] : v[2]];
                 }
                 tri += t->triangle_count;
-            }
+            });
         }
     }
 
