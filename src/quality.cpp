@@ -160,12 +160,22 @@ struct TopologyPart {
     std::uint64_t components = 0;
 };
 
-/// One end of an edge incident to the vertex being examined.
-struct StarEntry {
-    std::uint32_t other;  // the other vertex w
-    std::uint32_t local;  // index of the triangle among the vertex's non-degenerate triangles
-    std::uint32_t inward; // 0: the triangle runs v -> w, 1: w -> v
-};
+/// One end of an edge incident to the vertex being examined, as one sortable key: the other vertex w
+/// (high 32 bits), then 0 when the triangle runs v -> w and 1 when it runs w -> v (bit 31), then the
+/// index of the triangle among the vertex's non-degenerate triangles (low 31 bits).
+using StarEntry = std::uint64_t;
+inline StarEntry star_entry(std::uint32_t other, std::uint32_t local, std::uint32_t inward) {
+    return std::uint64_t{other} << 32 | std::uint64_t{inward} << 31 | local;
+}
+inline std::uint32_t entry_other(StarEntry e) {
+    return static_cast<std::uint32_t>(e >> 32);
+}
+inline std::uint32_t entry_inward(StarEntry e) {
+    return static_cast<std::uint32_t>(e >> 31) & 1u;
+}
+inline std::uint32_t entry_local(StarEntry e) {
+    return static_cast<std::uint32_t>(e) & 0x7fffffffu;
+}
 
 std::size_t nearest_rank(std::size_t n, double percent) {
     double x = percent / 100.0 * static_cast<double>(n);
@@ -281,31 +291,30 @@ void merge(GeometryPart& into, const GeometryPart& from) {
 /// Examines the triangles around vertex v (their indices are star[0..count)).
 void analyze_vertex(const Mesh& mesh, std::uint32_t v, const std::uint32_t* star, std::size_t count,
                     std::vector<StarEntry>& entries, std::vector<std::uint32_t>& fan, TopologyPart& part) {
+    if (count > 0x7fffffffu)
+        throw RuntimeError("measure_quality: a vertex with more than 2^31 - 1 triangles");
     entries.clear();
     std::uint32_t local = 0;
     for (std::size_t k = 0; k < count; ++k) {
         const std::uint32_t* tri = &mesh.triangles[3 * std::size_t{star[k]}];
         if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) continue;
         int corner = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
-        entries.push_back({tri[(corner + 1) % 3], local, 0});
-        entries.push_back({tri[(corner + 2) % 3], local, 1});
+        entries.push_back(star_entry(tri[(corner + 1) % 3], local, 0));
+        entries.push_back(star_entry(tri[(corner + 2) % 3], local, 1));
         ++local;
     }
     if (local == 0) return;
     ++part.topology_vertices;
 
-    auto less = [](const StarEntry& a, const StarEntry& b) {
-        return a.other != b.other ? a.other < b.other : a.inward < b.inward;
-    };
     if (entries.size() <= 16) {
         for (std::size_t i = 1; i < entries.size(); ++i) {
             StarEntry x = entries[i];
             std::size_t j = i;
-            for (; j > 0 && less(x, entries[j - 1]); --j) entries[j] = entries[j - 1];
+            for (; j > 0 && x < entries[j - 1]; --j) entries[j] = entries[j - 1];
             entries[j] = x;
         }
     } else {
-        std::sort(entries.begin(), entries.end(), less);
+        std::sort(entries.begin(), entries.end());
     }
 
     fan.resize(local);
@@ -320,20 +329,21 @@ void analyze_vertex(const Mesh& mesh, std::uint32_t v, const std::uint32_t* star
 
     for (std::size_t i = 0; i < entries.size();) {
         std::size_t j = i + 1;
-        while (j < entries.size() && entries[j].other == entries[i].other) ++j;
+        const std::uint32_t other = entry_other(entries[i]);
+        while (j < entries.size() && entry_other(entries[j]) == other) ++j;
         std::size_t uses = j - i;
-        if (entries[i].other > v) {
+        if (other > v) {
             ++part.edges;
             if (uses == 1)
                 ++part.boundary;
             else if (uses > 2)
                 ++part.non_manifold_edges;
-            else if (entries[i].inward == entries[i + 1].inward)
+            else if (entry_inward(entries[i]) == entry_inward(entries[i + 1]))
                 ++part.inconsistent;
         }
-        std::uint32_t root = find(entries[i].local);
+        std::uint32_t root = find(entry_local(entries[i]));
         for (std::size_t k = i + 1; k < j; ++k) {
-            std::uint32_t r = find(entries[k].local);
+            std::uint32_t r = find(entry_local(entries[k]));
             if (r == root) continue;
             std::uint32_t low = std::min(r, root);
             fan[std::max(r, root)] = low;
@@ -376,12 +386,14 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     const bool concurrent = threads > 1;
     // B per triangle, for the percentiles; left uninitialized (every entry is written below).
     std::unique_ptr<double[]> B(new double[n_triangles]);
-    std::vector<std::uint32_t> degree(n_vertices, 0);
+    // Each vertex's degree, made in place into where its list of triangles begins (pass 2).
+    std::vector<std::uint64_t> cursor(n_vertices, 0);
     UnionFind components(n_vertices, concurrent);
     const std::size_t n_tri_chunks = (n_triangles + triangle_chunk - 1) / triangle_chunk;
     std::vector<GeometryPart> geometry_parts(n_tri_chunks);
     for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
-        GeometryPart& part = geometry_parts[c];
+        // Accumulated here and stored once: neighbouring chunks' parts share cache lines.
+        GeometryPart part;
         std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
         for (std::size_t t = c * triangle_chunk; t < end; ++t) {
             const std::uint32_t* tri = &mesh.triangles[3 * t];
@@ -391,7 +403,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
                 continue;
             }
             B[t] = analyze_triangle(mesh, t, part);
-            for (int i = 0; i < 3; ++i) increment(degree[tri[i]], concurrent);
+            for (int i = 0; i < 3; ++i) increment(cursor[tri[i]], concurrent);
             if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
                 ++part.degenerate_index;
                 continue;
@@ -399,6 +411,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
             components.unite(tri[0], tri[1]);
             components.unite(tri[0], tri[2]);
         }
+        geometry_parts[c] = part;
     });
     GeometryPart geometry;
     for (const GeometryPart& part : geometry_parts) merge(geometry, part);
@@ -408,9 +421,11 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
 
     // Pass 2: vertex -> triangle adjacency. cursor[v] starts where v's list begins and is advanced
     // past each entry written, so it ends where v's list ends (where v + 1's begins).
-    std::vector<std::uint64_t> cursor(n_vertices);
-    for (std::uint64_t v = 0, at = 0; v < n_vertices; ++v) cursor[v] = at, at += degree[v];
-    degree = {};
+    for (std::uint64_t v = 0, at = 0; v < n_vertices; ++v) {
+        const std::uint64_t degree = cursor[v];
+        cursor[v] = at;
+        at += degree;
+    }
     std::unique_ptr<std::uint32_t[]> star(new std::uint32_t[3 * n_triangles]);
     for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
         std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
@@ -426,7 +441,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     const std::size_t n_vertex_chunks = (n_vertices + vertex_chunk - 1) / vertex_chunk;
     std::vector<TopologyPart> topology_parts(n_vertex_chunks);
     for_each_chunk(n_vertex_chunks, threads, [&](std::size_t c) {
-        TopologyPart& part = topology_parts[c];
+        TopologyPart part; // stored once, as in pass 1
         std::vector<StarEntry> entries;
         std::vector<std::uint32_t> fan;
         std::size_t end = std::min(n_vertices, (c + 1) * vertex_chunk);
@@ -440,6 +455,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
             if (part.topology_vertices != before && components.is_root(static_cast<std::uint32_t>(v)))
                 ++part.components;
         }
+        topology_parts[c] = part;
     });
     TopologyPart topology;
     for (const TopologyPart& part : topology_parts) {
