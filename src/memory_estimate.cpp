@@ -15,38 +15,42 @@ namespace warpcubes {
 
 namespace {
 
-MemoryEstimate estimate_for(const Volume& volume, double vertices, double triangles) {
+MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options, double vertices,
+                            double triangles) {
     using C = MemoryCosts;
     MemoryEstimate e;
     e.volume_bytes = volume.byte_size();
     e.vertices = static_cast<std::uint64_t>(std::ceil(vertices));
     e.triangles = static_cast<std::uint64_t>(std::ceil(triangles));
-    e.mesh_bytes =
-        static_cast<std::uint64_t>(vertices * C::bytes_per_vertex + triangles * C::bytes_per_triangle);
+    // The costs were measured with about 2 triangles per vertex: fewer are not counted as cheaper.
+    triangles = std::max(triangles, vertices * C::min_triangles_per_vertex);
+    double bytes = options.warp
+                       ? vertices * C::warp_bytes_per_vertex + triangles * C::warp_bytes_per_triangle
+                       : vertices * C::mesh_bytes_per_vertex + triangles * C::mesh_bytes_per_triangle;
+    if (!options.warp && options.measure)
+        bytes += vertices * C::quality_bytes_per_vertex + triangles * C::quality_bytes_per_triangle;
+    if (options.extract.compute_normals) bytes += vertices * C::normals_bytes_per_vertex;
+    e.mesh_bytes = static_cast<std::uint64_t>(bytes);
     e.total_bytes = e.volume_bytes + e.mesh_bytes + static_cast<std::uint64_t>(C::fixed_bytes);
     return e;
 }
 
-MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options, double crossed) {
+MemoryEstimate estimate_from_crossed(const Volume& volume, const PipelineOptions& options, double crossed) {
     const double vertices =
         crossed * (options.extract.topology == Topology::mc33 ? 1.0 + MemoryCosts::mc33_extra_vertices : 1.0);
-    return estimate_for(volume, vertices, vertices * MemoryCosts::triangles_per_vertex);
+    return estimate_for(volume, options, vertices, vertices * MemoryCosts::triangles_per_vertex);
 }
 
 } // namespace
 
 MemoryEstimate estimate_memory(const Volume& volume, const PipelineOptions& options) {
-    return estimate_for(volume, options,
-                        static_cast<double>(count_crossed_edges(volume, options.extract.iso)));
+    return estimate_from_crossed(volume, options,
+                                 static_cast<double>(count_crossed_edges(volume, options.extract.iso)));
 }
 
-MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size) {
-    // The per-element costs were measured with triangles_per_vertex triangles per vertex: fewer are
-    // not counted as cheaper.
-    const double vertices = static_cast<double>(size.vertices);
-    return estimate_for(
-        volume, vertices,
-        std::max(static_cast<double>(size.triangles), vertices * MemoryCosts::triangles_per_vertex));
+MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size, const PipelineOptions& options) {
+    return estimate_for(volume, options, static_cast<double>(size.vertices),
+                        static_cast<double>(size.triangles));
 }
 
 std::uint64_t worst_case_memory(const Volume& volume, const PipelineOptions& options) {
@@ -57,7 +61,7 @@ std::uint64_t worst_case_memory(const Volume& volume, const PipelineOptions& opt
         for (int b = 0; b < 3; ++b) n *= a == b ? double(d[b] > 0 ? d[b] - 1 : 0) : double(d[b]);
         edges += n;
     }
-    return estimate_for(volume, options, edges).total_bytes;
+    return estimate_from_crossed(volume, options, edges).total_bytes;
 }
 
 std::uint64_t estimate_volume_memory(std::uint64_t samples, std::size_t sample_size) {

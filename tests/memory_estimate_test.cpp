@@ -111,6 +111,9 @@ void write_noise(const std::string& path, std::size_t n, unsigned seed) {
 
 } // namespace
 
+// Every kind of job the costs tell apart: warped, plain Marching Cubes, and plain with quality
+// measurement (--stats), both topologies, on fields and noise; and one larger field of each kind,
+// where the per-element costs outweigh the fixed one.
 TEST(MemoryEstimate, CoversTheMeasuredPeakWithinAFactorThree) {
     if (sanitized)
         GTEST_SKIP() << "AddressSanitizer's shadow memory and quarantine inflate the resident size";
@@ -118,16 +121,23 @@ TEST(MemoryEstimate, CoversTheMeasuredPeakWithinAFactorThree) {
     const std::size_t n = 56;
     write_noise(dir.file("noise.raw"), n, 7);
     const std::string dims = std::to_string(n) + "," + std::to_string(n) + "," + std::to_string(n);
+    enum Kind { warped, plain, plain_measured };
     struct Job {
         std::string label, spec; // spec: a built-in field, or "" for the noise file
         Topology topology;
+        Kind kind;
     };
+    const char* const kind_names[] = {"warp", "no-warp", "no-warp+stats"};
     std::vector<Job> jobs;
-    for (Topology t : {Topology::classic, Topology::mc33})
-        for (const char* spec : {"gyroid:128", "blobs:128", ""})
-            jobs.push_back(
-                {std::string(*spec ? spec : "noise") + (t == Topology::mc33 ? " mc33" : " classic"), spec,
-                 t});
+    for (Kind kind : {warped, plain, plain_measured}) {
+        for (Topology t : {Topology::classic, Topology::mc33})
+            for (const char* spec : {"gyroid:128", "blobs:128", ""})
+                jobs.push_back({std::string(*spec ? spec : "noise") +
+                                    (t == Topology::mc33 ? " mc33 " : " classic ") + kind_names[kind],
+                                spec, t, kind});
+        jobs.push_back(
+            {std::string("gyroid:224 classic ") + kind_names[kind], "gyroid:224", Topology::classic, kind});
+    }
     for (const Job& job : jobs) {
         const std::string topo = job.topology == Topology::mc33 ? "mc33" : "classic";
         std::vector<std::string> args{"--topology", topo};
@@ -135,6 +145,8 @@ TEST(MemoryEstimate, CoversTheMeasuredPeakWithinAFactorThree) {
             args.insert(args.end(), {dir.file("noise.raw"), "--dims", dims, "--type", "f32", "--iso", "0.5"});
         else
             args.insert(args.end(), {"--field", job.spec});
+        if (job.kind != warped) args.push_back("--no-warp");
+        if (job.kind == plain_measured) args.insert(args.end(), {"--stats", dir.file("stats.json")});
         // Measured first: a forked child starts with this process's resident size, so no volume may
         // be held here while the job runs.
         const std::uint64_t peak = measured_peak(args, dir);
@@ -146,14 +158,20 @@ TEST(MemoryEstimate, CoversTheMeasuredPeakWithinAFactorThree) {
         PipelineOptions options;
         options.extract.iso = job.spec.empty() ? 0.5 : field_iso(job.spec);
         options.extract.topology = job.topology;
+        options.warp = job.kind == warped;
+        options.measure = job.kind != plain; // --quiet measures nothing unless --stats asks
         const MemoryEstimate e = estimate_memory(volume, options);
         // The estimate the command line uses, from the size Marching Cubes counts.
         const Mesh mesh = marching_cubes(volume, options.extract);
         const MemoryEstimate counted =
-            estimate_memory(volume, MeshSize{mesh.vertex_count(), mesh.triangle_count()});
+            estimate_memory(volume, MeshSize{mesh.vertex_count(), mesh.triangle_count()}, options);
         EXPECT_GE(counted.total_bytes, peak) << job.label;
         EXPECT_LE(counted.total_bytes, e.total_bytes) << job.label;
-        std::printf("%-16s vertices %9llu  estimate %8.1f MiB  measured peak %8.1f MiB  ratio %.2f\n",
+        // With no options given, the costliest kind of job.
+        EXPECT_GE(estimate_memory(volume, MeshSize{mesh.vertex_count(), mesh.triangle_count()}).total_bytes,
+                  counted.total_bytes)
+            << job.label;
+        std::printf("%-28s vertices %9llu  estimate %8.1f MiB  measured peak %8.1f MiB  ratio %.2f\n",
                     job.label.c_str(), static_cast<unsigned long long>(e.vertices), e.total_bytes / 1048576.0,
                     peak / 1048576.0, double(e.total_bytes) / double(peak));
         EXPECT_GE(e.total_bytes, peak) << job.label;

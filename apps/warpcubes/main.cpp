@@ -242,8 +242,13 @@ void check_memory(const ExtractArgs& a, const std::string& what, const Volume& v
                   PipelineOptions& options, std::uint64_t available) {
     const std::uint64_t limit = a.max_memory ? *a.max_memory : available;
     if (limit == 0 || worst_case_memory(volume, options) <= limit) return;
-    options.extract.counted = [&a, what, &volume, available](const MeshSize& size) {
-        refuse_over_limit(a, what, estimate_memory(volume, size).total_bytes, available);
+    // What the job does, for its costs (not the hook itself, which is being set).
+    PipelineOptions job;
+    job.warp = options.warp;
+    job.measure = options.measure;
+    job.extract.compute_normals = options.extract.compute_normals;
+    options.extract.counted = [&a, what, &volume, available, job](const MeshSize& size) {
+        refuse_over_limit(a, what, estimate_memory(volume, size, job).total_bytes, available);
     };
 }
 

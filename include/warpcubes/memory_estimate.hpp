@@ -10,26 +10,38 @@
 
 namespace warpcubes {
 
-/// The per-element costs behind the estimate. Measured as peak resident memory of whole jobs
-/// (`warpcubes extract`, warp on, 2 threads) on gyroid, blobs and noise volumes of 40 thousand to
-/// 360 thousand Marching Cubes vertices, both topologies: 178 to 185 bytes per vertex (with its
-/// share of about 2 triangles) above the volume and a 4.7 MiB start-up. The constants below give
-/// about 234 bytes per vertex, a quarter more, for what other thread counts and allocators add.
-/// Everything an element costs through the job is in them: the Marching Cubes mesh, the warp's
-/// editable copy and incidence, quality measurement and the written buffers.
+/// The per-element costs behind the estimate, per Marching Cubes vertex and triangle, by what the
+/// job does. Measured as the peak resident memory of whole jobs (`warpcubes extract`, 2 threads) on
+/// 448³ gyroid and blobs fields and 200³ white noise (0.85 to 12 million Marching Cubes vertices,
+/// about 2 triangles each), above the volume and a fixed cost of about 45 MiB (docs/robustness.md):
+/// Marching Cubes alone 38 to 52 bytes per vertex with its triangles, with quality measurement 89 to
+/// 94, warping 119 to 137 (quality or not). The constants are a quarter above those.
 struct MemoryCosts {
-    /// Per vertex (positions, grid edge, warp copies and incidence heads, normals when asked).
-    static constexpr double bytes_per_vertex = 110.0;
-    /// Per triangle (indices, warp copy, incidence, liveness, quality scratch).
-    static constexpr double bytes_per_triangle = 55.0;
-    /// Triangles per vertex used for the bound (a closed surface has 2; holes, handles and the
-    /// volume border add a few percent, more on noise).
+    /// The Marching Cubes mesh (float positions, 32-bit indices) and the written output.
+    static constexpr double mesh_bytes_per_vertex = 16.0;
+    static constexpr double mesh_bytes_per_triangle = 16.0;
+    /// Quality measurement adds its scratch (list offsets and components per vertex; B and the
+    /// vertex -> triangle lists per triangle).
+    static constexpr double quality_bytes_per_vertex = 16.0;
+    static constexpr double quality_bytes_per_triangle = 24.0;
+    /// A warped job, everything included: the Marching Cubes mesh with its grid edges, the editable
+    /// mesh's incidence and new triangles, and quality measurement before and after.
+    static constexpr double warp_bytes_per_vertex = 60.0;
+    static constexpr double warp_bytes_per_triangle = 55.0;
+    /// Normals from the gradient, when asked.
+    static constexpr double normals_bytes_per_vertex = 16.0;
+    /// Triangles per vertex costed at the least (a closed surface has 2; the costs were measured there).
+    static constexpr double min_triangles_per_vertex = 2.0;
+    /// Triangles per vertex assumed before meshing, when only the crossed edges are counted (holes,
+    /// handles, the volume border and noise add a few percent to a closed surface's 2).
     static constexpr double triangles_per_vertex = 2.25;
     /// Extra vertices of mc33 (one inside some ambiguous cubes), as a fraction of the crossed edges.
     static constexpr double mc33_extra_vertices = 0.15;
-    /// Fixed cost: program, thread stacks, output buffer, and the huge pages of the large arrays (a
-    /// 2 MiB page is resident whole once touched: up to one more page for each of about sixteen).
-    static constexpr double fixed_bytes = (12.0 + 32.0) * 1024 * 1024;
+    /// Fixed cost: the program with its libraries, thread stacks and output buffer (a job on a
+    /// 16³ field peaks at 45 MiB, as `warpcubes --help` does), and the huge pages of the large
+    /// arrays (a 2 MiB page is resident whole once touched: up to one more page for each of about
+    /// sixteen).
+    static constexpr double fixed_bytes = (48.0 + 32.0) * 1024 * 1024;
 };
 
 struct MemoryEstimate {
@@ -44,12 +56,15 @@ struct MemoryEstimate {
 };
 
 /// Estimates the peak memory of mesh_isosurface() on `volume` (which is already in memory) plus
-/// writing the result. Costs one pass over the samples (count_crossed_edges).
+/// writing the result, for what `options` ask (warping, quality measurement, normals). Costs one
+/// pass over the samples (count_crossed_edges).
 MemoryEstimate estimate_memory(const Volume& volume, const PipelineOptions& options);
 
 /// The same estimate from the mesh size Marching Cubes counted (ExtractOptions::counted): no pass of
-/// its own, so the command line checks its limit there, before the mesh is allocated.
-MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size);
+/// its own, so the command line checks its limit there, before the mesh is allocated. The default
+/// options are the costliest job: warping and quality measurement on.
+MemoryEstimate estimate_memory(const Volume& volume, const MeshSize& size,
+                               const PipelineOptions& options = {});
 
 /// The estimate when every grid edge is crossed: an upper bound on estimate_memory() that needs no
 /// pass over the samples.
