@@ -10,6 +10,12 @@
 #include <limits>
 #include <type_traits>
 
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define WARPCUBES_SIMD_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define WARPCUBES_SIMD_CLONES
+#endif
+
 namespace warpcubes::detail {
 
 template <class T> class InsideTest {
@@ -39,7 +45,10 @@ public:
 
     bool operator()(T value) const { return !none_ && value >= threshold_; }
 
-    /// flags[i] = 1 when values[i] is inside, 0 when not, for i < n.
+    /// flags[i] = 1 when values[i] is inside, 0 when not, for i < n. Made for AVX2 too where the
+    /// compiler can, chosen when the program starts by what the processor has (twice the samples
+    /// per instruction in the pass that reads every sample).
+    WARPCUBES_SIMD_CLONES
     void classify(const T* values, std::uint8_t* flags, std::size_t n) const {
         if (none_) {
             std::memset(flags, 0, n);
