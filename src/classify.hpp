@@ -10,7 +10,10 @@
 #include <limits>
 #include <type_traits>
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// (Not under ThreadSanitizer: the clone's resolver runs while the program is being loaded, before
+// the sanitizer's runtime is ready for the instrumented code.)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) &&                 \
+    !defined(__SANITIZE_THREAD__)
 #define WARPCUBES_SIMD_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define WARPCUBES_SIMD_CLONES

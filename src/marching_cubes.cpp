@@ -80,11 +80,17 @@ public:
         std::vector<LayerCounts> counts(nz_);
         row_spans_.resize(ny_ * nz_);
         detail::parallel_for(nz_, threads_, [&](std::size_t k0, std::size_t k1) {
+            // Each thread records the rows of its own layers; those of the layer above its last one
+            // (the next thread's first) go to a buffer of its own.
             Flags here(nx_ * ny_), above(nx_ * ny_);
-            classify_layer(k0, here);
+            std::vector<RowSpan> beyond(ny_);
+            auto rows_of = [&](std::size_t k) {
+                return k < k1 ? row_spans_.data() + ny_ * k : beyond.data();
+            };
+            classify_layer(k0, here, rows_of(k0));
             for (std::size_t k = k0; k < k1; ++k) {
-                if (k + 1 < nz_) classify_layer(k + 1, above);
-                counts[k] = count_layer(k, here, above);
+                if (k + 1 < nz_) classify_layer(k + 1, above, rows_of(k + 1));
+                counts[k] = count_layer(k, here, above, rows_of(k), rows_of(k + 1));
                 std::swap(here, above);
                 layer_done(k0);
             }
@@ -153,20 +159,17 @@ private:
     }
     /// The rows of layer k (the counting pass records them; the top layer stands in for one above it).
     const RowSpan* layer_rows(std::size_t k) const { return row_spans_.data() + ny_ * std::min(k, nz_ - 1); }
-    /// The mixed range of the grid edges owned by the samples of row j of layer k (x, y and z edges).
-    SampleRange edge_range(std::size_t k, std::size_t j) const {
-        const RowSpan* here = layer_rows(k);
-        const RowSpan* above = layer_rows(k + 1);
+    /// The mixed range of the grid edges owned by the samples of row j of layer k (x, y and z edges),
+    /// from the rows of layers k and k + 1.
+    SampleRange edge_range(const RowSpan* here, const RowSpan* above, std::size_t k, std::size_t j) const {
         const bool next_row = j + 1 < ny_, next_layer = k + 1 < nz_;
         if (next_row && next_layer) return mixed_range({here[j], here[j + 1], above[j]});
         if (next_row) return mixed_range({here[j], here[j + 1]});
         if (next_layer) return mixed_range({here[j], above[j]});
         return mixed_range({here[j]});
     }
-    /// The mixed range of the cube row j between layers k and k + 1.
-    SampleRange cube_range(std::size_t k, std::size_t j) const {
-        const RowSpan* here = layer_rows(k);
-        const RowSpan* above = layer_rows(k + 1);
+    /// The mixed range of the cube row j between layers k and k + 1, from their rows.
+    SampleRange cube_range(const RowSpan* here, const RowSpan* above, std::size_t j) const {
         return mixed_range({here[j], here[j + 1], above[j], above[j + 1]});
     }
 
@@ -176,10 +179,9 @@ private:
         return w;
     }
 
-    /// Classifies layer k into `flags` and records each of its rows' RowSpan.
-    void classify_layer(std::size_t k, Flags& flags) {
+    /// Classifies layer k into `flags` and each of its rows' RowSpan into `spans`.
+    void classify_layer(std::size_t k, Flags& flags, RowSpan* spans) const {
         const T* s = s_ + nx_ * ny_ * k;
-        RowSpan* spans = row_spans_.data() + ny_ * k;
         for (std::size_t j = 0; j < ny_; ++j) {
             const std::uint8_t* f = flags.data() + nx_ * j;
             inside_.classify(s + nx_ * j, flags.data() + nx_ * j, nx_);
@@ -284,14 +286,15 @@ private:
 
     /// Crossed edges owned by the samples of layer k (flags `here`; `above` is layer k + 1 when there is
     /// one), and the triangles and interior vertices of the cubes between the two layers.
-    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above) const {
+    LayerCounts count_layer(std::size_t k, const Flags& here, const Flags& above, const RowSpan* here_rows,
+                            const RowSpan* above_rows) const {
         LayerCounts counts;
         const std::uint8_t* f = here.data();
         const std::uint8_t* g = above.data();
         const bool top = k + 1 >= nz_;
         std::size_t crossed = 0;
         for (std::size_t j = 0; j < ny_; ++j) {
-            const SampleRange r = edge_range(k, j);
+            const SampleRange r = edge_range(here_rows, above_rows, k, j);
             if (r.empty()) continue;
             const std::uint8_t* row = f + nx_ * j;
             crossed += count_different(row, row + 1, r.begin, r.end);
@@ -301,7 +304,7 @@ private:
         counts.edge_vertices = crossed;
         if (top) return counts;
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
-            const SampleRange r = cube_range(k, j);
+            const SampleRange r = cube_range(here_rows, above_rows, j);
             if (r.empty()) continue;
             for_each_mixed_cube(f, g, j, r, [&](std::size_t i, unsigned mask) {
                 const CubeTriangulation* t = cube_triangulation(i + nx_ * (j + ny_ * k), mask);
@@ -367,7 +370,7 @@ private:
             ++id;
         };
         for (std::size_t j = 0; j < ny_; ++j) {
-            const SampleRange r = edge_range(k, j);
+            const SampleRange r = edge_range(layer_rows(k), layer_rows(k + 1), k, j);
             if (r.empty()) continue;
             const std::uint8_t* row = here.data() + nx_ * j;
             const std::uint8_t* next_row = j + 1 < ny_ ? row + nx_ : nullptr;
@@ -430,7 +433,7 @@ private:
         std::size_t interior_id = vertex_offset_[k] + edge_vertex_count_[k];
         const LayerIds* layers[2] = {&lower, &upper};
         for (std::size_t j = 0; j + 1 < ny_; ++j) {
-            const SampleRange r = cube_range(k, j);
+            const SampleRange r = cube_range(layer_rows(k), layer_rows(k + 1), j);
             if (r.empty()) continue;
             for_each_mixed_cube(here.data(), above.data(), j, r, [&](std::size_t i, unsigned mask) {
                 const std::size_t base = i + nx_ * (j + ny_ * k);
