@@ -297,46 +297,50 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
 CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims,
                              unsigned threads) {
     // The vertices within epsilon of a grid corner along their grid edge, sorted by (corner, vertex):
-    // gathered per range of vertices, placed by the corner's z layer, then sorted per layer.
+    // counted per range of vertices and corner z layer, then placed (each range's entries of a layer
+    // after the ranges before it), then sorted per layer. Placed straight from the mesh, with the
+    // keys worked out twice, rather than gathered per range and copied: one array of them at a time.
     const unsigned workers = detail::resolve_threads(threads);
     const auto nv = static_cast<std::uint32_t>(m.vertex_count());
-    std::vector<std::vector<CornerVertex>> found(workers);
-    std::vector<std::uint64_t> top_layer(workers, 0);
+    // The corner key of vertex v when it lies within epsilon of a corner: z, y, x from the high bits
+    // down, so that sorted keys visit the corners in the order Marching Cubes wrote the mesh (z
+    // layers), and neighbouring corners touch neighbouring memory.
+    auto corner_key = [&](std::uint32_t v, std::uint64_t& key) {
+        if (!m.on_grid_edge(v)) return false;
+        const Vec3 p = m.pos(v);
+        const int axis = static_cast<int>(m.grid_edge(v) % 3);
+        const double c = std::round(p[axis]);
+        if (!(std::abs(p[axis] - c) < epsilon)) return false;
+        key = 0;
+        for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
+        return true;
+    };
+    std::vector<std::vector<std::size_t>> per_layer(workers); // per worker: entries per layer
     detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-        // Local until done: the workers' vectors (and tops) share cache lines.
-        std::vector<CornerVertex> out;
-        std::uint64_t top = 0;
-        out.reserve(end - begin);
+        std::vector<std::size_t> count; // local until done: the workers' vectors share cache lines
+        std::uint64_t key = 0;
         for (auto v = std::uint32_t(begin); v < end; ++v) {
-            if (!m.on_grid_edge(v)) continue;
-            const Vec3 p = m.pos(v);
-            const int axis = static_cast<int>(m.grid_edge(v) % 3);
-            const double c = std::round(p[axis]);
-            if (!(std::abs(p[axis] - c) < epsilon)) continue;
-            // z, y, x from the high bits down: sorted keys visit the corners in the order Marching
-            // Cubes wrote the mesh (z layers), so neighbouring corners touch neighbouring memory.
-            std::uint64_t key = 0;
-            for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
-            out.emplace_back(key, v);
-            top = std::max(top, key >> 42);
+            if (!corner_key(v, key)) continue;
+            const std::size_t layer = key >> 42;
+            if (layer >= count.size()) count.resize(layer + 1, 0);
+            ++count[layer];
         }
-        found[w] = std::move(out);
-        top_layer[w] = top;
+        per_layer[w] = std::move(count);
     });
-    const std::size_t layers = *std::max_element(top_layer.begin(), top_layer.end()) + 1;
+    std::size_t layers = 0;
+    for (const auto& count : per_layer) layers = std::max(layers, count.size());
     // Where each worker's entries of each layer go: layer by layer, workers in order.
     std::vector<std::size_t> start(layers * workers + 1, 0);
     for (unsigned w = 0; w < workers; ++w)
-        for (const CornerVertex& e : found[w]) ++start[(e.corner() >> 42) * workers + w + 1];
+        for (std::size_t l = 0; l < per_layer[w].size(); ++l) start[l * workers + w + 1] = per_layer[w][l];
     for (std::size_t i = 0; i + 1 < start.size(); ++i) start[i + 1] += start[i];
     std::vector<CornerVertex> near(start.back(), CornerVertex(0, 0));
-    detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
-        for (std::size_t w = w0; w < w1; ++w) {
-            std::vector<std::size_t> at(layers);
-            for (std::size_t l = 0; l < layers; ++l) at[l] = start[l * workers + w];
-            for (const CornerVertex& e : found[w]) near[at[e.corner() >> 42]++] = e;
-            found[w] = {};
-        }
+    detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::vector<std::size_t> at(layers);
+        for (std::size_t l = 0; l < layers; ++l) at[l] = start[l * workers + w];
+        std::uint64_t key = 0;
+        for (auto v = std::uint32_t(begin); v < end; ++v)
+            if (corner_key(v, key)) near[at[key >> 42]++] = CornerVertex(key, v);
     });
     // Each layer holds its vertices in ascending order: a stable sort by x, then by y, finishes it.
     detail::parallel_for(layers, workers, [&](std::size_t l0, std::size_t l1) {
@@ -366,24 +370,32 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     // of two even (or two odd) slabs never meet: the even slabs run in parallel, then the odd ones,
     // each slab in order, and the result does not depend on the thread count.
     constexpr std::uint64_t corner_slab = 4;
-    std::vector<std::pair<std::size_t, std::size_t>> groups;
+    // Each group is [first, end) in `near` (fewer than 2^32 entries: one per vertex at most); counted
+    // first, so that the list is made at its size (it is held beside `near`, at the pass's peak).
+    std::vector<std::array<std::uint32_t, 2>> groups;
     std::vector<std::size_t> slab_start[2]; // per parity: first group of each slab, then the end
-    std::uint64_t current_slab = ~std::uint64_t{0};
-    for (std::size_t i = 0; i < near.size();) {
-        std::size_t j = i;
-        while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
-        // At most six: one vertex per grid edge at the corner (a mesh handed in with repeated grid
-        // edges gets no corner collapse there; the later passes still shorten its edges).
-        if (j - i >= 2 && j - i <= 6) {
-            const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
-            if (slab != current_slab) {
-                current_slab = slab;
-                slab_start[slab & 1].push_back(groups.size());
-            }
-            groups.push_back({i, j});
+    auto for_each_group = [&](auto&& fn) {
+        for (std::size_t i = 0; i < near.size();) {
+            std::size_t j = i;
+            while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
+            // At most six: one vertex per grid edge at the corner (a mesh handed in with repeated grid
+            // edges gets no corner collapse there; the later passes still shorten its edges).
+            if (j - i >= 2 && j - i <= 6) fn(i, j);
+            i = j;
         }
-        i = j;
-    }
+    };
+    std::size_t group_count = 0;
+    for_each_group([&](std::size_t, std::size_t) { ++group_count; });
+    groups.reserve(group_count);
+    std::uint64_t current_slab = ~std::uint64_t{0};
+    for_each_group([&](std::size_t i, std::size_t j) {
+        const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
+        if (slab != current_slab) {
+            current_slab = slab;
+            slab_start[slab & 1].push_back(groups.size());
+        }
+        groups.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)});
+    });
     // Each slab's groups end where the next slab (of either parity) begins.
     std::vector<std::size_t> all_starts;
     for (const auto& starts : slab_start) all_starts.insert(all_starts.end(), starts.begin(), starts.end());
