@@ -11,7 +11,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <limits>
@@ -22,6 +24,7 @@
 #include <thread>
 #include <type_traits>
 
+#include "parallel.hpp"
 #include "warpcubes/error.hpp"
 
 namespace warpcubes {
@@ -184,6 +187,68 @@ std::size_t nearest_rank(std::size_t n, double percent) {
     if (!(rank >= 1.0)) return 1;
     if (rank >= static_cast<double>(n)) return n;
     return static_cast<std::size_t>(rank);
+}
+
+/// The values of the given 1-based ranks (ascending) among values[0, n), all >= 0 or +inf, into out;
+/// reorders values. Several threads: the values are counted by the top 16 bits of their pattern
+/// (which order non-negative doubles as their values), and only the buckets holding a rank are
+/// gathered and selected in. One thread, or a bucket too full to gather cheaply: successive
+/// selections on the growing upper part of the whole array.
+void select_ranks(double* values, std::size_t n, const std::size_t* ranks, int count, double* out,
+                  unsigned threads) {
+    auto serial = [&] {
+        std::size_t done = 0; // values[0, done) holds the `done` smallest values.
+        for (int i = 0; i < count; ++i) {
+            if (ranks[i] > done) {
+                std::nth_element(values + done, values + (ranks[i] - 1), values + n);
+                done = ranks[i];
+            }
+            out[i] = values[ranks[i] - 1];
+        }
+    };
+    const unsigned workers = std::min<unsigned>(threads, 64);
+    if (workers < 2 || n < (std::size_t{1} << 20) || count > 8) return serial();
+    constexpr std::size_t buckets = std::size_t{1} << 16;
+    auto bucket_of = [](double x) { return static_cast<std::size_t>(std::bit_cast<std::uint64_t>(x) >> 48); };
+    std::vector<std::vector<std::size_t>> histograms(workers);
+    detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::vector<std::size_t> h(buckets, 0);
+        for (std::size_t i = begin; i < end; ++i) ++h[bucket_of(values[i])];
+        histograms[w] = std::move(h);
+    });
+    // For each rank: its bucket and its rank among that bucket's values.
+    std::vector<std::size_t> below(buckets + 1, 0); // values in buckets before b
+    for (std::size_t b = 0; b < buckets; ++b) {
+        std::size_t in = 0;
+        for (const auto& h : histograms) in += h[b];
+        below[b + 1] = below[b] + in;
+    }
+    std::size_t bucket[8], within[8];
+    for (int i = 0; i < count; ++i) {
+        bucket[i] =
+            std::size_t(std::upper_bound(below.begin(), below.end(), ranks[i] - 1) - below.begin()) - 1;
+        within[i] = ranks[i] - below[bucket[i]];
+        if (below[bucket[i] + 1] - below[bucket[i]] > n / 8) return serial();
+    }
+    std::vector<double> gathered;
+    std::size_t gathered_bucket = buckets; // none yet
+    for (int i = 0; i < count; ++i) {
+        if (bucket[i] != gathered_bucket) {
+            gathered_bucket = bucket[i];
+            std::vector<std::vector<double>> parts(workers);
+            detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+                std::vector<double> part;
+                part.reserve(histograms[w][gathered_bucket]);
+                for (std::size_t k = begin; k < end; ++k)
+                    if (bucket_of(values[k]) == gathered_bucket) part.push_back(values[k]);
+                parts[w] = std::move(part);
+            });
+            gathered.clear();
+            for (const auto& part : parts) gathered.insert(gathered.end(), part.begin(), part.end());
+        }
+        std::nth_element(gathered.begin(), gathered.begin() + std::ptrdiff_t(within[i] - 1), gathered.end());
+        out[i] = gathered[within[i] - 1];
+    }
 }
 
 /// Adds triangle t to `part`; returns its B.
@@ -471,19 +536,17 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     star.reset();
     cursor = {};
 
-    // Percentiles of B: successive selections on the growing upper part.
+    // Percentiles of B.
     if (n_triangles > 0) {
         const double percents[4] = {50.0, 90.0, 99.0, 99.9};
-        double* out[4] = {&report.B_p50, &report.B_p90, &report.B_p99, &report.B_p999};
-        std::size_t done = 0; // B[0, done) holds the `done` smallest values.
-        for (int i = 0; i < 4; ++i) {
-            std::size_t rank = nearest_rank(n_triangles, percents[i]);
-            if (rank > done) {
-                std::nth_element(B.get() + done, B.get() + (rank - 1), B.get() + n_triangles);
-                done = rank;
-            }
-            *out[i] = B[rank - 1];
-        }
+        std::size_t ranks[4];
+        for (int i = 0; i < 4; ++i) ranks[i] = nearest_rank(n_triangles, percents[i]);
+        double values[4];
+        select_ranks(B.get(), n_triangles, ranks, 4, values, threads);
+        report.B_p50 = values[0];
+        report.B_p90 = values[1];
+        report.B_p99 = values[2];
+        report.B_p999 = values[3];
     }
 
     report.vertices = topology.vertices;

@@ -519,6 +519,33 @@ TEST(Quality, JitteredTorusAgainstLawOfCosines) {
     EXPECT_EQ(q.genus, 1);
 }
 
+// Above a million triangles several threads pick the percentiles from buckets of B's bit pattern;
+// one thread selects in the whole array. They must agree exactly, and with B by the law of cosines.
+// The plain torus repeats a few B values many times (a bucket too full to gather: the fallback).
+TEST(Quality, PercentilesOfALargeMeshAreTheSameForEveryThreadCount) {
+    for (double jitter : {0.08, 0.0}) {
+        const Mesh mesh = torus(1100, 500, jitter); // 1.1 M triangles
+        const QualityReport one = measure_quality(mesh, 1);
+        std::vector<double> B;
+        for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+            B.push_back(1 / (2 * std::sin(angles_by_cosines(mesh, t)[0])));
+        const double p50 = warpcubes::nearest_rank_percentile(B, 50);
+        const double p999 = warpcubes::nearest_rank_percentile(B, 99.9);
+        EXPECT_NEAR(one.B_p50 / p50, 1.0, 1e-9) << jitter;
+        EXPECT_NEAR(one.B_p999 / p999, 1.0, 1e-9) << jitter;
+        for (unsigned threads : {2u, 3u}) {
+            const QualityReport q = measure_quality(mesh, threads);
+            EXPECT_EQ(q.B_p50, one.B_p50) << jitter << " " << threads;
+            EXPECT_EQ(q.B_p90, one.B_p90) << jitter << " " << threads;
+            EXPECT_EQ(q.B_p99, one.B_p99) << jitter << " " << threads;
+            EXPECT_EQ(q.B_p999, one.B_p999) << jitter << " " << threads;
+        }
+        if (jitter > 0) {
+            EXPECT_LT(one.B_p50, one.B_p999); // the values are spread
+        }
+    }
+}
+
 TEST(Quality, ThreadCountIndependence) {
     Mesh mesh = torus(400, 300, 0.01); // 240000 triangles, many chunks
     // Add some damage so every counter is exercised: a flipped triangle, a repeated index, a fin.
