@@ -252,16 +252,10 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
             }
         }
         const Vec3 target = cluster_target(m, k, size, sub);
-        // The cluster's star from its vertices' stars, as WarpMesh::cluster_star gathers it: a triangle
-        // at several of them under the first.
+        // The cluster's star, from the stars of its vertices gathered above.
         s.tris.clear();
         for (int a = 0; a < size; ++a)
-            for (std::uint32_t t : s.corner_star[comp[a]]) {
-                const auto tv = m.tri(t);
-                bool earlier = false;
-                for (int b = 0; b < a; ++b) earlier |= tv[0] == k[b] || tv[1] == k[b] || tv[2] == k[b];
-                if (!earlier) s.tris.push_back(t);
-            }
+            for (std::uint32_t t : s.corner_star[comp[a]]) m.add_to_cluster_star(k, a, t, s.tris);
         auto check = m.check_collapse(k, size, target, s, true);
         Vec3 chosen = target;
         // Another point of the cluster when the preferred one folds a triangle or leaves the border.

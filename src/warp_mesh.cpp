@@ -261,14 +261,8 @@ void WarpMesh::star(std::uint32_t v, std::vector<std::uint32_t>& out) const {
 
 void WarpMesh::cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const {
     out.clear();
-    // A triangle at several vertices of k is taken at the first of them only.
     for (int i = 0; i < count; ++i)
-        for_each_incident(k[i], [&](std::uint32_t t) {
-            const auto tv = tri(t);
-            for (int j = 0; j < i; ++j)
-                if (tv[0] == k[j] || tv[1] == k[j] || tv[2] == k[j]) return;
-            out.push_back(t);
-        });
+        for_each_incident(k[i], [&](std::uint32_t t) { add_to_cluster_star(k, i, t, out); });
 }
 
 bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const {

@@ -180,6 +180,15 @@ public:
     void star(std::uint32_t v, std::vector<std::uint32_t>& out) const;
     /// The live triangles around any vertex of k, each once.
     void cluster_star(const std::uint32_t* k, int count, std::vector<std::uint32_t>& out) const;
+    /// One step of cluster_star, for a caller holding the stars already: appends t, a triangle at
+    /// k[i], unless it is at an earlier vertex of k (a triangle at several is taken at the first).
+    void add_to_cluster_star(const std::uint32_t* k, int i, std::uint32_t t,
+                             std::vector<std::uint32_t>& out) const {
+        const auto tv = tri(t);
+        for (int j = 0; j < i; ++j)
+            if (tv[0] == k[j] || tv[1] == k[j] || tv[2] == k[j]) return;
+        out.push_back(t);
+    }
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
     /// The live triangle holding the directed edge a->b, or no_vertex.
