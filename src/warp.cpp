@@ -1041,7 +1041,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     progress(1);
 
     st.max_displacement = m.max_displacement(options.threads);
-    m.write(mesh);
+    m.write(mesh, options.threads);
 }
 
 } // namespace warpcubes

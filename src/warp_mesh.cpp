@@ -3,6 +3,7 @@
 #include "parallel.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <limits>
 #include <stdexcept>
 
@@ -127,11 +128,23 @@ double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsi
     return std::max(triangle_b(a, b, c), edge_term);
 }
 
+namespace {
+
+/// Capacity for n elements in an empty vector (in ordinary pages: see WarpMesh::WarpMesh).
+template <class T, class A> void reserve_empty(std::vector<T, A>& v, std::size_t n) {
+    if (v.empty() && v.capacity() < n) v.reserve(n);
+}
+
+} // namespace
+
 WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
     const unsigned workers = resolve_threads(threads);
     // The arrays the mesh already has move here; the new ones are sized without a fill and
-    // written first on all threads, so that their pages fault in on all of them.
+    // written first on all threads, so that their pages fault in on all of them. They are not
+    // advised as huge pages: where the kernel compacts memory on such a fault (THP defrag
+    // "madvise"), building them took 0.8-1.4 s instead of 0.3 s on a 20 M-triangle mesh, and no
+    // pass ran faster with them.
     auto for_ranges = [&](std::size_t n, auto&& fn) { parallel_ranges(n, workers, fn); };
     pos_ = std::move(mesh.positions);
     pos_.resize(3 * nv);
@@ -143,12 +156,12 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     // Room for the triangles the passes make (Marching Cubes leaves it when it records grid edges).
     if (tri_.capacity() < 3 * (nt + nt / 4 + 16)) {
         MeshArray<std::uint32_t> larger;
-        reserve_huge(larger, 3 * (nt + nt / 4 + 16));
+        reserve_empty(larger, 3 * (nt + nt / 4 + 16));
         larger.assign(tri_.begin(), tri_.end());
         tri_ = std::move(larger);
     }
     mesh = Mesh{};
-    reserve_huge(original_, nv);
+    reserve_empty(original_, nv);
     original_.resize(nv);
     // The bounding box: per range, then together (an empty range leaves +inf / -inf).
     constexpr double inf = std::numeric_limits<double>::infinity();
@@ -166,7 +179,7 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
         for (const auto& [lo, hi] : box)
             for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], lo[a]), hi_[a] = std::max(hi_[a], hi[a]);
     }
-    reserve_huge(alive_, nt + nt / 4 + 16);
+    reserve_empty(alive_, nt + nt / 4 + 16);
     alive_.resize(nt);
     for_ranges(nt, [&](std::size_t, std::size_t t0, std::size_t t1) {
         std::fill(alive_.begin() + std::ptrdiff_t(t0), alive_.begin() + std::ptrdiff_t(t1), std::uint8_t{1});
@@ -195,7 +208,7 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
             }
         }
     };
-    reserve_huge(csr_start_, nv + 1);
+    reserve_empty(csr_start_, nv + 1);
     csr_start_.resize(nv + 1);
     std::vector<std::size_t> range_total(workers, 0);
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
@@ -210,7 +223,7 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
     csr_start_[0] = 0;
     std::vector<std::size_t> range_base(workers, 0);
     for (unsigned w = 1; w < workers; ++w) range_base[w] = range_base[w - 1] + range_total[w - 1];
-    reserve_huge(csr_tri_, 3 * nt);
+    reserve_empty(csr_tri_, 3 * nt);
     csr_tri_.resize(3 * nt);
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
         const auto base = static_cast<std::uint32_t>(range_base[w]);
@@ -222,9 +235,9 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
             csr_tri_[fill[v - v0]++] = static_cast<std::uint32_t>(t);
         });
     });
-    reserve_huge(extra_head_, nv);
+    reserve_empty(extra_head_, nv);
     extra_head_.resize(nv);
-    reserve_huge(ring_next_, nv);
+    reserve_empty(ring_next_, nv);
     ring_next_.resize(nv);
     for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
         for (std::size_t v = v0; v < v1; ++v) {
@@ -233,8 +246,8 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
         }
     });
     const std::size_t pool_room = 3 * (nt / 4 + 16);
-    reserve_huge(pool_tri_, pool_room);
-    reserve_huge(pool_next_, pool_room);
+    reserve_empty(pool_tri_, pool_room);
+    reserve_empty(pool_next_, pool_room);
 }
 
 template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
@@ -762,31 +775,70 @@ double WarpMesh::max_displacement(unsigned threads) const {
     return *std::max_element(worst.begin(), worst.end());
 }
 
-void WarpMesh::write(Mesh& mesh) {
+void WarpMesh::write(Mesh& mesh, unsigned threads) {
     const std::size_t nv = vertex_count(), nt = triangle_count();
-    // The new vertex ids, in the ring array (no longer needed): used vertices in their order.
+    const unsigned workers = resolve_threads(threads);
+    // The arrays only the passes need go first, so that compaction adds nothing to the peak.
+    csr_start_ = {}, csr_tri_ = {}, extra_head_ = {}, pool_next_ = {}, pool_tri_ = {}, original_ = {};
+    // The new vertex ids, in the ring array (no longer needed): 0 marks a used vertex. Threads
+    // marking the same vertex store the same value.
     MeshArray<std::uint32_t>& remap = ring_next_;
-    std::fill(remap.begin(), remap.end(), no_vertex);
-    for (std::size_t t = 0; t < nt; ++t)
-        if (alive_[t])
-            for (int i = 0; i < 3; ++i) remap[tri_[3 * t + i]] = 0;
-    // Compacted in place, front to back: an element only ever moves down.
-    std::uint32_t next = 0;
-    for (std::size_t v = 0; v < nv; ++v) {
-        if (remap[v] == no_vertex) continue;
-        remap[v] = next;
-        for (int a = 0; a < 3; ++a) pos_[3 * std::size_t(next) + a] = pos_[3 * v + a];
-        grid_edge_[next] = grid_edge_[v];
-        ++next;
+    parallel_ranges(nv, workers, [&](std::size_t, std::size_t v0, std::size_t v1) {
+        std::fill(remap.begin() + std::ptrdiff_t(v0), remap.begin() + std::ptrdiff_t(v1), no_vertex);
+    });
+    parallel_ranges(nt, workers, [&](std::size_t, std::size_t t0, std::size_t t1) {
+        for (std::size_t t = t0; t < t1; ++t)
+            if (alive_[t])
+                for (int i = 0; i < 3; ++i)
+                    std::atomic_ref<std::uint32_t>(remap[tri_[3 * t + i]]).store(0, std::memory_order_relaxed);
+    });
+    // Compacted in place in two steps, so that the result does not depend on the ranges: each
+    // range moves its kept elements down to its own start (an element only ever moves down), then
+    // the ranges' blocks move down after one another, in order.
+    std::vector<std::size_t> kept_vertices(workers), kept_triangles(workers);
+    parallel_ranges(nv, workers, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        std::size_t next = v0;
+        for (std::size_t v = v0; v < v1; ++v) {
+            if (remap[v] == no_vertex) continue;
+            remap[v] = std::uint32_t(next - v0); // relative to the range's block, for now
+            for (int a = 0; a < 3; ++a) pos_[3 * next + a] = pos_[3 * v + a];
+            grid_edge_[next] = grid_edge_[v];
+            ++next;
+        }
+        kept_vertices[w] = next - v0;
+    });
+    std::vector<std::size_t> vertex_base(workers, 0);
+    for (unsigned w = 1; w < workers; ++w) vertex_base[w] = vertex_base[w - 1] + kept_vertices[w - 1];
+    parallel_ranges(nv, workers, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+        const auto base = std::uint32_t(vertex_base[w]);
+        for (std::size_t v = v0; v < v1; ++v)
+            if (remap[v] != no_vertex) remap[v] += base;
+    });
+    parallel_ranges(nt, workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
+        std::size_t next = t0;
+        for (std::size_t t = t0; t < t1; ++t) {
+            if (!alive_[t]) continue;
+            for (int i = 0; i < 3; ++i) tri_[3 * next + i] = remap[tri_[3 * t + i]];
+            ++next;
+        }
+        kept_triangles[w] = next - t0;
+    });
+    std::size_t used = 0, live = 0;
+    for (unsigned w = 0; w < workers; ++w) {
+        const std::size_t v0 = nv * w / workers, t0 = nt * w / workers;
+        if (used != v0) {
+            std::copy_n(pos_.begin() + std::ptrdiff_t(3 * v0), 3 * kept_vertices[w],
+                        pos_.begin() + std::ptrdiff_t(3 * used));
+            std::copy_n(grid_edge_.begin() + std::ptrdiff_t(v0), kept_vertices[w],
+                        grid_edge_.begin() + std::ptrdiff_t(used));
+        }
+        if (live != t0)
+            std::copy_n(tri_.begin() + std::ptrdiff_t(3 * t0), 3 * kept_triangles[w],
+                        tri_.begin() + std::ptrdiff_t(3 * live));
+        used += kept_vertices[w], live += kept_triangles[w];
     }
-    std::size_t live = 0;
-    for (std::size_t t = 0; t < nt; ++t) {
-        if (!alive_[t]) continue;
-        for (int i = 0; i < 3; ++i) tri_[3 * live + i] = remap[tri_[3 * t + i]];
-        ++live;
-    }
-    pos_.resize(3 * std::size_t(next));
-    grid_edge_.resize(next);
+    pos_.resize(3 * used);
+    grid_edge_.resize(used);
     tri_.resize(3 * live);
     mesh.positions = std::move(pos_);
     mesh.vertex_grid_edge = std::move(grid_edge_);

@@ -239,8 +239,9 @@ public:
     /// The largest distance of a vertex from where it started.
     double max_displacement(unsigned threads) const;
     /// Gives the arrays back to `mesh`, compacted in place: the live triangles in id order, and the
-    /// vertices they use, in their original order. Leaves this mesh empty.
-    void write(Mesh& mesh);
+    /// vertices they use, in their original order, on `threads` threads (the same arrays for any
+    /// count). Leaves this mesh empty.
+    void write(Mesh& mesh, unsigned threads);
 
 private:
     /// Whether any of the `count` triangles (vertex ids, positions) would cross a live triangle
