@@ -33,33 +33,28 @@ bool fan_embedded(const Vec3& centre, const std::array<std::uint32_t, 2>* link, 
     if (!(n_len > 0)) return false;
     const Vec3 n = (1.0 / n_len) * normal;
     const double min_cos = 0.17364817766693; // cos 80 degrees
+    // Every wedge must turn the same way, by less than a half turn. A closed fan then winds around
+    // the centre a whole number of times, once exactly when no wedge but the two beside it reaches
+    // the direction of its first link vertex (touching counts as reaching). One pass over the
+    // wedges tests both.
+    const std::uint32_t first = link[0][0];
+    const Vec3 d = m.pos(first) - centre;
+    double winding = 0;
     for (std::size_t i = 0; i < count; ++i) {
         const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
         const Vec3 c = cross(u, w);
         const double c_len = norm(c);
         if (!(c_len > 0) || dot(c, n) <= min_cos * c_len) return false;
-    }
-    // Every wedge now turns the same way, by less than a half turn. A closed fan winds around the centre
-    // a whole number of times, once exactly when no wedge but the two beside it reaches the direction
-    // of its first link vertex (touching counts as reaching).
-    if (closed) {
-        const std::uint32_t first = link[0][0];
-        const Vec3 d = m.pos(first) - centre;
-        for (std::size_t i = 0; i < count; ++i) {
-            if (link[i][0] == first || link[i][1] == first) continue;
-            const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
-            if (dot(cross(u, d), n) >= 0 && dot(cross(d, w), n) >= 0) return false;
+        if (closed) {
+            if (link[i][0] != first && link[i][1] != first && dot(cross(u, d), n) >= 0 &&
+                dot(cross(d, w), n) >= 0)
+                return false;
+        } else {
+            winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
         }
-        return true;
     }
     // An open fan (at the volume border) must not wrap around onto itself either.
-    double winding = 0;
-    for (std::size_t i = 0; i < count; ++i) {
-        const Vec3 u = m.pos(link[i][0]) - centre, w = m.pos(link[i][1]) - centre;
-        const Vec3 c = cross(u, w);
-        winding += std::atan2(dot(n, c), dot(u, w) - dot(u, n) * dot(w, n));
-    }
-    return winding < 2.0 * 3.14159265358979323846 - 0.3;
+    return closed || winding < 2.0 * 3.14159265358979323846 - 0.3;
 }
 
 // Whether every triangle of `tris` faces within 80 degrees of `normal`: then the fan can be judged
@@ -351,14 +346,18 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     edges.clear();
     std::size_t remaining = 0;
     bool whole = true;
-    for (std::uint32_t t : s.tris) {
-        const auto tv = tri(t);
+    // Per star triangle, for the fold checks below: its vertices, and the slot of its one cluster
+    // vertex (-1 unless exactly one of its vertices is in the cluster).
+    s.roles.resize(s.tris.size());
+    for (std::size_t n = 0; n < s.tris.size(); ++n) {
+        const auto tv = tri(s.tris[n]);
         int inside = 0, slot = 0;
         bool member[3];
         for (int i = 0; i < 3; ++i) {
             member[i] = in_k(tv[i]);
             if (member[i]) ++inside, slot = i;
         }
+        s.roles[n] = {tv, inside == 1 ? slot : -1};
         whole &= inside == 3;
         for (int i = 0; i < 3; ++i) {
             const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
@@ -453,10 +452,13 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // The merged vertex's fan is embedded, and no remaining triangle folds over or degenerates.
     // (Each triangle's normal is worked out once, for the sum and both checks.)
     s.normals.resize(s.tris.size());
+    s.corners.resize(s.tris.size());
     Vec3 fan_normal{0, 0, 0};
     for (std::size_t i = 0; i < s.tris.size(); ++i) {
-        const auto tv = tri(s.tris[i]);
-        s.normals[i] = normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
+        const auto& tv = s.roles[i].tri;
+        auto& p = s.corners[i];
+        p = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+        s.normals[i] = normal_of(p[0], p[1], p[2]);
         fan_normal = fan_normal + s.normals[i];
     }
     if (faces_along(s.tris, no_vertex, *this, fan_normal, s.normals.data())) {
@@ -478,12 +480,9 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             return CollapseCheck::fold;
     }
     for (std::size_t n = 0; n < s.tris.size(); ++n) {
-        const auto tv = tri(s.tris[n]);
-        int inside = 0, slot = 0;
-        for (int i = 0; i < 3; ++i)
-            if (in_k(tv[i])) ++inside, slot = i;
-        if (inside != 1) continue;
-        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+        const int slot = s.roles[n].slot;
+        if (slot < 0) continue;
+        std::array<Vec3, 3> p = s.corners[n];
         const Vec3& before = s.normals[n];
         p[slot] = target;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;

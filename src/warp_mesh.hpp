@@ -126,6 +126,13 @@ struct alignas(64) WarpScratch {
     std::vector<std::uint32_t> around;         // a star kept while other checks use the vectors above
     std::vector<std::uint32_t> corner_star[6]; // the stars of one grid corner's vertices
     std::vector<Vec3> normals;
+    /// A star triangle's vertices and the slot of its one cluster vertex (-1 if not exactly one).
+    struct Role {
+        std::array<std::uint32_t, 3> tri;
+        int slot;
+    };
+    std::vector<Role> roles;
+    std::vector<std::array<Vec3, 3>> corners; // a star triangle's vertex positions
     EdgeTable edge_table;
     TriangleRoom* room = nullptr;
 };
