@@ -81,7 +81,8 @@ using namespace detail;
 
 constexpr double bound_b = 1.5;
 
-/// A vertex near a grid corner, keyed by the corner, while one z layer of them is sorted.
+/// A vertex near a grid corner, keyed by the corner; 12 bytes (one per vertex near a corner, about
+/// 80% of them, so the key is stored as two 32-bit halves rather than padded to 16 bytes).
 struct CornerVertex {
     std::uint32_t corner_high, corner_low, vertex;
     CornerVertex(std::uint64_t corner, std::uint32_t v)
@@ -289,11 +290,10 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
 
 CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims,
                              unsigned threads) {
-    // The vertices within epsilon of a grid corner along their grid edge (about 80% of all), sorted
-    // by (corner, vertex): counted per range of vertices and corner z layer, then placed (each
-    // range's entries of a layer after the ranges before it), then sorted per layer. Placed straight
-    // from the mesh, with the keys worked out again wherever they are needed, so that the list is
-    // one array of vertex ids.
+    // The vertices within epsilon of a grid corner along their grid edge, sorted by (corner, vertex):
+    // counted per range of vertices and corner z layer, then placed (each range's entries of a layer
+    // after the ranges before it), then sorted per layer. Placed straight from the mesh, with the
+    // keys worked out twice, rather than gathered per range and copied: one array of them at a time.
     const unsigned workers = detail::resolve_threads(threads);
     const auto nv = static_cast<std::uint32_t>(m.vertex_count());
     // The corner key of vertex v when it lies within epsilon of a corner: z, y, x from the high bits
@@ -328,87 +328,91 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     for (unsigned w = 0; w < workers; ++w)
         for (std::size_t l = 0; l < per_layer[w].size(); ++l) start[l * workers + w + 1] = per_layer[w][l];
     for (std::size_t i = 0; i + 1 < start.size(); ++i) start[i + 1] += start[i];
-    // Vertex ids only (the keys are worked out again where needed: 4 bytes an entry instead of 12).
-    std::vector<std::uint32_t> near(start.back());
+    std::vector<CornerVertex> near(start.back(), CornerVertex(0, 0));
     detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
         std::vector<std::size_t> at(layers);
         for (std::size_t l = 0; l < layers; ++l) at[l] = start[l * workers + w];
         std::uint64_t key = 0;
         for (auto v = std::uint32_t(begin); v < end; ++v)
-            if (corner_key(v, key)) near[at[key >> 42]++] = v;
+            if (corner_key(v, key)) near[at[key >> 42]++] = CornerVertex(key, v);
     });
-    // Each layer holds its vertices in ascending order: a stable sort by x, then by y, finishes it
-    // (on a copy of the layer's entries with their keys).
+    // Each layer holds its vertices in ascending order: a stable sort by x, then by y, finishes it.
     detail::parallel_for(layers, workers, [&](std::size_t l0, std::size_t l1) {
-        std::vector<CornerVertex> keyed, tmp;
+        std::vector<CornerVertex> tmp;
         std::vector<std::uint32_t> bucket;
         for (std::size_t l = l0; l < l1; ++l) {
-            std::uint32_t* const first = near.data() + start[l * workers];
+            CornerVertex* const first = near.data() + start[l * workers];
             const std::size_t n = start[(l + 1) * workers] - start[l * workers];
             if (n < 2) continue;
-            keyed.clear();
-            std::uint64_t key = 0;
-            for (std::size_t i = 0; i < n; ++i) {
-                corner_key(first[i], key);
-                keyed.emplace_back(key, first[i]);
-            }
             tmp.resize(n, CornerVertex(0, 0));
             for (int shift : {0, 21}) {
                 auto digit = [&](const CornerVertex& e) {
                     return std::size_t((e.corner() >> shift) & 0x1FFFFF);
                 };
                 std::size_t top = 0;
-                for (std::size_t i = 0; i < n; ++i) top = std::max(top, digit(keyed[i]));
+                for (std::size_t i = 0; i < n; ++i) top = std::max(top, digit(first[i]));
                 bucket.assign(top + 2, 0);
-                for (std::size_t i = 0; i < n; ++i) ++bucket[digit(keyed[i]) + 1];
+                for (std::size_t i = 0; i < n; ++i) ++bucket[digit(first[i]) + 1];
                 for (std::size_t b = 0; b + 1 < bucket.size(); ++b) bucket[b + 1] += bucket[b];
-                for (std::size_t i = 0; i < n; ++i) tmp[bucket[digit(keyed[i])]++] = keyed[i];
-                std::swap(keyed, tmp);
+                for (std::size_t i = 0; i < n; ++i) tmp[bucket[digit(first[i])]++] = first[i];
+                std::copy(tmp.begin(), tmp.begin() + std::ptrdiff_t(n), first);
             }
-            for (std::size_t i = 0; i < n; ++i) first[i] = keyed[i].vertex;
         }
     });
-    // The corners in z-major order, cut into slabs of corner_slab layers. A collapse at a corner
-    // reads the mesh within two cells of it and writes within one, so corners of two even (or two
-    // odd) slabs never meet: the even slabs run in parallel, then the odd ones, each slab in order,
-    // and the result does not depend on the thread count (nor on how the slabs are shared out).
-    // Within a slab, a corner's group is the run of entries with its key: the keys are worked out
-    // again as the slab is walked, before any vertex of the group moves (a collapse or push moves
-    // the vertices of its own group only, so every key is the one the list was sorted by).
-    constexpr std::size_t corner_slab = 4;
-    const std::size_t slabs = (layers + corner_slab - 1) / corner_slab;
-    auto slab_entries = [&](std::size_t slab) {
-        const std::size_t l0 = slab * corner_slab, l1 = std::min(layers, l0 + corner_slab);
-        return std::array<std::size_t, 2>{start[l0 * workers], start[l1 * workers]};
+    // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
+    // A collapse at a corner reads the mesh within two cells of it and writes within one, so corners
+    // of two even (or two odd) slabs never meet: the even slabs run in parallel, then the odd ones,
+    // each slab in order, and the result does not depend on the thread count.
+    constexpr std::uint64_t corner_slab = 4;
+    // Each group is [first, end) in `near` (fewer than 2^32 entries: one per vertex at most); counted
+    // first, so that the list is made at its size (it is held beside `near`, at the pass's peak).
+    std::vector<std::array<std::uint32_t, 2>> groups;
+    std::vector<std::size_t> slab_start[2]; // per parity: first group of each slab, then the end
+    auto for_each_group = [&](auto&& fn) {
+        for (std::size_t i = 0; i < near.size();) {
+            std::size_t j = i;
+            while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
+            // At most six: one vertex per grid edge at the corner (a mesh handed in with repeated grid
+            // edges gets no corner collapse there; the later passes still shorten its edges).
+            if (j - i >= 2 && j - i <= 6) fn(i, j);
+            i = j;
+        }
+    };
+    std::size_t group_count = 0;
+    for_each_group([&](std::size_t, std::size_t) { ++group_count; });
+    groups.reserve(group_count);
+    std::uint64_t current_slab = ~std::uint64_t{0};
+    for_each_group([&](std::size_t i, std::size_t j) {
+        const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
+        if (slab != current_slab) {
+            current_slab = slab;
+            slab_start[slab & 1].push_back(groups.size());
+        }
+        groups.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)});
+    });
+    // Each slab's groups end where the next slab (of either parity) begins.
+    std::vector<std::size_t> all_starts;
+    for (const auto& starts : slab_start) all_starts.insert(all_starts.end(), starts.begin(), starts.end());
+    std::sort(all_starts.begin(), all_starts.end());
+    all_starts.push_back(groups.size());
+    auto slab_end = [&](std::size_t start) {
+        return *std::upper_bound(all_starts.begin(), all_starts.end(), start);
     };
     std::vector<CornerResult> results(workers);
     std::vector<WarpScratch> scratch(workers);
-    for (std::size_t parity = 0; parity < 2; ++parity) {
-        const std::size_t count = slabs > parity ? (slabs - parity + 1) / 2 : 0; // slabs of this parity
-        const std::size_t chunks = std::min<std::size_t>(workers, count);
+    for (const auto& starts : slab_start) {
+        const std::size_t chunks = std::min<std::size_t>(workers, starts.size());
         detail::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t c0, std::size_t c1) {
             for (std::size_t c = c0; c < c1; ++c) {
-                for (std::size_t n = count * c / chunks; n < count * (c + 1) / chunks; ++n) {
-                    const auto [begin, end] = slab_entries(2 * n + parity);
-                    std::uint64_t key = 0, next_key = 0;
-                    if (begin < end) corner_key(near[begin], key);
-                    for (std::size_t i = begin; i < end;) {
+                for (std::size_t n = starts.size() * c / chunks; n < starts.size() * (c + 1) / chunks; ++n) {
+                    for (std::size_t g = starts[n], end = slab_end(starts[n]); g < end; ++g) {
+                        const auto [i, j] = groups[g];
                         CornerVerts verts;
-                        std::size_t j = i;
-                        for (; j < end; ++j) {
-                            if (j > i && !(corner_key(near[j], next_key) && next_key == key)) break;
-                            if (verts.n < 6) verts.v[verts.n] = near[j];
-                            ++verts.n;
-                        }
-                        // At most six: one vertex per grid edge at the corner (a mesh handed in with
-                        // repeated grid edges gets no corner collapse there; the later passes still
-                        // shorten its edges).
-                        if (verts.n >= 2 && verts.n <= 6) {
-                            const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
-                                              double(key >> 42)};
-                            collapse_corner(m, verts, corner, epsilon, dims, scratch[c], results[c]);
-                        }
-                        i = j, key = next_key;
+                        for (std::size_t v = i; v < j; ++v) verts.v[verts.n++] = near[v].vertex;
+                        const std::uint64_t key = near[i].corner();
+                        const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
+                                          double(key >> 42)};
+                        collapse_corner(m, verts, corner, epsilon, dims, scratch[c], results[c]);
                     }
                 }
             }
