@@ -300,9 +300,10 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     // down, so that sorted keys visit the corners in the order Marching Cubes wrote the mesh (z
     // layers), and neighbouring corners touch neighbouring memory.
     auto corner_key = [&](std::uint32_t v, std::uint64_t& key) {
-        if (!m.on_grid_edge(v)) return false;
+        const std::uint64_t edge = m.grid_edge(v);
+        if (edge == no_grid_edge) return false;
         const Vec3 p = m.pos(v);
-        const int axis = static_cast<int>(m.grid_edge(v) % 3);
+        const int axis = static_cast<int>(edge % 3);
         const double c = std::round(p[axis]);
         if (!(std::abs(p[axis] - c) < epsilon)) return false;
         key = 0;
@@ -1003,7 +1004,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     WarpStats local;
     WarpStats& st = stats ? *stats : local;
     // The editable mesh takes the input's arrays over; write() gives them back, compacted.
-    WarpMesh m(mesh, options.threads);
+    WarpMesh m(mesh, grid_dims, options.threads);
     auto progress = [&](double fraction) {
         if (options.progress) options.progress("warp", fraction);
     };

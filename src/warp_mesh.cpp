@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <limits>
 #include <stdexcept>
 
@@ -132,7 +133,8 @@ template <class T, class A> void reserve_empty(std::vector<T, A>& v, std::size_t
 
 } // namespace
 
-WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
+WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsigned threads)
+    : dims_(grid_dims) {
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
     const unsigned workers = resolve_threads(threads);
     // The arrays the mesh already has move here; the new ones are sized without a fill and
@@ -156,19 +158,54 @@ WarpMesh::WarpMesh(Mesh& mesh, unsigned threads) {
         tri_ = std::move(larger);
     }
     mesh = Mesh{};
+    // Where each vertex starts: its grid edge, and the float coordinate along it. A vertex that
+    // does not lie on the grid edge it names (or names none) is taken as off grid edges, and its
+    // whole position is kept in original_extra_, which original_ then indexes.
     reserve_empty(original_, nv);
     original_.resize(nv);
+    auto along_edge = [&](std::size_t v, float& along) {
+        const std::uint64_t key = grid_edge_[v];
+        if (key >= left_bit || key / 3 >= dims_[0] * dims_[1] * dims_[2]) return false;
+        const Float3 start = edge_start(key);
+        const int axis = static_cast<int>(key % 3);
+        for (int a = 0; a < 3; ++a)
+            if (a != axis && pos_[3 * v + std::size_t(a)] != start[a]) return false;
+        along = pos_[3 * v + std::size_t(axis)];
+        return true;
+    };
     // The bounding box: per range, then together (an empty range leaves +inf / -inf).
     constexpr double inf = std::numeric_limits<double>::infinity();
     std::vector<std::array<Vec3, 2>> box(workers, {Vec3{inf, inf, inf}, Vec3{-inf, -inf, -inf}});
+    std::vector<std::size_t> off_edges(workers, 0);
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
         auto& [lo, hi] = box[w];
+        std::size_t off = 0;
         for (std::size_t v = v0; v < v1; ++v) {
             const Vec3 p = pos(std::uint32_t(v));
-            original_[v] = narrow(p);
+            float along = 0;
+            if (along_edge(v, along)) {
+                original_[v] = std::bit_cast<std::uint32_t>(along);
+            } else {
+                grid_edge_[v] = no_grid_edge;
+                ++off;
+            }
             for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
         }
+        off_edges[w] = off;
     });
+    std::vector<std::size_t> off_base(workers, 0);
+    for (unsigned w = 1; w < workers; ++w) off_base[w] = off_base[w - 1] + off_edges[w - 1];
+    original_extra_.resize(off_base.back() + off_edges.back());
+    if (!original_extra_.empty()) {
+        for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
+            std::size_t next = off_base[w];
+            for (std::size_t v = v0; v < v1; ++v) {
+                if (grid_edge_[v] != no_grid_edge) continue;
+                original_[v] = static_cast<std::uint32_t>(next);
+                original_extra_[next++] = narrow(pos(std::uint32_t(v)));
+            }
+        });
+    }
     if (nv > 0) {
         lo_ = box[0][0], hi_ = box[0][1];
         for (const auto& [lo, hi] : box)
@@ -512,7 +549,7 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     if (!any_left) return no_vertex;
     for (int i = 0; i < count; ++i)
         if (k[i] != keep) std::swap(ring_next_[keep], ring_next_[k[i]]);
-    if (pos(keep) != target) grid_edge_[keep] = no_grid_edge;
+    if (pos(keep) != target) leave_grid_edge(keep);
     set_pos(keep, target);
     return keep;
 }
@@ -650,7 +687,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
         alive_[t] = 0;
         set_pos(v, foot);
-        grid_edge_[v] = no_grid_edge;
+        leave_grid_edge(v);
         return true;
     }
     const auto ov = tri(across);
@@ -670,7 +707,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     alive_[t] = 0;
     alive_[across] = 0;
     set_pos(v, foot);
-    grid_edge_[v] = no_grid_edge;
+    leave_grid_edge(v);
     add_triangle(b, v, o, s);
     add_triangle(v, a, o, s);
     return true;
@@ -779,6 +816,7 @@ void WarpMesh::write(Mesh& mesh, unsigned threads) {
     const unsigned workers = resolve_threads(threads);
     // The arrays only the passes need go first, so that compaction adds nothing to the peak.
     csr_start_ = {}, csr_tri_ = {}, extra_head_ = {}, pool_next_ = {}, pool_tri_ = {}, original_ = {};
+    original_extra_ = {};
     // The new vertex ids, in the ring array (no longer needed): 0 marks a used vertex. Threads
     // marking the same vertex store the same value.
     MeshArray<std::uint32_t>& remap = ring_next_;
@@ -801,7 +839,7 @@ void WarpMesh::write(Mesh& mesh, unsigned threads) {
             if (remap[v] == no_vertex) continue;
             remap[v] = std::uint32_t(next - v0); // relative to the range's block, for now
             for (int a = 0; a < 3; ++a) pos_[3 * next + a] = pos_[3 * v + a];
-            grid_edge_[next] = grid_edge_[v];
+            grid_edge_[next] = grid_edge(std::uint32_t(v));
             ++next;
         }
         kept_vertices[w] = next - v0;

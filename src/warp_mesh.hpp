@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -140,8 +141,9 @@ struct alignas(64) WarpScratch {
 class WarpMesh {
 public:
     /// Takes over `mesh`'s positions, triangles and grid edges (no copies: the arrays move here and
-    /// back in write()); `mesh` is left empty. Builds what it adds on `threads` threads.
-    WarpMesh(Mesh& mesh, unsigned threads);
+    /// back in write()); `mesh` is left empty. `grid_dims` decode the grid edges. Builds what it
+    /// adds on `threads` threads.
+    WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsigned threads);
     WarpMesh() = default;
 
     std::size_t vertex_count() const { return pos_.size() / 3; }
@@ -150,7 +152,16 @@ public:
         const float* p = pos_.data() + 3 * std::size_t(v);
         return {p[0], p[1], p[2]};
     }
-    Vec3 original_pos(std::uint32_t v) const { return widen(original_[v]); }
+    /// Where v was at the start: on its grid edge, at the coordinate along it kept in original_, or
+    /// (a vertex that started off grid edges) as kept in original_extra_.
+    Vec3 original_pos(std::uint32_t v) const {
+        const std::uint64_t key = grid_edge_[v];
+        if (key == no_grid_edge) return widen(original_extra_[original_[v]]);
+        const std::uint64_t edge = key & ~left_bit;
+        Float3 p = edge_start(edge);
+        p[edge % 3] = std::bit_cast<float>(original_[v]);
+        return widen(p);
+    }
     void set_pos(std::uint32_t v, const Vec3& p) {
         float* q = pos_.data() + 3 * std::size_t(v);
         q[0] = static_cast<float>(p[0]), q[1] = static_cast<float>(p[1]), q[2] = static_cast<float>(p[2]);
@@ -172,9 +183,10 @@ public:
     /// triangles there are now. Not to be called while a pass runs.
     std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles);
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
-    bool on_grid_edge(std::uint32_t v) const { return grid_edge_[v] != no_grid_edge; }
-    std::uint64_t grid_edge(std::uint32_t v) const { return grid_edge_[v]; }
-    void leave_grid_edge(std::uint32_t v) { grid_edge_[v] = no_grid_edge; }
+    bool on_grid_edge(std::uint32_t v) const { return (grid_edge_[v] & left_bit) == 0; }
+    std::uint64_t grid_edge(std::uint32_t v) const { return on_grid_edge(v) ? grid_edge_[v] : no_grid_edge; }
+    /// Marks v as moved off its grid edge (the edge stays known, for original_pos).
+    void leave_grid_edge(std::uint32_t v) { grid_edge_[v] |= left_bit; }
     /// Bit a set when p lies on a face of the volume across axis a. The faces are the planes of the
     /// input mesh's bounding box: Marching Cubes puts the border of an open surface on them.
     unsigned border_axes(const Vec3& p) const {
@@ -263,8 +275,21 @@ private:
     // them for the triangles the passes make); the grid edge per vertex.
     MeshArray<float> pos_;
     MeshArray<std::uint32_t> tri_;
+    // The grid edge per vertex, with left_bit set once the vertex has moved off it; no_grid_edge
+    // (all bits) for a vertex that started off grid edges.
     MeshArray<std::uint64_t> grid_edge_;
-    MeshArray<Float3> original_;
+    static constexpr std::uint64_t left_bit = std::uint64_t{1} << 63;
+    std::array<std::size_t, 3> dims_{0, 0, 0};
+    /// The first sample of a grid edge, in grid units.
+    Float3 edge_start(std::uint64_t edge) const {
+        const std::uint64_t sample = edge / 3;
+        return {static_cast<float>(sample % dims_[0]), static_cast<float>((sample / dims_[0]) % dims_[1]),
+                static_cast<float>(sample / (dims_[0] * dims_[1]))};
+    }
+    // Per vertex: the bits of its float coordinate along its grid edge at the start, or for a vertex
+    // that started off grid edges, the index of its position in original_extra_.
+    MeshArray<std::uint32_t> original_;
+    std::vector<Float3> original_extra_;
     Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
     MeshArray<std::uint8_t> alive_;
     MeshArray<std::uint32_t> csr_start_, csr_tri_;
