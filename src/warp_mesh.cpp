@@ -827,7 +827,8 @@ void WarpMesh::write(Mesh& mesh, unsigned threads) {
         for (std::size_t t = t0; t < t1; ++t)
             if (alive_[t])
                 for (int i = 0; i < 3; ++i)
-                    std::atomic_ref<std::uint32_t>(remap[tri_[3 * t + i]]).store(0, std::memory_order_relaxed);
+                    std::atomic_ref<std::uint32_t>(remap[tri_[3 * t + i]])
+                        .store(0, std::memory_order_relaxed);
     });
     // Compacted in place in two steps, so that the result does not depend on the ranges: each
     // range moves its kept elements down to its own start (an element only ever moves down), then
