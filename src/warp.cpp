@@ -81,8 +81,8 @@ using namespace detail;
 
 constexpr double bound_b = 1.5;
 
-/// A vertex near a grid corner, keyed by the corner; 12 bytes (one per vertex near a corner, about
-/// 80% of them, so the key is stored as two 32-bit halves rather than padded to 16 bytes).
+/// A vertex near a grid corner, keyed by the corner (in a slab's list; 12 bytes, the key stored as
+/// two 32-bit halves rather than padded to 16).
 struct CornerVertex {
     std::uint32_t corner_high, corner_low, vertex;
     CornerVertex(std::uint64_t corner, std::uint32_t v)
@@ -290,15 +290,11 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
 
 CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::size_t, 3>& dims,
                              unsigned threads) {
-    // The vertices within epsilon of a grid corner along their grid edge, sorted by (corner, vertex):
-    // counted per range of vertices and corner z layer, then placed (each range's entries of a layer
-    // after the ranges before it), then sorted per layer. Placed straight from the mesh, with the
-    // keys worked out twice, rather than gathered per range and copied: one array of them at a time.
     const unsigned workers = detail::resolve_threads(threads);
     const auto nv = static_cast<std::uint32_t>(m.vertex_count());
-    // The corner key of vertex v when it lies within epsilon of a corner: z, y, x from the high bits
-    // down, so that sorted keys visit the corners in the order Marching Cubes wrote the mesh (z
-    // layers), and neighbouring corners touch neighbouring memory.
+    // The corner key of vertex v when it lies within epsilon of a corner (about 80% of them): z, y,
+    // x from the high bits down, so that sorted keys visit the corners in the order Marching Cubes
+    // wrote the mesh (z layers), and neighbouring corners touch neighbouring memory.
     auto corner_key = [&](std::uint32_t v, std::uint64_t& key) {
         const std::uint64_t edge = m.grid_edge(v);
         if (edge == no_grid_edge) return false;
@@ -310,113 +306,103 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
         return true;
     };
-    std::vector<std::vector<std::size_t>> per_layer(workers); // per worker: entries per layer
+    // The corners in z-major order, cut into slabs of corner_slab layers. A collapse at a corner
+    // reads the mesh within two cells of it and writes within one, so corners of two even (or two
+    // odd) slabs never meet: the even slabs run in parallel, then the odd ones, each slab in order,
+    // and the result does not depend on the thread count.
+    //
+    // A slab lists its vertices near a corner when it starts, from the range of vertex ids that its
+    // layers' corners hold (Marching Cubes numbers vertices layer by layer, so the ranges are short;
+    // for a mesh numbered otherwise they are still right, only longer). The list is what a list of
+    // the whole mesh made before the pass would hold there: a collapse or a push moves only vertices
+    // of its own corner, and a vertex that moves either leaves its grid edge or ends up too far from
+    // any corner to be listed.
+    constexpr std::size_t corner_slab = 4;
+    using IdRange = std::array<std::uint32_t, 2>; // [first, last] id; empty when first > last
+    constexpr IdRange no_ids{~std::uint32_t{0}, 0};
+    std::vector<std::vector<IdRange>> per_worker(workers);
     detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-        std::vector<std::size_t> count; // local until done: the workers' vectors share cache lines
+        std::vector<IdRange> ranges; // per slab; local until done (the workers' vectors share lines)
         std::uint64_t key = 0;
         for (auto v = std::uint32_t(begin); v < end; ++v) {
             if (!corner_key(v, key)) continue;
-            const std::size_t layer = key >> 42;
-            if (layer >= count.size()) count.resize(layer + 1, 0);
-            ++count[layer];
+            const std::size_t slab = (key >> 42) / corner_slab;
+            if (slab >= ranges.size()) ranges.resize(slab + 1, no_ids);
+            ranges[slab] = {std::min(ranges[slab][0], v), std::max(ranges[slab][1], v)};
         }
-        per_layer[w] = std::move(count);
+        per_worker[w] = std::move(ranges);
     });
-    std::size_t layers = 0;
-    for (const auto& count : per_layer) layers = std::max(layers, count.size());
-    // Where each worker's entries of each layer go: layer by layer, workers in order.
-    std::vector<std::size_t> start(layers * workers + 1, 0);
-    for (unsigned w = 0; w < workers; ++w)
-        for (std::size_t l = 0; l < per_layer[w].size(); ++l) start[l * workers + w + 1] = per_layer[w][l];
-    for (std::size_t i = 0; i + 1 < start.size(); ++i) start[i + 1] += start[i];
-    std::vector<CornerVertex> near(start.back(), CornerVertex(0, 0));
-    detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-        std::vector<std::size_t> at(layers);
-        for (std::size_t l = 0; l < layers; ++l) at[l] = start[l * workers + w];
+    std::size_t slabs = 0;
+    for (const auto& ranges : per_worker) slabs = std::max(slabs, ranges.size());
+    std::vector<IdRange> ids(slabs, no_ids);
+    for (const auto& ranges : per_worker)
+        for (std::size_t i = 0; i < ranges.size(); ++i)
+            ids[i] = {std::min(ids[i][0], ranges[i][0]), std::max(ids[i][1], ranges[i][1])};
+    // Slabs that run at once must not read each other's vertices while they move: where the id
+    // ranges of two slabs of one parity meet (a mesh not numbered layer by layer), that parity's
+    // slabs run one after another.
+    bool apart[2] = {true, true};
+    std::uint32_t last_id[2] = {0, 0};
+    bool any[2] = {false, false};
+    for (std::size_t i = 0; i < slabs; ++i) {
+        if (ids[i][0] > ids[i][1]) continue;
+        const std::size_t parity = i & 1;
+        if (any[parity] && ids[i][0] <= last_id[parity]) apart[parity] = false;
+        last_id[parity] = std::max(last_id[parity], ids[i][1]);
+        any[parity] = true;
+    }
+    std::vector<CornerResult> results(workers);
+    std::vector<WarpScratch> scratch(workers);
+    std::vector<std::vector<CornerVertex>> lists(workers), sorted(workers);
+    std::vector<std::vector<std::uint32_t>> buckets(workers);
+    auto run_slab = [&](std::size_t slab, std::size_t c) {
+        if (ids[slab][0] > ids[slab][1]) return;
+        std::vector<CornerVertex>& list = lists[c];
+        list.clear();
         std::uint64_t key = 0;
-        for (auto v = std::uint32_t(begin); v < end; ++v)
-            if (corner_key(v, key)) near[at[key >> 42]++] = CornerVertex(key, v);
-    });
-    // Each layer holds its vertices in ascending order: a stable sort by x, then by y, finishes it.
-    detail::parallel_for(layers, workers, [&](std::size_t l0, std::size_t l1) {
-        std::vector<CornerVertex> tmp;
-        std::vector<std::uint32_t> bucket;
-        for (std::size_t l = l0; l < l1; ++l) {
-            CornerVertex* const first = near.data() + start[l * workers];
-            const std::size_t n = start[(l + 1) * workers] - start[l * workers];
-            if (n < 2) continue;
-            tmp.resize(n, CornerVertex(0, 0));
-            for (int shift : {0, 21}) {
-                auto digit = [&](const CornerVertex& e) {
-                    return std::size_t((e.corner() >> shift) & 0x1FFFFF);
-                };
-                std::size_t top = 0;
-                for (std::size_t i = 0; i < n; ++i) top = std::max(top, digit(first[i]));
-                bucket.assign(top + 2, 0);
-                for (std::size_t i = 0; i < n; ++i) ++bucket[digit(first[i]) + 1];
-                for (std::size_t b = 0; b + 1 < bucket.size(); ++b) bucket[b + 1] += bucket[b];
-                for (std::size_t i = 0; i < n; ++i) tmp[bucket[digit(first[i])]++] = first[i];
-                std::copy(tmp.begin(), tmp.begin() + std::ptrdiff_t(n), first);
-            }
+        for (std::uint32_t v = ids[slab][0];; ++v) {
+            if (corner_key(v, key) && (key >> 42) / corner_slab == slab) list.emplace_back(key, v);
+            if (v == ids[slab][1]) break;
         }
-    });
-    // Groups of at least two vertices, in z-major corner order, cut into slabs of corner_slab layers.
-    // A collapse at a corner reads the mesh within two cells of it and writes within one, so corners
-    // of two even (or two odd) slabs never meet: the even slabs run in parallel, then the odd ones,
-    // each slab in order, and the result does not depend on the thread count.
-    constexpr std::uint64_t corner_slab = 4;
-    // Each group is [first, end) in `near` (fewer than 2^32 entries: one per vertex at most); counted
-    // first, so that the list is made at its size (it is held beside `near`, at the pass's peak).
-    std::vector<std::array<std::uint32_t, 2>> groups;
-    std::vector<std::size_t> slab_start[2]; // per parity: first group of each slab, then the end
-    auto for_each_group = [&](auto&& fn) {
-        for (std::size_t i = 0; i < near.size();) {
+        // By corner, in id order at each: a stable counting sort by x, by y, then by z.
+        std::vector<CornerVertex>& tmp = sorted[c];
+        tmp.resize(list.size(), CornerVertex(0, 0));
+        for (int shift : {0, 21, 42}) {
+            auto digit = [&](const CornerVertex& e) {
+                return std::size_t((e.corner() >> shift) & 0x1FFFFF) - (shift == 42 ? slab * corner_slab : 0);
+            };
+            std::size_t top = 0;
+            for (const CornerVertex& e : list) top = std::max(top, digit(e));
+            std::vector<std::uint32_t>& bucket = buckets[c];
+            bucket.assign(top + 2, 0);
+            for (const CornerVertex& e : list) ++bucket[digit(e) + 1];
+            for (std::size_t b = 0; b + 1 < bucket.size(); ++b) bucket[b + 1] += bucket[b];
+            for (const CornerVertex& e : list) tmp[bucket[digit(e)]++] = e;
+            std::swap(list, tmp);
+        }
+        for (std::size_t i = 0; i < list.size();) {
             std::size_t j = i;
-            while (j < near.size() && near[j].corner() == near[i].corner()) ++j;
+            while (j < list.size() && list[j].corner() == list[i].corner()) ++j;
             // At most six: one vertex per grid edge at the corner (a mesh handed in with repeated grid
             // edges gets no corner collapse there; the later passes still shorten its edges).
-            if (j - i >= 2 && j - i <= 6) fn(i, j);
+            if (j - i >= 2 && j - i <= 6) {
+                CornerVerts verts;
+                for (std::size_t e = i; e < j; ++e) verts.v[verts.n++] = list[e].vertex;
+                const std::uint64_t at = list[i].corner();
+                const Vec3 corner{double(at & 0x1FFFFF), double((at >> 21) & 0x1FFFFF), double(at >> 42)};
+                collapse_corner(m, verts, corner, epsilon, dims, scratch[c], results[c]);
+            }
             i = j;
         }
     };
-    std::size_t group_count = 0;
-    for_each_group([&](std::size_t, std::size_t) { ++group_count; });
-    groups.reserve(group_count);
-    std::uint64_t current_slab = ~std::uint64_t{0};
-    for_each_group([&](std::size_t i, std::size_t j) {
-        const std::uint64_t slab = (near[i].corner() >> 42) / corner_slab;
-        if (slab != current_slab) {
-            current_slab = slab;
-            slab_start[slab & 1].push_back(groups.size());
-        }
-        groups.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)});
-    });
-    // Each slab's groups end where the next slab (of either parity) begins.
-    std::vector<std::size_t> all_starts;
-    for (const auto& starts : slab_start) all_starts.insert(all_starts.end(), starts.begin(), starts.end());
-    std::sort(all_starts.begin(), all_starts.end());
-    all_starts.push_back(groups.size());
-    auto slab_end = [&](std::size_t start) {
-        return *std::upper_bound(all_starts.begin(), all_starts.end(), start);
-    };
-    std::vector<CornerResult> results(workers);
-    std::vector<WarpScratch> scratch(workers);
-    for (const auto& starts : slab_start) {
-        const std::size_t chunks = std::min<std::size_t>(workers, starts.size());
+    for (std::size_t parity = 0; parity < 2; ++parity) {
+        const std::size_t count = slabs > parity ? (slabs - parity + 1) / 2 : 0; // slabs of this parity
+        const std::size_t chunks =
+            apart[parity] ? std::min<std::size_t>(workers, count) : std::min<std::size_t>(1, count);
         detail::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t c0, std::size_t c1) {
-            for (std::size_t c = c0; c < c1; ++c) {
-                for (std::size_t n = starts.size() * c / chunks; n < starts.size() * (c + 1) / chunks; ++n) {
-                    for (std::size_t g = starts[n], end = slab_end(starts[n]); g < end; ++g) {
-                        const auto [i, j] = groups[g];
-                        CornerVerts verts;
-                        for (std::size_t v = i; v < j; ++v) verts.v[verts.n++] = near[v].vertex;
-                        const std::uint64_t key = near[i].corner();
-                        const Vec3 corner{double(key & 0x1FFFFF), double((key >> 21) & 0x1FFFFF),
-                                          double(key >> 42)};
-                        collapse_corner(m, verts, corner, epsilon, dims, scratch[c], results[c]);
-                    }
-                }
-            }
+            for (std::size_t c = c0; c < c1; ++c)
+                for (std::size_t n = count * c / chunks; n < count * (c + 1) / chunks; ++n)
+                    run_slab(2 * n + parity, c);
         });
     }
     CornerResult total;
