@@ -287,7 +287,18 @@ int main(int argc, char** argv) {
     std::string python = "/usr/bin/python3";
     int repeats = 3;
     std::vector<std::string> only, only_tools;
-    for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
+    for (std::size_t i = 0; i < args.size(); i += 2) {
+        if (args[i] == "--help" || args[i] == "-h") {
+            std::printf("usage: warpcubes_compare [--work DIR] [--repeats N] [--peers PATH/peers.py] "
+                        "[--python PY]\n                         [--only VOLUME,...] [--tools TOOL,...]\n"
+                        "VOLUME: gyroid512 blobs512 gyroid1024u8 ch2\n"
+                        "TOOL: flying-edges marching-cubes skimage warpcubes warpcubes-nowarp\n");
+            return 0;
+        }
+        if (i + 1 == args.size()) {
+            std::fprintf(stderr, "option %s needs a value (see --help)\n", args[i].c_str());
+            return 2;
+        }
         if (args[i] == "--work")
             work = args[i + 1];
         else if (args[i] == "--repeats")
