@@ -19,8 +19,8 @@
 #include "classify.hpp"
 #include "cube_geometry.hpp"
 #include "cube_tables.hpp"
-#include "huge_pages.hpp"
 #include "mc33.hpp"
+#include "page_release.hpp"
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
@@ -107,12 +107,12 @@ public:
         if (vertices >= std::numeric_limits<std::uint32_t>::max())
             throw RuntimeError("mesh too large: more than 2^32 - 1 vertices");
         if (counted_) counted_(MeshSize{vertices, triangle_offset_[nz_]});
-        detail::reserve_huge(mesh.positions, 3 * vertices);
-        if (grid_edges_) detail::reserve_huge(mesh.vertex_grid_edge, vertices);
+        mesh.positions.reserve(3 * vertices);
+        if (grid_edges_) mesh.vertex_grid_edge.reserve(vertices);
         // With grid edges the mesh is to be warped, which appends triangles (a few percent; room for
         // a quarter more): reserving it now saves the warp a copy. Pages never touched cost nothing.
         const std::size_t triangles = triangle_offset_[nz_];
-        detail::reserve_huge(mesh.triangles, 3 * (grid_edges_ ? triangles + triangles / 4 + 16 : triangles));
+        mesh.triangles.reserve(3 * (grid_edges_ ? triangles + triangles / 4 + 16 : triangles));
         mesh.positions.resize(3 * vertices);
         if (grid_edges_) mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);

@@ -1,5 +1,5 @@
 #include "warp_mesh.hpp"
-#include "huge_pages.hpp"
+#include "page_release.hpp"
 #include "parallel.hpp"
 
 #include <algorithm>
@@ -126,7 +126,7 @@ double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsi
 
 namespace {
 
-/// Capacity for n elements in an empty vector (in ordinary pages: see WarpMesh::WarpMesh).
+/// Capacity for n elements in an empty vector.
 template <class T, class A> void reserve_empty(std::vector<T, A>& v, std::size_t n) {
     if (v.empty() && v.capacity() < n) v.reserve(n);
 }
@@ -138,10 +138,8 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
     const unsigned workers = resolve_threads(threads);
     // The arrays the mesh already has move here; the new ones are sized without a fill and
-    // written first on all threads, so that their pages fault in on all of them. They are not
-    // advised as huge pages: where the kernel compacts memory on such a fault (THP defrag
-    // "madvise"), building them took 0.8-1.4 s instead of 0.3 s on a 20 M-triangle mesh, and no
-    // pass ran faster with them.
+    // written first on all threads, so that their pages fault in on all of them. (In ordinary
+    // pages: see page_release.hpp.)
     auto for_ranges = [&](std::size_t n, auto&& fn) { parallel_ranges(n, workers, fn); };
     pos_ = std::move(mesh.positions);
     pos_.resize(3 * nv);

@@ -1,4 +1,4 @@
-#include "huge_pages.hpp"
+#include "page_release.hpp"
 
 #include <cstdint>
 
@@ -23,17 +23,6 @@ void advise_whole_pages(void* data, std::size_t bytes, std::uintptr_t page, int 
 
 } // namespace
 #endif
-
-void advise_huge_pages(void* data, std::size_t bytes) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    constexpr std::uintptr_t huge = std::uintptr_t{1} << 21;
-    // Where huge pages are off or the range is not anonymous memory, nothing changes.
-    if (bytes >= 2 * huge) advise_whole_pages(data, bytes, huge, MADV_HUGEPAGE);
-#else
-    (void)data;
-    (void)bytes;
-#endif
-}
 
 void release_pages(const void* data, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_DONTNEED)
