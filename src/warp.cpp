@@ -521,6 +521,31 @@ std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& s
     return out;
 }
 
+/// The seeds of a pass's next round: visit(i, push, scratch) for each i in [0, n), on all threads,
+/// where push(slab, item) files an item under a slab; then each slab's items are appended to
+/// out[slab], the threads' parts in order. The mesh is only read meanwhile. The caller sorts each
+/// list before it is used, so what it holds does not depend on the thread count.
+template <class Item, class Visit>
+void gather_by_slab(std::size_t n, std::size_t slab_count, unsigned threads,
+                    std::vector<WarpScratch>& scratch, std::vector<std::vector<Item>>& out, Visit&& visit) {
+    const unsigned workers = resolve_threads(threads);
+    if (scratch.size() < workers) scratch.resize(workers);
+    std::vector<std::vector<std::vector<Item>>> parts(workers);
+    parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::vector<std::vector<Item>> mine(slab_count); // local until done
+        auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
+        for (std::size_t i = begin; i < end; ++i) visit(i, push, scratch[w]);
+        parts[w] = std::move(mine);
+    });
+    parallel_for(slab_count, workers, [&](std::size_t s0, std::size_t s1) {
+        for (std::size_t slab = s0; slab < s1; ++slab)
+            for (auto& part : parts) {
+                out[slab].insert(out[slab].end(), part[slab].begin(), part[slab].end());
+                part[slab] = {};
+            }
+    });
+}
+
 /// Runs work(slab, scratch) for every slab: the even ones at once, then the odd ones.
 template <class Work>
 void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>& scratch, Work&& work) {
@@ -677,20 +702,20 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
         collapsed += done;
         if (done == 0 && left == 0) break;
         // The next round's short edges, as a sweep would find them.
-        WarpScratch& s = scratch[0];
-        ShortEdge e;
-        for (const Round& r : rounds)
-            for (const ShortEdge& old : r.again)
-                if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b, s.tmp))
-                    edges[slabs.of(lowest_z(m, e.a, e.b))].push_back(e);
-        for (const Round& r : rounds)
-            for (std::uint32_t v : r.merged) {
-                m.star(v, s.tris);
-                for (std::uint32_t t : s.tris)
-                    for (std::uint32_t w : m.tri(t))
-                        if (w != v && short_edge(v, w, e))
-                            edges[slabs.of(lowest_z(m, e.a, e.b))].push_back(e);
-            }
+        gather_by_slab<ShortEdge>(rounds.size(), slabs.count, threads, scratch, edges,
+                                  [&](std::size_t i, auto&& push, WarpScratch& s) {
+                                      ShortEdge e;
+                                      for (const ShortEdge& old : rounds[i].again)
+                                          if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b, s.tmp))
+                                              push(slabs.of(lowest_z(m, e.a, e.b)), e);
+                                      for (std::uint32_t v : rounds[i].merged) {
+                                          m.star(v, s.tris);
+                                          for (std::uint32_t t : s.tris)
+                                              for (std::uint32_t w : m.tri(t))
+                                                  if (w != v && short_edge(v, w, e))
+                                                      push(slabs.of(lowest_z(m, e.a, e.b)), e);
+                                      }
+                                  });
     }
     return {collapsed, refused};
 }
@@ -965,21 +990,24 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
         if (changes == 0) break;
         // The next round's seeds, as a sweep would find them: per slab, in id order.
         for (auto& list : seeds) list.clear();
-        auto add = [&](std::uint32_t t) {
-            if (m.alive(t) && over_bound(m, t, epsilon)) seeds[slabs.of(lowest_z(m, t))].push_back(t);
-        };
-        for (const RepairCounts& c : counts)
-            for (std::uint32_t t : c.kept) add(t);
-        WarpScratch& s = scratch[0];
-        for (const RepairCounts& c : counts)
-            for (std::uint32_t v : c.touched) {
-                m.star(v, s.tris);
-                for (std::uint32_t t : s.tris) add(t);
+        gather_by_slab<std::uint32_t>(counts.size(), slabs.count, threads, scratch, seeds,
+                                      [&](std::size_t i, auto&& push, WarpScratch& s) {
+                                          auto add = [&](std::uint32_t t) {
+                                              if (m.alive(t) && over_bound(m, t, epsilon))
+                                                  push(slabs.of(lowest_z(m, t)), t);
+                                          };
+                                          for (std::uint32_t t : counts[i].kept) add(t);
+                                          for (std::uint32_t v : counts[i].touched) {
+                                              m.star(v, s.tris);
+                                              for (std::uint32_t t : s.tris) add(t);
+                                          }
+                                      });
+        parallel_for(seeds.size(), resolve_threads(threads), [&](std::size_t l0, std::size_t l1) {
+            for (std::size_t l = l0; l < l1; ++l) {
+                std::sort(seeds[l].begin(), seeds[l].end());
+                seeds[l].erase(std::unique(seeds[l].begin(), seeds[l].end()), seeds[l].end());
             }
-        for (auto& list : seeds) {
-            std::sort(list.begin(), list.end());
-            list.erase(std::unique(list.begin(), list.end()), list.end());
-        }
+        });
     }
 }
 
