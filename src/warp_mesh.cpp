@@ -392,7 +392,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             member[i] = in_k(tv[i]);
             if (member[i]) ++inside, slot = i;
         }
-        s.roles[n] = {tv, inside == 1 ? slot : -1};
+        s.roles[n] = {tv, inside, inside == 1 ? slot : -1};
         whole &= inside == 3;
         for (int i = 0; i < 3; ++i) {
             const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
@@ -532,17 +532,25 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     if (!star_gathered) cluster_star(k, count, s.tris);
     const std::uint32_t keep = *std::min_element(k, k + count);
     bool any_left = false;
-    for (std::uint32_t t : s.tris) {
+    const bool roles = star_gathered && s.roles.size() == s.tris.size();
+    for (std::size_t n = 0; n < s.tris.size(); ++n) {
+        const std::uint32_t t = s.tris[n];
         std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
         int inside = 0;
-        for (int i = 0; i < 3; ++i) inside += in_k(tv[i]);
+        if (roles)
+            inside = s.roles[n].inside;
+        else
+            for (int i = 0; i < 3; ++i) inside += in_k(tv[i]);
         if (inside >= 2) {
             alive_[t] = 0;
             continue;
         }
         any_left = true;
-        for (int i = 0; i < 3; ++i)
-            if (in_k(tv[i])) tv[i] = keep;
+        if (roles) {
+            if (s.roles[n].slot >= 0) tv[s.roles[n].slot] = keep;
+        } else
+            for (int i = 0; i < 3; ++i)
+                if (in_k(tv[i])) tv[i] = keep;
     }
     if (!any_left) return no_vertex;
     for (int i = 0; i < count; ++i)

@@ -127,10 +127,11 @@ struct alignas(64) WarpScratch {
     std::vector<std::uint32_t> around;         // a star kept while other checks use the vectors above
     std::vector<std::uint32_t> corner_star[6]; // the stars of one grid corner's vertices
     std::vector<Vec3> normals;
-    /// A star triangle's vertices and the slot of its one cluster vertex (-1 if not exactly one).
+    /// A star triangle's vertices, how many of them are in the cluster, and the slot of its one
+    /// cluster vertex (-1 if not exactly one).
     struct Role {
         std::array<std::uint32_t, 3> tri;
-        int slot;
+        int inside, slot;
     };
     std::vector<Role> roles;
     std::vector<std::array<Vec3, 3>> corners; // a star triangle's vertex positions
@@ -226,7 +227,8 @@ public:
                                  bool star_gathered = false) const;
     /// Merges `k` into its smallest vertex at `target` (after check_collapse said ok), or deletes the
     /// component (after it said bubble). Returns the surviving vertex (no_vertex for a bubble).
-    /// `star_gathered`: s.tris still holds the triangles around k, as check_collapse left them.
+    /// `star_gathered`: s.tris still holds the triangles around k, as check_collapse left them (and
+    /// s.roles what it worked out for them).
     std::uint32_t apply_collapse(const std::uint32_t* k, int count, const Vec3& target, WarpScratch& s,
                                  bool star_gathered = false);
 
