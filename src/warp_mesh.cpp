@@ -11,7 +11,7 @@
 namespace warpcubes::detail {
 namespace {
 
-Vec3 normal_of(const Vec3& a, const Vec3& b, const Vec3& c) {
+[[gnu::always_inline]] inline Vec3 normal_of(const Vec3& a, const Vec3& b, const Vec3& c) {
     return cross(b - a, c - a);
 }
 
