@@ -16,7 +16,8 @@ namespace {
 }
 
 // Whether a triangle's normal after a move is degenerate or turned against the normal before it.
-bool turned(const Vec3& before, const Vec3& after, const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+[[gnu::always_inline]] inline bool turned(const Vec3& before, const Vec3& after, const Vec3& p0,
+                                          const Vec3& p1, const Vec3& p2) {
     const double longest2 = std::max({dot(p1 - p0, p1 - p0), dot(p2 - p1, p2 - p1), dot(p0 - p2, p0 - p2)});
     const double area2 = norm(after);
     if (!(area2 > 1e-9 * longest2)) return true;
