@@ -674,8 +674,7 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                     rounds[slab].again.push_back(e);
                     continue;
                 }
-                if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b, s.tmp))
-                    continue;
+                if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b)) continue;
                 const std::uint32_t k[2] = {e.a, e.b};
                 const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
                 std::uint32_t kept = no_vertex;
@@ -706,7 +705,7 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                                   [&](std::size_t i, auto&& push, WarpScratch& s) {
                                       ShortEdge e;
                                       for (const ShortEdge& old : rounds[i].again)
-                                          if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b, s.tmp))
+                                          if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b))
                                               push(slabs.of(lowest_z(m, e.a, e.b)), e);
                                       for (std::uint32_t v : rounds[i].merged) {
                                           m.star(v, s.tris);
@@ -825,7 +824,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     auto settled = [&] { return op != Op::none && best_after <= bound_b; };
     for (int slot = 0; slot < 3; ++slot) {
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, coplanar, epsilon, s, before, after))
+        if (m.flip_candidate(t, slot, coplanar, epsilon, before, after))
             consider(Op::flip, before, after, slot, {});
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
@@ -914,7 +913,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     // Last resort: a flip between triangles up to 60 degrees apart.
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, 0.5, epsilon, s, before, after))
+        if (m.flip_candidate(t, slot, 0.5, epsilon, before, after))
             consider(Op::flip, before, after, slot, {});
     }
     switch (op) {

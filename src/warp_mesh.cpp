@@ -326,24 +326,34 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
     return false;
 }
 
-std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b,
-                                           std::vector<std::uint32_t>& scratch) const {
-    star(a, scratch);
-    for (std::uint32_t t : scratch) {
-        const auto tv = tri(t);
-        for (int s = 0; s < 3; ++s)
-            if (tv[s] == a && tv[(s + 1) % 3] == b) return t;
-    }
+template <class F> std::uint32_t WarpMesh::first_incident(std::uint32_t v, F&& f) const {
+    std::uint32_t m = v;
+    do {
+        for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
+            const std::uint32_t t = csr_tri_[n];
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
+        }
+        for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
+            const std::uint32_t t = pool_tri_[n];
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
+        }
+        m = ring_next_[m];
+    } while (m != v);
     return no_vertex;
 }
 
-bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const {
-    star(a, scratch);
-    for (std::uint32_t t : scratch) {
-        const auto tv = tri(t);
-        if (tv[0] == b || tv[1] == b || tv[2] == b) return true;
-    }
-    return false;
+std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b) const {
+    return first_incident(a, [&](const std::uint32_t* tv) {
+        return (tv[0] == a && tv[1] == b) || (tv[1] == a && tv[2] == b) || (tv[2] == a && tv[0] == b);
+    });
+}
+
+bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b) const {
+    return first_incident(a, [&](const std::uint32_t* tv) {
+               return tv[0] == b || tv[1] == b || tv[2] == b;
+           }) != no_vertex;
 }
 
 namespace {
@@ -688,7 +698,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     const Vec3 foot = to_float_grid(wanted);
     const auto tv = tri(t);
     const std::uint32_t v = tv[apex_slot], a = tv[(apex_slot + 1) % 3], b = tv[(apex_slot + 2) % 3];
-    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    const std::uint32_t across = triangle_with_edge(b, a);
     if (across == no_vertex) {
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
@@ -699,7 +709,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     }
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || too_long(foot, pos(o)) || adjacent(v, o, s.tmp) || folds(v, foot, t, s)) return false;
+    if (o == v || too_long(foot, pos(o)) || adjacent(v, o) || folds(v, foot, t, s)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
         const unsigned faces = border_axes(pos(v));
@@ -721,14 +731,14 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 }
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
-                              WarpScratch& s, double& before, double& after) const {
+                              double& before, double& after) const {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
-    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    const std::uint32_t across = triangle_with_edge(b, a);
     if (across == no_vertex) return false;
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || too_long(pos(v), pos(o)) || adjacent(v, o, s.tmp)) return false;
+    if (o == v || too_long(pos(v), pos(o)) || adjacent(v, o)) return false;
     const Vec3 n1 = normal_of(pos(a), pos(b), pos(v)), n2 = normal_of(pos(b), pos(a), pos(o));
     const double l1 = norm(n1), l2 = norm(n2);
     if (!(l1 > 0) || !(l2 > 0) || dot(n1, n2) < min_normal_cos * l1 * l2) return false;
@@ -745,7 +755,7 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
 void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
-    const std::uint32_t across = triangle_with_edge(b, a, s.tmp);
+    const std::uint32_t across = triangle_with_edge(b, a);
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     alive_[t] = 0;

@@ -212,10 +212,9 @@ public:
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
     /// The live triangle holding the directed edge a->b, or no_vertex.
-    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b,
-                                     std::vector<std::uint32_t>& scratch) const;
+    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
     /// True when a and b share a live triangle.
-    bool adjacent(std::uint32_t a, std::uint32_t b, std::vector<std::uint32_t>& scratch) const;
+    bool adjacent(std::uint32_t a, std::uint32_t b) const;
 
     enum class CollapseCheck { ok, bubble, topology, fold, boundary };
     /// Checks merging the vertices `k` (connected through mesh edges) into one at `target`: the
@@ -239,8 +238,8 @@ public:
     bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
     /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
-    bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, WarpScratch& s,
-                        double& before, double& after) const;
+    bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
+                        double& after) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
     /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
     /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
@@ -272,6 +271,8 @@ private:
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s);
     bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
+    /// The first live triangle around v, in star order, whose vertex ids f accepts (no_vertex if none).
+    template <class F> std::uint32_t first_incident(std::uint32_t v, F&& f) const;
 
     // Taken over from the mesh: x, y, z per vertex; three vertex ids per triangle (with room after
     // them for the triangles the passes make); the grid edge per vertex.
