@@ -38,9 +38,9 @@ struct MemoryCosts {
     /// Extra vertices of mc33 (one inside some ambiguous cubes), as a fraction of the crossed edges.
     static constexpr double mc33_extra_vertices = 0.15;
     /// Fixed cost: the program with its libraries, thread stacks and output buffer (a job on a
-    /// 16³ field peaks at 45 MiB, as `warpcubes --help` does), and the huge pages of the large
-    /// arrays (a 2 MiB page is resident whole once touched: up to one more page for each of about
-    /// sixteen).
+    /// 16³ field peaks at 45 MiB, as `warpcubes --help` does), and 32 MiB of margin. The margin
+    /// once covered the large arrays' huge pages, each resident whole once touched. The arrays
+    /// are no longer advised onto huge pages, and the margin was kept.
     static constexpr double fixed_bytes = (48.0 + 32.0) * 1024 * 1024;
 };
 
