@@ -287,12 +287,12 @@ template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) cons
         for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
             const std::uint32_t t = csr_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
+            if (tv[0] == v || tv[1] == v || tv[2] == v) f(t); // a dead triangle names no vertex
         }
         for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
             const std::uint32_t t = pool_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v)) f(t);
+            if (tv[0] == v || tv[1] == v || tv[2] == v) f(t); // a dead triangle names no vertex
         }
         m = ring_next_[m];
     } while (m != v);
@@ -332,12 +332,12 @@ template <class F> std::uint32_t WarpMesh::first_incident(std::uint32_t v, F&& f
         for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
             const std::uint32_t t = csr_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
+            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
         }
         for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
             const std::uint32_t t = pool_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (alive_[t] && (tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
+            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
         }
         m = ring_next_[m];
     } while (m != v);
@@ -553,7 +553,7 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
         else
             for (int i = 0; i < 3; ++i) inside += in_k(tv[i]);
         if (inside >= 2) {
-            alive_[t] = 0;
+            kill(t);
             continue;
         }
         any_left = true;
@@ -702,7 +702,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (across == no_vertex) {
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
-        alive_[t] = 0;
+        kill(t);
         set_pos(v, foot);
         leave_grid_edge(v);
         return true;
@@ -721,8 +721,8 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (turned(before, normal_of(pos(b), foot, pos(o)), pos(b), foot, pos(o)) ||
         turned(before, normal_of(foot, pos(a), pos(o)), foot, pos(a), pos(o)))
         return false;
-    alive_[t] = 0;
-    alive_[across] = 0;
+    kill(t);
+    kill(across);
     set_pos(v, foot);
     leave_grid_edge(v);
     add_triangle(b, v, o, s);
@@ -758,8 +758,8 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     const std::uint32_t across = triangle_with_edge(b, a);
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    alive_[t] = 0;
-    alive_[across] = 0;
+    kill(t);
+    kill(across);
     add_triangle(v, a, o, s);
     add_triangle(v, o, b, s);
 }

@@ -269,6 +269,13 @@ private:
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s);
+    /// Marks t dead; its vertex ids become no_vertex, so that the incidence walks, which meet dead
+    /// triangles in the lists, pass it over by its ids alone (nothing reads a dead triangle's ids).
+    void kill(std::uint32_t t) {
+        alive_[t] = 0;
+        std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+        tv[0] = tv[1] = tv[2] = no_vertex;
+    }
     bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
     /// The first live triangle around v, in star order, whose vertex ids f accepts (no_vertex if none).
