@@ -88,11 +88,6 @@ struct CornerVertex {
     CornerVertex(std::uint64_t corner, std::uint32_t v)
         : corner_high(std::uint32_t(corner >> 32)), corner_low(std::uint32_t(corner)), vertex(v) {}
     std::uint64_t corner() const { return std::uint64_t(corner_high) << 32 | corner_low; }
-    bool operator<(const CornerVertex& o) const {
-        if (corner_high != o.corner_high) return corner_high < o.corner_high;
-        if (corner_low != o.corner_low) return corner_low < o.corner_low;
-        return vertex < o.vertex;
-    }
 };
 
 ClusterKind classify(int vertices, int edges) {
@@ -492,58 +487,45 @@ double lowest_z(const WarpMesh& m, std::uint32_t t) {
 
 /// Per slab, what emit(t, push) pushes for each live triangle t (push(slab, item)), in triangle
 /// order: each worker sweeps one range of triangles, and the ranges are joined in order.
-template <class Item, class Emit>
-std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& slabs, unsigned threads,
-                                               Emit&& emit) {
-    const auto count = static_cast<std::uint32_t>(m.triangle_count());
+/// Items filed under slabs: visit(i, push, w) for each i in [0, n), on all threads (w is the worker,
+/// for its scratch), where push(slab, item) files an item under a slab; then each slab's items are
+/// appended to out[slab], the workers' parts in order (so in i order). The mesh is only read meanwhile.
+template <class Item, class Visit>
+void gather_by_slab(std::size_t n, std::size_t slab_count, unsigned threads,
+                    std::vector<std::vector<Item>>& out, Visit&& visit) {
     const unsigned workers = resolve_threads(threads);
     std::vector<std::vector<std::vector<Item>>> parts(workers);
-    parallel_ranges(count, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+    parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
         // Local until done: the workers' vectors share cache lines.
-        std::vector<std::vector<Item>> mine(slabs.count);
+        std::vector<std::vector<Item>> mine(slab_count);
         auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
-        for (auto t = std::uint32_t(begin); t < end; ++t)
-            if (m.alive(t)) emit(t, push);
+        for (std::size_t i = begin; i < end; ++i) visit(i, push, w);
         parts[w] = std::move(mine);
     });
-    std::vector<std::vector<Item>> out(slabs.count);
-    parallel_for(slabs.count, workers, [&](std::size_t s0, std::size_t s1) {
+    parallel_for(slab_count, workers, [&](std::size_t s0, std::size_t s1) {
         for (std::size_t slab = s0; slab < s1; ++slab) {
-            std::size_t n = 0;
-            for (const auto& part : parts) n += part[slab].size();
-            out[slab].reserve(n);
+            std::size_t total = out[slab].size();
+            for (const auto& part : parts) total += part[slab].size();
+            out[slab].reserve(total);
             for (auto& part : parts) {
                 out[slab].insert(out[slab].end(), part[slab].begin(), part[slab].end());
                 part[slab] = {};
             }
         }
     });
-    return out;
 }
 
-/// The seeds of a pass's next round: visit(i, push, scratch) for each i in [0, n), on all threads,
-/// where push(slab, item) files an item under a slab; then each slab's items are appended to
-/// out[slab], the threads' parts in order. The mesh is only read meanwhile. The caller sorts each
-/// list before it is used, so what it holds does not depend on the thread count.
-template <class Item, class Visit>
-void gather_by_slab(std::size_t n, std::size_t slab_count, unsigned threads,
-                    std::vector<WarpScratch>& scratch, std::vector<std::vector<Item>>& out, Visit&& visit) {
-    const unsigned workers = resolve_threads(threads);
-    if (scratch.size() < workers) scratch.resize(workers);
-    std::vector<std::vector<std::vector<Item>>> parts(workers);
-    parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-        std::vector<std::vector<Item>> mine(slab_count); // local until done
-        auto push = [&](std::size_t slab, const Item& item) { mine[slab].push_back(item); };
-        for (std::size_t i = begin; i < end; ++i) visit(i, push, scratch[w]);
-        parts[w] = std::move(mine);
-    });
-    parallel_for(slab_count, workers, [&](std::size_t s0, std::size_t s1) {
-        for (std::size_t slab = s0; slab < s1; ++slab)
-            for (auto& part : parts) {
-                out[slab].insert(out[slab].end(), part[slab].begin(), part[slab].end());
-                part[slab] = {};
-            }
-    });
+/// The items emit(t, push) files for every live triangle t, per slab in triangle order.
+template <class Item, class Emit>
+std::vector<std::vector<Item>> collect_by_slab(const WarpMesh& m, const Slabs& slabs, unsigned threads,
+                                               Emit&& emit) {
+    std::vector<std::vector<Item>> out(slabs.count);
+    gather_by_slab<Item>(m.triangle_count(), slabs.count, threads, out,
+                         [&](std::size_t i, auto&& push, std::size_t) {
+                             const auto t = static_cast<std::uint32_t>(i);
+                             if (m.alive(t)) emit(t, push);
+                         });
+    return out;
 }
 
 /// Runs work(slab, scratch) for every slab: the even ones at once, then the odd ones.
@@ -701,8 +683,10 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
         collapsed += done;
         if (done == 0 && left == 0) break;
         // The next round's short edges, as a sweep would find them.
-        gather_by_slab<ShortEdge>(rounds.size(), slabs.count, threads, scratch, edges,
-                                  [&](std::size_t i, auto&& push, WarpScratch& s) {
+        gather_by_slab<ShortEdge>(rounds.size(), slabs.count, threads, edges,
+                                  [&](std::size_t i, auto&& push, std::size_t worker) {
+                                      // for_each_slab made a scratch per worker
+                                      WarpScratch& s = scratch[worker];
                                       ShortEdge e;
                                       for (const ShortEdge& old : rounds[i].again)
                                           if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b))
@@ -989,8 +973,9 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
         if (changes == 0) break;
         // The next round's seeds, as a sweep would find them: per slab, in id order.
         for (auto& list : seeds) list.clear();
-        gather_by_slab<std::uint32_t>(counts.size(), slabs.count, threads, scratch, seeds,
-                                      [&](std::size_t i, auto&& push, WarpScratch& s) {
+        gather_by_slab<std::uint32_t>(counts.size(), slabs.count, threads, seeds,
+                                      [&](std::size_t i, auto&& push, std::size_t w) {
+                                          WarpScratch& s = scratch[w];
                                           auto add = [&](std::uint32_t t) {
                                               if (m.alive(t) && over_bound(m, t, epsilon))
                                                   push(slabs.of(lowest_z(m, t)), t);
