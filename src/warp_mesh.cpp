@@ -281,21 +281,31 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     reserve_empty(pool_next_, pool_room);
 }
 
-template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
+template <class F> std::uint32_t WarpMesh::first_incident(std::uint32_t v, F&& f) const {
+    // v's lists and those of the vertices merged into it (its ring); a triangle there that no longer
+    // names v (moved on by a collapse, or dead: a dead triangle names no vertex) is passed over.
     std::uint32_t m = v;
     do {
         for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
             const std::uint32_t t = csr_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (tv[0] == v || tv[1] == v || tv[2] == v) f(t); // a dead triangle names no vertex
+            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(t, tv)) return t;
         }
         for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
             const std::uint32_t t = pool_tri_[n];
             const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if (tv[0] == v || tv[1] == v || tv[2] == v) f(t); // a dead triangle names no vertex
+            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(t, tv)) return t;
         }
         m = ring_next_[m];
     } while (m != v);
+    return no_vertex;
+}
+
+template <class F> void WarpMesh::for_each_incident(std::uint32_t v, F&& f) const {
+    first_incident(v, [&](std::uint32_t t, const std::uint32_t*) {
+        f(t);
+        return false;
+    });
 }
 
 void WarpMesh::star(std::uint32_t v, std::vector<std::uint32_t>& out) const {
@@ -326,32 +336,14 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
     return false;
 }
 
-template <class F> std::uint32_t WarpMesh::first_incident(std::uint32_t v, F&& f) const {
-    std::uint32_t m = v;
-    do {
-        for (std::uint32_t n = csr_start_[m]; n < csr_start_[m + 1]; ++n) {
-            const std::uint32_t t = csr_tri_[n];
-            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
-        }
-        for (std::uint32_t n = extra_head_[m]; n != no_vertex; n = pool_next_[n]) {
-            const std::uint32_t t = pool_tri_[n];
-            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            if ((tv[0] == v || tv[1] == v || tv[2] == v) && f(tv)) return t;
-        }
-        m = ring_next_[m];
-    } while (m != v);
-    return no_vertex;
-}
-
 std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b) const {
-    return first_incident(a, [&](const std::uint32_t* tv) {
+    return first_incident(a, [&](std::uint32_t, const std::uint32_t* tv) {
         return (tv[0] == a && tv[1] == b) || (tv[1] == a && tv[2] == b) || (tv[2] == a && tv[0] == b);
     });
 }
 
 bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b) const {
-    return first_incident(a, [&](const std::uint32_t* tv) {
+    return first_incident(a, [&](std::uint32_t, const std::uint32_t* tv) {
                return tv[0] == b || tv[1] == b || tv[2] == b;
            }) != no_vertex;
 }
@@ -392,8 +384,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     edges.clear();
     std::size_t remaining = 0;
     bool whole = true;
-    // Per star triangle, for the fold checks below: its vertices, and the slot of its one cluster
-    // vertex (-1 unless exactly one of its vertices is in the cluster).
+    // Per star triangle, for the fold checks below and apply_collapse: its vertices, how many are
+    // in the cluster, and the slot of its one cluster vertex (-1 unless exactly one is).
     s.roles.resize(s.tris.size());
     for (std::size_t n = 0; n < s.tris.size(); ++n) {
         const auto tv = tri(s.tris[n]);

@@ -278,7 +278,8 @@ private:
     }
     bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
-    /// The first live triangle around v, in star order, whose vertex ids f accepts (no_vertex if none).
+    /// The first live triangle t around v, in star order, for which f(t, its vertex ids) is true
+    /// (no_vertex if none); for_each_incident is this walk with an f that never stops it.
     template <class F> std::uint32_t first_incident(std::uint32_t v, F&& f) const;
 
     // Taken over from the mesh: x, y, z per vertex; three vertex ids per triangle (with room after
