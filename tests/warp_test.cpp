@@ -2,6 +2,7 @@
 // quality module (independent of the warping code) and by distances computed here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <numbers>
@@ -250,6 +251,58 @@ TEST(Warp, SameMeshForEveryThreadCount) {
         EXPECT_EQ(o.warped.positions, one.warped.positions) << threads;
         EXPECT_EQ(o.warped.triangles, one.warped.triangles) << threads;
     }
+}
+
+// The corner pass finds each slab's vertices from the range of vertex ids its corners hold, which
+// Marching Cubes keeps short by numbering vertices layer by layer. Numbered at random, the ranges
+// span the whole mesh (and the slabs of a parity then run one after another): every corner must
+// still be found, and the result must not depend on the thread count.
+TEST(Warp, VerticesNumberedInAnyOrderStillMeetTheBound) {
+    const Volume v = make_field("gyroid", 40);
+    ExtractOptions o;
+    o.iso = 0.0;
+    const Mesh plain = marching_cubes(v, o);
+    const std::size_t nv = plain.vertex_count();
+    std::vector<std::uint32_t> order(nv);
+    for (std::size_t i = 0; i < nv; ++i) order[i] = static_cast<std::uint32_t>(i);
+    std::mt19937 rng(7);
+    std::shuffle(order.begin(), order.end(), rng); // new id i is old vertex order[i]
+    std::vector<std::uint32_t> new_id(nv);
+    for (std::size_t i = 0; i < nv; ++i) new_id[order[i]] = static_cast<std::uint32_t>(i);
+    Mesh shuffled;
+    shuffled.positions.resize(3 * nv);
+    shuffled.vertex_grid_edge.resize(nv);
+    for (std::size_t i = 0; i < nv; ++i) {
+        for (int a = 0; a < 3; ++a) shuffled.positions[3 * i + a] = plain.positions[3 * order[i] + a];
+        shuffled.vertex_grid_edge[i] = plain.vertex_grid_edge[order[i]];
+    }
+    shuffled.triangles.resize(plain.triangles.size());
+    for (std::size_t i = 0; i < plain.triangles.size(); ++i)
+        shuffled.triangles[i] = new_id[plain.triangles[i]];
+    Outcome one, three;
+    for (auto [threads, out] : {std::pair<unsigned, Outcome*>{1u, &one}, {3u, &three}}) {
+        out->plain = shuffled;
+        out->warped = shuffled;
+        WarpOptions w;
+        w.threads = threads;
+        warp_mesh(out->warped, v.dims(), w, &out->stats);
+        out->before = measure_quality(out->plain, 1);
+        out->after = measure_quality(out->warped, 1);
+        expect_guarantee(*out, "shuffled gyroid:40 at " + std::to_string(threads) + " threads");
+    }
+    // Every corner was found: as many clusters as in Marching Cubes' own numbering.
+    auto corners = [](const WarpStats& st) {
+        std::uint64_t n = st.clusters_refused;
+        for (std::uint64_t c : st.clusters) n += c;
+        return n;
+    };
+    Mesh in_order = plain;
+    WarpStats ordered;
+    warp_mesh(in_order, v.dims(), WarpOptions{}, &ordered);
+    EXPECT_GT(corners(ordered), 1000u);
+    EXPECT_EQ(corners(one.stats), corners(ordered));
+    EXPECT_EQ(three.warped.positions, one.warped.positions);
+    EXPECT_EQ(three.warped.triangles, one.warped.triangles);
 }
 
 // The passes after the corner pass work in slabs along z, eight edge caps (32 voxels) thick, the
