@@ -159,12 +159,16 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     mesh = Mesh{};
     // Where each vertex starts: its grid edge, and the float coordinate along it. A vertex that
     // does not lie on the grid edge it names (or names none) is taken as off grid edges, and its
-    // whole position is kept in original_extra_, which original_ then indexes.
-    reserve_empty(original_, nv);
-    original_.resize(nv);
+    // whole position is kept in original_extra_. The start words go above the keys when the keys
+    // leave room for them (packed_), unless some coordinate does not pack (one outside its edge).
+    const std::size_t samples = dims_[0] * dims_[1] * dims_[2];
+    const auto key_bits = static_cast<unsigned>(std::bit_width(3 * samples));
+    packed_ = key_bits + 30 <= 63;
+    key_bits_ = key_bits;
+    key_mask_ = (std::uint64_t{1} << key_bits) - 1;
     auto along_edge = [&](std::size_t v, float& along) {
         const std::uint64_t key = grid_edge_[v];
-        if (key >= left_bit || key / 3 >= dims_[0] * dims_[1] * dims_[2]) return false;
+        if (key >= left_bit || key / 3 >= samples) return false;
         const Float3 start = edge_start(key);
         const int axis = static_cast<int>(key % 3);
         for (int a = 0; a < 3; ++a)
@@ -172,35 +176,78 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         along = pos_[3 * v + std::size_t(axis)];
         return true;
     };
+    // The part of an along-edge coordinate past the edge's first sample, if it packs exactly.
+    auto packs = [&](std::size_t v, float along, std::uint64_t& word) {
+        const float first = edge_start(grid_edge_[v])[grid_edge_[v] % 3];
+        const float past = along - first;
+        const auto bits = std::bit_cast<std::uint32_t>(past);
+        word = std::uint64_t{bits} << key_bits;
+        return past >= 0 && bits <= start_mask && first + past == along;
+    };
     // The bounding box: per range, then together (an empty range leaves +inf / -inf).
     constexpr double inf = std::numeric_limits<double>::infinity();
     std::vector<std::array<Vec3, 2>> box(workers, {Vec3{inf, inf, inf}, Vec3{-inf, -inf, -inf}});
-    std::vector<std::size_t> off_edges(workers, 0);
+    std::vector<std::size_t> off_edges(workers, 0), unpacked(workers, 0);
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
         auto& [lo, hi] = box[w];
-        std::size_t off = 0;
+        std::size_t off = 0, loose = 0;
         for (std::size_t v = v0; v < v1; ++v) {
             const Vec3 p = pos(std::uint32_t(v));
             float along = 0;
-            if (along_edge(v, along)) {
-                original_[v] = std::bit_cast<std::uint32_t>(along);
-            } else {
+            std::uint64_t word = 0;
+            if (!along_edge(v, along)) {
                 grid_edge_[v] = no_grid_edge;
                 ++off;
+            } else if (packed_ && packs(v, along, word)) {
+                grid_edge_[v] |= word;
+            } else {
+                ++loose;
             }
             for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
         }
-        off_edges[w] = off;
+        off_edges[w] = off, unpacked[w] = loose;
     });
     std::vector<std::size_t> off_base(workers, 0);
     for (unsigned w = 1; w < workers; ++w) off_base[w] = off_base[w - 1] + off_edges[w - 1];
-    original_extra_.resize(off_base.back() + off_edges.back());
+    const std::size_t off_total = off_base.back() + off_edges.back();
+    std::size_t loose_total = 0;
+    for (std::size_t n : unpacked) loose_total += n;
+    if (packed_ && (loose_total > 0 || off_total > start_mask)) {
+        // Back to the keys alone, with the start words in original_.
+        const std::uint64_t packed_mask = key_mask_;
+        packed_ = false;
+        key_bits_ = 63, key_mask_ = ~left_bit;
+        reserve_empty(original_, nv);
+        original_.resize(nv);
+        for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
+            for (std::size_t v = v0; v < v1; ++v) {
+                if (grid_edge_[v] == no_grid_edge) continue;
+                grid_edge_[v] &= packed_mask;
+                float along = 0;
+                along_edge(v, along);
+                original_[v] = std::bit_cast<std::uint32_t>(along);
+            }
+        });
+    } else if (!packed_) {
+        reserve_empty(original_, nv);
+        original_.resize(nv);
+        key_bits_ = 63, key_mask_ = ~left_bit;
+        for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
+            float along = 0;
+            for (std::size_t v = v0; v < v1; ++v)
+                if (along_edge(v, along)) original_[v] = std::bit_cast<std::uint32_t>(along);
+        });
+    }
+    original_extra_.resize(off_total);
     if (!original_extra_.empty()) {
         for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
             std::size_t next = off_base[w];
             for (std::size_t v = v0; v < v1; ++v) {
                 if (grid_edge_[v] != no_grid_edge) continue;
-                original_[v] = static_cast<std::uint32_t>(next);
+                if (packed_)
+                    grid_edge_[v] = left_bit | std::uint64_t(next) << key_bits_ | key_mask_;
+                else
+                    original_[v] = static_cast<std::uint32_t>(next);
                 original_extra_[next++] = narrow(pos(std::uint32_t(v)));
             }
         });
@@ -210,11 +257,6 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         for (const auto& [lo, hi] : box)
             for (int a = 0; a < 3; ++a) lo_[a] = std::min(lo_[a], lo[a]), hi_[a] = std::max(hi_[a], hi[a]);
     }
-    reserve_empty(alive_, nt + nt / 4 + 16);
-    alive_.resize(nt);
-    for_ranges(nt, [&](std::size_t, std::size_t t0, std::size_t t1) {
-        std::fill(alive_.begin() + std::ptrdiff_t(t0), alive_.begin() + std::ptrdiff_t(t1), std::uint8_t{1});
-    });
     // Vertex -> triangles (CSR): each worker owns a range of vertices and sweeps the triangles, in
     // order, so that every list is in triangle order whatever the thread count. It skips the blocks
     // of triangles that use none of its vertices (Marching Cubes writes triangles and vertices layer
@@ -638,7 +680,6 @@ void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, W
     const std::uint32_t t = room.next_tri++;
     std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
     tv[0] = a, tv[1] = b, tv[2] = c;
-    alive_[t] = 1;
     for (std::uint32_t v : {a, b, c}) {
         const std::uint32_t n = room.next_entry++;
         pool_tri_[n] = t;
@@ -660,9 +701,8 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
         t += triangles[i];
         e += 3 * triangles[i];
     }
-    // Unused room stays dead triangles that no vertex lists.
-    tri_.resize(3 * t, 0);
-    alive_.resize(t, 0);
+    // Unused room stays dead triangles (no vertex ids) that no vertex lists.
+    tri_.resize(3 * t, no_vertex);
     pool_tri_.resize(e);
     pool_next_.resize(e);
     return rooms;
@@ -674,7 +714,7 @@ double WarpMesh::longest_edge(unsigned threads) const {
     parallel_ranges(triangle_count(), workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
         double l2 = 0;
         for (std::size_t t = t0; t < t1; ++t) {
-            if (!alive_[t]) continue;
+            if (!alive(std::uint32_t(t))) continue;
             const auto tv = tri(std::uint32_t(t));
             for (int i = 0; i < 3; ++i) {
                 const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
@@ -834,7 +874,7 @@ void WarpMesh::write(Mesh& mesh, unsigned threads) {
     });
     parallel_ranges(nt, workers, [&](std::size_t, std::size_t t0, std::size_t t1) {
         for (std::size_t t = t0; t < t1; ++t)
-            if (alive_[t])
+            if (alive(std::uint32_t(t)))
                 for (int i = 0; i < 3; ++i)
                     std::atomic_ref<std::uint32_t>(remap[tri_[3 * t + i]])
                         .store(0, std::memory_order_relaxed);
@@ -864,7 +904,7 @@ void WarpMesh::write(Mesh& mesh, unsigned threads) {
     parallel_ranges(nt, workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
         std::size_t next = t0;
         for (std::size_t t = t0; t < t1; ++t) {
-            if (!alive_[t]) continue;
+            if (!alive(std::uint32_t(t))) continue;
             for (int i = 0; i < 3; ++i) tri_[3 * next + i] = remap[tri_[3 * t + i]];
             ++next;
         }

@@ -153,14 +153,15 @@ public:
         const float* p = pos_.data() + 3 * std::size_t(v);
         return {p[0], p[1], p[2]};
     }
-    /// Where v was at the start: on its grid edge, at the coordinate along it kept in original_, or
-    /// (a vertex that started off grid edges) as kept in original_extra_.
+    /// Where v was at the start: on its grid edge, at the coordinate along it that start_word gives,
+    /// or (a vertex that started off grid edges) as kept in original_extra_.
     Vec3 original_pos(std::uint32_t v) const {
-        const std::uint64_t key = grid_edge_[v];
-        if (key == no_grid_edge) return widen(original_extra_[original_[v]]);
-        const std::uint64_t edge = key & ~left_bit;
+        const std::uint64_t word = grid_edge_[v], edge = word & key_mask_;
+        const std::uint32_t start = packed_ ? std::uint32_t(word >> key_bits_) & start_mask : original_[v];
+        if (edge == key_mask_) return widen(original_extra_[start]);
         Float3 p = edge_start(edge);
-        p[edge % 3] = std::bit_cast<float>(original_[v]);
+        const float along = std::bit_cast<float>(start);
+        p[edge % 3] = packed_ ? p[edge % 3] + along : along;
         return widen(p);
     }
     void set_pos(std::uint32_t v, const Vec3& p) {
@@ -171,7 +172,8 @@ public:
         const std::uint32_t* p = tri_.data() + 3 * std::size_t(t);
         return {p[0], p[1], p[2]};
     }
-    bool alive(std::uint32_t t) const { return alive_[t] != 0; }
+    /// A dead triangle names no vertex (see kill).
+    bool alive(std::uint32_t t) const { return tri_[3 * std::size_t(t)] != no_vertex; }
     /// Lowest and highest z of the input mesh's vertices.
     double low_z() const { return lo_[2]; }
     double high_z() const { return hi_[2]; }
@@ -185,7 +187,9 @@ public:
     std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles);
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
     bool on_grid_edge(std::uint32_t v) const { return (grid_edge_[v] & left_bit) == 0; }
-    std::uint64_t grid_edge(std::uint32_t v) const { return on_grid_edge(v) ? grid_edge_[v] : no_grid_edge; }
+    std::uint64_t grid_edge(std::uint32_t v) const {
+        return on_grid_edge(v) ? grid_edge_[v] & key_mask_ : no_grid_edge;
+    }
     /// Marks v as moved off its grid edge (the edge stays known, for original_pos).
     void leave_grid_edge(std::uint32_t v) { grid_edge_[v] |= left_bit; }
     /// Bit a set when p lies on a face of the volume across axis a. The faces are the planes of the
@@ -269,10 +273,9 @@ private:
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
     void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s);
-    /// Marks t dead; its vertex ids become no_vertex, so that the incidence walks, which meet dead
-    /// triangles in the lists, pass it over by its ids alone (nothing reads a dead triangle's ids).
+    /// Marks t dead: its vertex ids become no_vertex, which is what alive() tests, and what lets the
+    /// incidence walks, which meet dead triangles in the lists, pass it over by its ids alone.
     void kill(std::uint32_t t) {
-        alive_[t] = 0;
         std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
         tv[0] = tv[1] = tv[2] = no_vertex;
     }
@@ -286,10 +289,19 @@ private:
     // them for the triangles the passes make); the grid edge per vertex.
     MeshArray<float> pos_;
     MeshArray<std::uint32_t> tri_;
-    // The grid edge per vertex, with left_bit set once the vertex has moved off it; no_grid_edge
-    // (all bits) for a vertex that started off grid edges.
+    // Per vertex: its grid edge in the bits of key_mask_ (all of them set: none, the vertex started
+    // off grid edges), and left_bit once it has moved off the edge. Where it started is a 32-bit
+    // word: when packed_, kept above the key, at bit key_bits_ (its top two bits are clear), and
+    // otherwise in original_. For a vertex on a grid edge the word is the float bits of its
+    // coordinate along the edge: when packed_, less the edge's first sample (exact, and in [0, 2)),
+    // otherwise whole. For a vertex off grid edges it is the index of its position in
+    // original_extra_.
     MeshArray<std::uint64_t> grid_edge_;
     static constexpr std::uint64_t left_bit = std::uint64_t{1} << 63;
+    static constexpr std::uint32_t start_mask = (std::uint32_t{1} << 30) - 1;
+    bool packed_ = false;
+    unsigned key_bits_ = 63;
+    std::uint64_t key_mask_ = ~left_bit;
     std::array<std::size_t, 3> dims_{0, 0, 0};
     /// The first sample of a grid edge, in grid units.
     Float3 edge_start(std::uint64_t edge) const {
@@ -297,12 +309,10 @@ private:
         return {static_cast<float>(sample % dims_[0]), static_cast<float>((sample / dims_[0]) % dims_[1]),
                 static_cast<float>(sample / (dims_[0] * dims_[1]))};
     }
-    // Per vertex: the bits of its float coordinate along its grid edge at the start, or for a vertex
-    // that started off grid edges, the index of its position in original_extra_.
+    // Where each vertex started, when that is not packed into grid_edge_.
     MeshArray<std::uint32_t> original_;
     std::vector<Float3> original_extra_;
     Vec3 lo_{0, 0, 0}, hi_{0, 0, 0};
-    MeshArray<std::uint8_t> alive_;
     MeshArray<std::uint32_t> csr_start_, csr_tri_;
     MeshArray<std::uint32_t> extra_head_, pool_next_, pool_tri_;
     MeshArray<std::uint32_t> ring_next_;

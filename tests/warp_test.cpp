@@ -465,3 +465,81 @@ TEST(Warp, BorderVerticesStayOnTheVolumeFaces) {
         }
     }
 }
+
+// Where each vertex started is kept exactly, whether it fits beside the grid edge key (small
+// volumes), does not (keys too wide for it), or one vertex's coordinate lies outside its edge (then
+// none is packed); vertices off grid edges keep theirs whole.
+TEST(WarpMesh, WhereVerticesStartedIsKeptExactlyInEveryLayout) {
+    struct Layout {
+        std::array<std::size_t, 3> dims;
+        bool loose_vertex;
+    };
+    for (const Layout& layout :
+         {Layout{{37, 29, 41}, false}, Layout{{37, 29, 41}, true}, Layout{{4096, 4096, 2048}, false}}) {
+        const auto [nx, ny, nz] = layout.dims;
+        std::mt19937_64 rng(11);
+        auto below = [&](std::size_t n) { return static_cast<std::uint64_t>(rng() % (n - 1)); };
+        Mesh mesh;
+        std::vector<std::uint64_t> expected_edge;
+        const std::size_t nv = 3000;
+        for (std::size_t v = 0; v < nv; ++v) {
+            const std::uint64_t i = below(nx), j = below(ny), k = below(nz);
+            const unsigned axis = static_cast<unsigned>(rng() % 3);
+            float p[3] = {float(i), float(j), float(k)};
+            std::uint64_t key = grid_edge_key(i, j, k, axis, nx, ny);
+            const int kind = static_cast<int>(rng() % 10);
+            if (kind == 0) {
+                p[axis] += 0.0f; // on the edge's first sample
+            } else if (kind == 1) {
+                p[axis] += 1.0f; // on its last
+            } else if (kind == 2) {
+                key = no_grid_edge; // off grid edges
+                p[axis] += 0.3f, p[(axis + 1) % 3] += 0.7f;
+            } else if (kind == 3) {
+                p[(axis + 1) % 3] += 0.5f; // names an edge it is not on: taken as off grid edges
+            } else {
+                p[axis] +=
+                    std::ldexp(static_cast<float>(rng() % (1u << 24)), -24) * (kind == 4 ? 1e-6f : 1.0f);
+            }
+            bool on_edge = key != no_grid_edge && kind != 3;
+            if (layout.loose_vertex && v == nv / 2) {
+                // On the line of its edge, but past the edge's end.
+                p[0] = float(i), p[1] = float(j), p[2] = float(k), p[axis] += 2.5f;
+                key = grid_edge_key(i, j, k, axis, nx, ny);
+                on_edge = true;
+            }
+            for (float c : p) mesh.positions.push_back(c);
+            mesh.vertex_grid_edge.push_back(key);
+            expected_edge.push_back(on_edge ? key : no_grid_edge);
+        }
+        for (std::uint32_t v = 0; v + 2 < nv; v += 3)
+            for (std::uint32_t c : {v, v + 1, v + 2}) mesh.triangles.push_back(c);
+        const Mesh input = mesh;
+        detail::WarpMesh m(mesh, layout.dims, 2);
+        const std::string what = std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
+                                 (layout.loose_vertex ? " with a vertex outside its edge" : "");
+        for (std::uint32_t v = 0; v < nv; ++v) {
+            const detail::Vec3 start = m.original_pos(v);
+            for (int a = 0; a < 3; ++a)
+                ASSERT_EQ(start[a], input.positions[3 * v + a]) << what << " vertex " << v;
+            ASSERT_EQ(m.grid_edge(v), expected_edge[v]) << what << " vertex " << v;
+        }
+        // Moved off their edges, the vertices still know where they started.
+        for (std::uint32_t v = 0; v < nv; v += 2) {
+            m.leave_grid_edge(v);
+            m.set_pos(v, {0.25, 0.5, 0.75});
+        }
+        for (std::uint32_t v = 0; v < nv; ++v) {
+            const detail::Vec3 start = m.original_pos(v);
+            for (int a = 0; a < 3; ++a)
+                ASSERT_EQ(start[a], input.positions[3 * v + a]) << what << " vertex " << v;
+            ASSERT_EQ(m.grid_edge(v), v % 2 ? expected_edge[v] : no_grid_edge) << what << " vertex " << v;
+        }
+        // And the mesh written back names the edges of the vertices still on them.
+        Mesh out;
+        m.write(out, 2);
+        ASSERT_EQ(out.vertex_count(), nv - nv % 3);
+        for (std::uint32_t v = 0; v < out.vertex_count(); ++v)
+            EXPECT_EQ(out.vertex_grid_edge[v], v % 2 ? expected_edge[v] : no_grid_edge) << what;
+    }
+}
