@@ -156,6 +156,9 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         larger.assign(tri_.begin(), tri_.end());
         tri_ = std::move(larger);
     }
+    if (nt + 1 >= no_vertex) throw std::length_error("warp: too many triangles for 32-bit ids");
+    unlisted_ = static_cast<std::uint32_t>(nt);
+    tri_.resize(3 * (nt + 1), no_vertex);
     mesh = Mesh{};
     // Where each vertex starts: its grid edge, and the float coordinate along it. A vertex that
     // does not lie on the grid edge it names (or names none) is taken as off grid edges, and its
@@ -318,7 +321,7 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
             ring_next_[v] = static_cast<std::uint32_t>(v);
         }
     });
-    const std::size_t pool_room = 3 * (nt / 4 + 16);
+    const std::size_t pool_room = nt / 4 + 16; // an entry per triangle the passes make
     reserve_empty(pool_tri_, pool_room);
     reserve_empty(pool_next_, pool_room);
 }
@@ -675,16 +678,47 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     return false;
 }
 
-void WarpMesh::add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s) {
+void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<std::uint32_t, 3>& n1,
+                            const std::array<std::uint32_t, 3>& n2, WarpScratch& s) {
     TriangleRoom& room = *s.room;
-    const std::uint32_t t = room.next_tri++;
-    std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-    tv[0] = a, tv[1] = b, tv[2] = c;
-    for (std::uint32_t v : {a, b, c}) {
-        const std::uint32_t n = room.next_entry++;
-        pool_tri_[n] = t;
-        pool_next_[n] = extra_head_[v];
-        extra_head_[v] = n;
+    const std::uint32_t m1 = room.next_tri++, m2 = room.next_tri++;
+    const auto tv = tri(t), uv = tri(u);
+    std::uint32_t* p = tri_.data() + 3 * std::size_t(m1);
+    p[0] = n1[0], p[1] = n1[1], p[2] = n1[2], p[3] = n2[0], p[4] = n2[1], p[5] = n2[2];
+    kill(t);
+    kill(u);
+    auto in = [](const std::array<std::uint32_t, 3>& tri, std::uint32_t x) {
+        return tri[0] == x || tri[1] == x || tri[2] == x;
+    };
+    // The four vertices: t's, and the one of u not on the shared edge.
+    const std::uint32_t o = !in(tv, uv[0]) ? uv[0] : !in(tv, uv[1]) ? uv[1] : uv[2];
+    for (std::uint32_t x : {tv[0], tv[1], tv[2], o}) {
+        std::uint32_t need[2];
+        int wanted = 0, taken = 0;
+        if (in(n1, x)) need[wanted++] = m1;
+        if (in(n2, x)) need[wanted++] = m2;
+        const int held = int(in(tv, x)) + int(in(uv, x));
+        // x's entries for t and u, each in the list of one vertex of its ring.
+        int found = 0;
+        auto repoint = [&](std::uint32_t& entry) {
+            if (entry != t && entry != u) return;
+            entry = taken < wanted ? need[taken++] : unlisted_;
+            ++found;
+        };
+        std::uint32_t r = x;
+        do {
+            for (std::uint32_t n = csr_start_[r]; n < csr_start_[r + 1] && found < held; ++n)
+                repoint(csr_tri_[n]);
+            for (std::uint32_t n = extra_head_[r]; n != no_vertex && found < held; n = pool_next_[n])
+                repoint(pool_tri_[n]);
+            r = ring_next_[r];
+        } while (r != x && found < held);
+        for (; taken < wanted; ++taken) {
+            const std::uint32_t n = room.next_entry++;
+            pool_tri_[n] = need[taken];
+            pool_next_[n] = extra_head_[x];
+            extra_head_[x] = n;
+        }
     }
 }
 
@@ -692,14 +726,14 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
     std::size_t total = 0;
     for (std::size_t n : triangles) total += n;
     std::vector<TriangleRoom> rooms(triangles.size());
-    if (triangle_count() + total >= no_vertex || pool_tri_.size() + 3 * total >= no_vertex)
+    if (triangle_count() + total >= no_vertex || pool_tri_.size() + total >= no_vertex)
         throw std::length_error("warp: too many triangles for 32-bit ids");
     std::size_t t = triangle_count(), e = pool_tri_.size();
     for (std::size_t i = 0; i < triangles.size(); ++i) {
         rooms[i] = {std::uint32_t(t), std::uint32_t(t + triangles[i]), std::uint32_t(e),
-                    std::uint32_t(e + 3 * triangles[i])};
+                    std::uint32_t(e + triangles[i])};
         t += triangles[i];
-        e += 3 * triangles[i];
+        e += triangles[i];
     }
     // Unused room stays dead triangles (no vertex ids) that no vertex lists.
     tri_.resize(3 * t, no_vertex);
@@ -753,12 +787,9 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (turned(before, normal_of(pos(b), foot, pos(o)), pos(b), foot, pos(o)) ||
         turned(before, normal_of(foot, pos(a), pos(o)), foot, pos(a), pos(o)))
         return false;
-    kill(t);
-    kill(across);
     set_pos(v, foot);
     leave_grid_edge(v);
-    add_triangle(b, v, o, s);
-    add_triangle(v, a, o, s);
+    replace_pair(t, across, {b, v, o}, {v, a, o}, s);
     return true;
 }
 
@@ -790,10 +821,7 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     const std::uint32_t across = triangle_with_edge(b, a);
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    kill(t);
-    kill(across);
-    add_triangle(v, a, o, s);
-    add_triangle(v, o, b, s);
+    replace_pair(t, across, {v, a, o}, {v, o, b}, s);
 }
 
 double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,

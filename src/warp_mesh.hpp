@@ -81,9 +81,9 @@ inline bool may_exceed_bound(const Vec3& a, const Vec3& b, const Vec3& c, double
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
 /// Where the triangles one slab of a pass creates go: a range of triangle ids and of incidence
-/// entries (three per triangle) made for it before the pass, so that slabs working at once never
-/// append to one array and the ids do not depend on the thread count. One cache line each: the
-/// slabs working at once write theirs all the time.
+/// entries (one per triangle: see replace_pair) made for it before the pass, so that slabs working at once
+/// never append to one array and the ids do not depend on the thread count. One cache line each: the slabs
+/// working at once write theirs all the time.
 struct alignas(64) TriangleRoom {
     std::uint32_t next_tri = 0, end_tri = 0;
     std::uint32_t next_entry = 0, end_entry = 0;
@@ -272,7 +272,13 @@ private:
     /// around their vertices (other than the `removed` ones they replace), or each other.
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
-    void add_triangle(std::uint32_t a, std::uint32_t b, std::uint32_t c, WarpScratch& s);
+    /// Replaces the live triangles t and u (which share an edge) by two new ones, n1 and n2, over the
+    /// same four vertices, with the next two ids of s.room. The lists around the four vertices keep
+    /// their entries for t and u, pointed at the new triangles (or, where a vertex is in fewer of
+    /// them, at the dead triangle unlisted_), and gain one where a vertex is in more: two entries in
+    /// all, not six.
+    void replace_pair(std::uint32_t t, std::uint32_t u, const std::array<std::uint32_t, 3>& n1,
+                      const std::array<std::uint32_t, 3>& n2, WarpScratch& s);
     /// Marks t dead: its vertex ids become no_vertex, which is what alive() tests, and what lets the
     /// incidence walks, which meet dead triangles in the lists, pass it over by its ids alone.
     void kill(std::uint32_t t) {
@@ -289,6 +295,8 @@ private:
     // them for the triangles the passes make); the grid edge per vertex.
     MeshArray<float> pos_;
     MeshArray<std::uint32_t> tri_;
+    // A dead triangle (the first after the input mesh's) that list entries no longer needed name.
+    std::uint32_t unlisted_ = 0;
     // Per vertex: its grid edge in the bits of key_mask_ (all of them set: none, the vertex started
     // off grid edges), and left_bit once it has moved off the edge. Where it started is a 32-bit
     // word: when packed_, kept above the key, at bit key_bits_ (its top two bits are clear), and
