@@ -25,9 +25,10 @@ struct MemoryCosts {
     static constexpr double quality_bytes_per_vertex = 16.0;
     static constexpr double quality_bytes_per_triangle = 24.0;
     /// A warped job, everything included: the Marching Cubes mesh with its grid edges, the editable
-    /// mesh's incidence and new triangles, and quality measurement before and after.
-    static constexpr double warp_bytes_per_vertex = 60.0;
-    static constexpr double warp_bytes_per_triangle = 55.0;
+    /// mesh's incidence and new triangles, and quality measurement before and after (measured at
+    /// 96-100 bytes per vertex with its ~2 triangles; these give 124).
+    static constexpr double warp_bytes_per_vertex = 40.0;
+    static constexpr double warp_bytes_per_triangle = 42.0;
     /// Normals from the gradient, when asked.
     static constexpr double normals_bytes_per_vertex = 16.0;
     /// Triangles per vertex costed at the least (a closed surface has 2; the costs were measured there).
