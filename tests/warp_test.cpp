@@ -543,3 +543,65 @@ TEST(WarpMesh, WhereVerticesStartedIsKeptExactlyInEveryLayout) {
             EXPECT_EQ(out.vertex_grid_edge[v], v % 2 ? expected_edge[v] : no_grid_edge) << what;
     }
 }
+
+// Flips and flattenings replace two triangles by two, pointing the old list entries at the new
+// triangles: afterwards every vertex's star must be exactly the live triangles that name it, each
+// once (found here by brute force over all triangles), with merges (collapses) mixed in.
+TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
+    const Volume v = make_field("gyroid", 24);
+    ExtractOptions o;
+    o.iso = 0.0;
+    Mesh mesh = marching_cubes(v, o);
+    detail::WarpMesh m(mesh, v.dims(), 1);
+    std::vector<detail::WarpScratch> scratch(1);
+    detail::WarpScratch& s = scratch[0];
+    std::mt19937 rng(5);
+    std::size_t flips = 0, flattenings = 0, collapses = 0;
+    auto midpoint = [](const detail::Vec3& a, const detail::Vec3& b) {
+        return detail::Vec3{0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])};
+    };
+    auto check_stars = [&](int round) {
+        std::vector<std::vector<std::uint32_t>> expected(m.vertex_count());
+        for (std::uint32_t t = 0; t < m.triangle_count(); ++t) {
+            if (!m.alive(t)) continue;
+            for (std::uint32_t x : m.tri(t)) expected[x].push_back(t);
+        }
+        std::vector<std::uint32_t> got;
+        for (std::uint32_t x = 0; x < m.vertex_count(); ++x) {
+            m.star(x, got);
+            std::sort(got.begin(), got.end());
+            ASSERT_EQ(got, expected[x]) << "vertex " << x << " after round " << round;
+        }
+    };
+    for (int round = 0; round < 6; ++round) {
+        const auto live = static_cast<std::uint32_t>(m.triangle_count());
+        std::vector<detail::TriangleRoom> rooms = m.make_rooms({400});
+        s.room = &rooms[0];
+        for (int op = 0; op < 200; ++op) {
+            const std::uint32_t t = rng() % live;
+            if (!m.alive(t)) continue;
+            const int slot = static_cast<int>(rng() % 3);
+            const auto tv = m.tri(t);
+            if (op % 3 == 0) {
+                double before = 0, after = 0;
+                if (m.flip_candidate(t, slot, -1.0, 0.4, before, after)) m.apply_flip(t, slot, s), ++flips;
+            } else if (op % 3 == 1) {
+                // The apex onto the middle of the edge across from it.
+                const detail::Vec3 foot = midpoint(m.pos(tv[(slot + 1) % 3]), m.pos(tv[(slot + 2) % 3]));
+                flattenings += m.try_flatten(t, slot, foot, s);
+            } else {
+                const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
+                const detail::Vec3 mid = midpoint(m.pos(k[0]), m.pos(k[1]));
+                if (m.check_collapse(k, 2, mid, s) == detail::WarpMesh::CollapseCheck::ok)
+                    m.apply_collapse(k, 2, mid, s), ++collapses;
+            }
+        }
+        s.room = nullptr;
+        check_stars(round);
+        if (HasFailure()) return;
+    }
+    // The operations did happen, many times over.
+    EXPECT_GT(flips, 50u);
+    EXPECT_GT(flattenings, 50u);
+    EXPECT_GT(collapses, 50u);
+}
