@@ -12,6 +12,8 @@
 #include <string>
 #include <unistd.h>
 
+#include "test_volumes.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -196,4 +198,27 @@ TEST(Cli, QualityOfAnEmptyMeshSaysSo) {
     EXPECT_NE(q.out.find("empty mesh: no triangles to measure"), std::string::npos) << q.out;
     EXPECT_EQ(q.out.find("closed yes"), std::string::npos) << q.out;
     EXPECT_EQ(q.out.find("triangle -1"), std::string::npos) << q.out;
+}
+
+// The known limit of warped mc33 meshes (docs/warping.md): on this white-noise volume a tunnel
+// thinner than epsilon keeps B far over 1.5. The summary says so, with the measured value and a
+// hint, and classic meets the bound on the same samples.
+TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
+    const std::array<std::size_t, 3> dims{11, 7, 9};
+    const warpcubes::Volume noise = warpcubes::testing::white_noise(511, dims);
+    const fs::path raw = scratch("noise511.raw");
+    {
+        std::ofstream f(raw, std::ios::binary);
+        f.write(static_cast<const char*>(noise.data()), static_cast<std::streamsize>(noise.byte_size()));
+    }
+    const std::string input =
+        raw.string() + " --dims 11,7,9 --type f32 --iso 0 -o " + scratch("n.ply").string();
+    const CliRun mc33 = run("extract " + input + " --topology mc33");
+    ASSERT_EQ(mc33.status, 0) << mc33.err;
+    EXPECT_NE(mc33.out.find("bound B <= 1.5: NOT met"), std::string::npos) << mc33.out;
+    EXPECT_NE(mc33.out.find("--topology classic met the bound"), std::string::npos) << mc33.out;
+    const CliRun classic = run("extract " + input);
+    ASSERT_EQ(classic.status, 0) << classic.err;
+    EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
+    EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
 }

@@ -401,6 +401,10 @@ int run_extract(const std::vector<std::string>& args) {
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
                   << " (measured max B " << std::setprecision(9) << result.quality.B_max
                   << std::setprecision(6) << ")\n";
+        if (result.warped && a.topology == Topology::mc33 && !(result.quality.B_max <= 1.5))
+            std::cout
+                << "  (warped mc33 meshes of noisy data can keep tunnels thinner than epsilon, which no "
+                   "collapse may close; --topology classic met the bound on every input tested)\n";
         if (result.anisotropic) {
             std::cout
                 << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
