@@ -169,7 +169,8 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     packed_ = key_bits + 30 <= 63;
     key_bits_ = key_bits;
     key_mask_ = (std::uint64_t{1} << key_bits) - 1;
-    auto along_edge = [&](std::size_t v, float& along) {
+    // Whether v lies on the grid edge it names; then its coordinate along it, and the edge's first.
+    auto along_edge = [&](std::size_t v, float& along, float& first) {
         const std::uint64_t key = grid_edge_[v];
         if (key >= left_bit || key / 3 >= samples) return false;
         const Float3 start = edge_start(key);
@@ -177,11 +178,11 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         for (int a = 0; a < 3; ++a)
             if (a != axis && pos_[3 * v + std::size_t(a)] != start[a]) return false;
         along = pos_[3 * v + std::size_t(axis)];
+        first = start[axis];
         return true;
     };
     // The part of an along-edge coordinate past the edge's first sample, if it packs exactly.
-    auto packs = [&](std::size_t v, float along, std::uint64_t& word) {
-        const float first = edge_start(grid_edge_[v])[grid_edge_[v] % 3];
+    auto packs = [&](float along, float first, std::uint64_t& word) {
         const float past = along - first;
         const auto bits = std::bit_cast<std::uint32_t>(past);
         word = std::uint64_t{bits} << key_bits;
@@ -196,12 +197,12 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         std::size_t off = 0, loose = 0;
         for (std::size_t v = v0; v < v1; ++v) {
             const Vec3 p = pos(std::uint32_t(v));
-            float along = 0;
+            float along = 0, first = 0;
             std::uint64_t word = 0;
-            if (!along_edge(v, along)) {
+            if (!along_edge(v, along, first)) {
                 grid_edge_[v] = no_grid_edge;
                 ++off;
-            } else if (packed_ && packs(v, along, word)) {
+            } else if (packed_ && packs(along, first, word)) {
                 grid_edge_[v] |= word;
             } else {
                 ++loose;
@@ -226,8 +227,8 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
             for (std::size_t v = v0; v < v1; ++v) {
                 if (grid_edge_[v] == no_grid_edge) continue;
                 grid_edge_[v] &= packed_mask;
-                float along = 0;
-                along_edge(v, along);
+                float along = 0, first = 0;
+                along_edge(v, along, first);
                 original_[v] = std::bit_cast<std::uint32_t>(along);
             }
         });
@@ -236,9 +237,9 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
         original_.resize(nv);
         key_bits_ = 63, key_mask_ = ~left_bit;
         for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
-            float along = 0;
+            float along = 0, first = 0;
             for (std::size_t v = v0; v < v1; ++v)
-                if (along_edge(v, along)) original_[v] = std::bit_cast<std::uint32_t>(along);
+                if (along_edge(v, along, first)) original_[v] = std::bit_cast<std::uint32_t>(along);
         });
     }
     original_extra_.resize(off_total);
