@@ -67,7 +67,8 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
          ", \"altitude_refused\": " + u(st.altitude_refused);
     j += ", \"final_collapses\": " + u(st.final_collapses) + ", \"final_refused\": " + u(st.final_refused);
     j += ", \"repair_flips\": " + u(st.repair_flips) + ", \"repair_collapses\": " + u(st.repair_collapses);
-    j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"max_displacement\": " + num(st.max_displacement);
+    j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"repair_removals\": " + u(st.repair_removals) +
+         ", \"max_displacement\": " + num(st.max_displacement);
     j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
          ", \"altitudes\": " + num(st.altitudes_s) +
          ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
@@ -776,7 +777,7 @@ bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& 
 /// What a round of the repair pass did in one slab (on its own cache line): changes, seeds left for
 /// the next round, seeds it could not change, and the vertices its changes touched.
 struct alignas(64) RepairCounts {
-    std::uint64_t flips = 0, collapses = 0, moves = 0, left = 0;
+    std::uint64_t flips = 0, collapses = 0, moves = 0, removals = 0, left = 0;
     std::vector<std::uint32_t> kept, touched;
 };
 
@@ -789,7 +790,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                      std::uint32_t& touched) {
     const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
     const auto tv = m.tri(t);
-    enum class Op { none, flip, collapse, move } op = Op::none;
+    enum class Op { none, flip, collapse, move, remove } op = Op::none;
     double best_gain = 0, best_after = 0;
     int best_slot = 0;
     Vec3 best_target{};
@@ -824,6 +825,19 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;
             consider(Op::collapse, before, after, slot, target);
         }
+    }
+    // A vertex that started off grid edges (an MC33 vertex inside a cube) may go, its link polygon
+    // filled with new triangles: in a tunnel narrower than epsilon no collapse keeps the topology.
+    WarpMesh::Removal removal, best_removal;
+    for (int slot = 0; slot < 3 && !settled(); ++slot) {
+        const std::uint32_t v = tv[slot];
+        if (!m.started_off_grid_edges(v)) continue;
+        m.star(v, s.around);
+        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
+        const double after = m.plan_removal(v, epsilon, removal, s);
+        if (!(after < before) || (op != Op::none && after > best_after)) continue;
+        consider(Op::remove, before, after, slot, {});
+        if (op == Op::remove && best_slot == slot) best_removal = removal;
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
@@ -914,6 +928,15 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         ++counts.collapses;
         break;
     }
+    case Op::remove:
+        if (!m.apply_removal(tv[best_slot], best_removal, s)) return false;
+        // The new triangles are around the polygon's vertices: all but one go on the list here.
+        touched = best_removal.tris[0][0];
+        for (int i = 0; i < best_removal.count; ++i)
+            for (std::uint32_t x : best_removal.tris[i])
+                if (x != touched) counts.touched.push_back(x);
+        ++counts.removals;
+        break;
     case Op::move:
         m.set_pos(tv[best_slot], best_target);
         m.leave_grid_edge(tv[best_slot]);
@@ -942,8 +965,9 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
     });
     for (int round = 0; round < 16; ++round) {
         std::vector<std::size_t> room(slabs.count);
-        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size();
-        std::vector<TriangleRoom> rooms = m.make_rooms(room);
+        // Two triangles per seed for flips, and room for two vertex removals more.
+        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size() + 28;
+        std::vector<TriangleRoom> rooms = m.make_rooms(room, 56);
         std::vector<RepairCounts> counts(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
             s.room = &rooms[slab];
@@ -968,7 +992,8 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
             st.repair_flips += c.flips;
             st.repair_collapses += c.collapses;
             st.repair_moves += c.moves;
-            changes += c.flips + c.collapses + c.moves + c.left;
+            st.repair_removals += c.removals;
+            changes += c.flips + c.collapses + c.moves + c.removals + c.left;
         }
         if (changes == 0) break;
         // The next round's seeds, as a sweep would find them: per slab, in id order.

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <bit>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 
@@ -723,18 +725,20 @@ void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<s
     }
 }
 
-std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& triangles) {
+std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& triangles,
+                                               std::size_t extra_entries) {
     std::size_t total = 0;
     for (std::size_t n : triangles) total += n;
     std::vector<TriangleRoom> rooms(triangles.size());
-    if (triangle_count() + total >= no_vertex || pool_tri_.size() + total >= no_vertex)
+    if (triangle_count() + total >= no_vertex ||
+        pool_tri_.size() + total + extra_entries * triangles.size() >= no_vertex)
         throw std::length_error("warp: too many triangles for 32-bit ids");
     std::size_t t = triangle_count(), e = pool_tri_.size();
     for (std::size_t i = 0; i < triangles.size(); ++i) {
         rooms[i] = {std::uint32_t(t), std::uint32_t(t + triangles[i]), std::uint32_t(e),
-                    std::uint32_t(e + triangles[i])};
+                    std::uint32_t(e + triangles[i] + extra_entries)};
         t += triangles[i];
-        e += triangles[i];
+        e += triangles[i] + extra_entries;
     }
     // Unused room stays dead triangles (no vertex ids) that no vertex lists.
     tri_.resize(3 * t, no_vertex);
@@ -823,6 +827,164 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     replace_pair(t, across, {v, a, o}, {v, o, b}, s);
+}
+
+double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, WarpScratch& s) const {
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    constexpr int most = 16;
+    plan.count = 0;
+    if (is_boundary_vertex(v, s.tmp)) return inf;
+    std::uint32_t fan[most];
+    std::array<std::uint32_t, 2> link[most];
+    int n = 0;
+    bool fits = true;
+    for_each_incident(v, [&](std::uint32_t t) {
+        if (n == most) {
+            fits = false;
+            return;
+        }
+        const auto tv = tri(t);
+        const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+        fan[n] = t;
+        link[n++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
+    });
+    if (!fits || n < 3) return inf;
+    // The link polygon in order: each link edge a -> b, followed from the first.
+    std::uint32_t ring[most];
+    ring[0] = link[0][0];
+    for (int i = 1; i < n; ++i) {
+        const std::uint32_t at = ring[i - 1];
+        int next = -1;
+        for (int j = 0; j < n; ++j)
+            if (link[j][0] == at) next = j;
+        if (next < 0) return inf;
+        ring[i] = link[next][1];
+    }
+    {
+        int last = -1;
+        for (int j = 0; j < n; ++j)
+            if (link[j][0] == ring[n - 1]) last = j;
+        if (last < 0 || link[last][1] != ring[0]) return inf;
+    }
+    for (int i = 0; i < n; ++i)
+        for (int j = i + 1; j < n; ++j)
+            if (ring[i] == ring[j]) return inf;
+    Vec3 p[most];
+    for (int i = 0; i < n; ++i) p[i] = pos(ring[i]);
+    // Across each side ring[i] -> ring[i + 1] of the polygon, the triangle that stays: the new
+    // triangle on that side may not fold over it (their normals more than 120 degrees apart).
+    Vec3 outer[most];
+    bool has_outer[most];
+    for (int i = 0; i < n; ++i) {
+        const std::uint32_t t = triangle_with_edge(ring[(i + 1) % n], ring[i]);
+        has_outer[i] = t != no_vertex;
+        if (!has_outer[i]) continue;
+        const auto tv = tri(t);
+        outer[i] = normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
+        const double l = norm(outer[i]);
+        has_outer[i] = l > 0;
+        if (has_outer[i]) outer[i] = (1.0 / l) * outer[i];
+    }
+    auto folds_over = [&](int side, const Vec3& unit) {
+        return has_outer[side] && dot(unit, outer[side]) < -0.5;
+    };
+    // A diagonal may not be an edge already, nor longer than the cap.
+    bool usable[most][most] = {};
+    for (int i = 0; i < n; ++i)
+        for (int j = i + 1; j < n; ++j) {
+            const bool side = j == i + 1 || (i == 0 && j == n - 1);
+            usable[i][j] = side || (!adjacent(ring[i], ring[j]) && !too_long(p[i], p[j]));
+        }
+    // Each triangle (i, k, j) of ring indices i < k < j that a triangulation may use: its badness,
+    // or infinity (a diagonal that may not be, degenerate, or folding over a triangle that stays).
+    static constexpr int enumerated = 9; // Catalan(7) = 429 triangulations at most
+    if (n > enumerated) return inf;
+    double cost[enumerated][enumerated][enumerated];
+    for (int a = 0; a < n; ++a)
+        for (int k = a + 1; k < n; ++k)
+            for (int b = k + 1; b < n; ++b) {
+                double& c = cost[a][k][b];
+                c = inf;
+                if (!usable[a][k] || !usable[k][b] || !usable[a][b]) continue;
+                const Vec3 normal = normal_of(p[a], p[k], p[b]);
+                if (turned(normal, normal, p[a], p[k], p[b])) continue; // degenerate
+                const Vec3 unit = (1.0 / norm(normal)) * normal;
+                if ((k == a + 1 && folds_over(a, unit)) || (b == k + 1 && folds_over(k, unit)) ||
+                    (a == 0 && b == n - 1 && folds_over(n - 1, unit)))
+                    continue;
+                c = triangle_badness(p[a], p[k], p[b], epsilon);
+            }
+    // Every triangulation, with its worst badness: intervals of the ring still to fill are split at
+    // each possible k in turn.
+    struct Candidate {
+        double worst;
+        int tris[enumerated - 2][3];
+    };
+    std::vector<Candidate> found;
+    Candidate current{};
+    int pending[enumerated][2], placed = 0;
+    auto fill = [&](auto&& self, int open, double worst) -> void {
+        if (open == 0) {
+            current.worst = worst;
+            found.push_back(current);
+            return;
+        }
+        const int a = pending[open - 1][0], b = pending[open - 1][1];
+        for (int k = a + 1; k < b; ++k) {
+            const double c = cost[a][k][b];
+            if (!(c < inf)) continue;
+            int next = open - 1;
+            if (k - a >= 2) pending[next][0] = a, pending[next][1] = k, ++next;
+            if (b - k >= 2) pending[next][0] = k, pending[next][1] = b, ++next;
+            current.tris[placed][0] = a, current.tris[placed][1] = k, current.tris[placed][2] = b;
+            ++placed;
+            self(self, next, std::max(worst, c));
+            --placed;
+            pending[open - 1][0] = a, pending[open - 1][1] = b; // restore what the children overwrote
+        }
+    };
+    pending[0][0] = 0, pending[0][1] = n - 1;
+    fill(fill, 1, 0.0);
+    std::stable_sort(found.begin(), found.end(),
+                     [](const Candidate& x, const Candidate& y) { return x.worst < y.worst; });
+    // The best that crosses no neighbour (a few tried at most).
+    Vec3 pts[enumerated - 2][3];
+    for (std::size_t c = 0; c < found.size() && c < 16; ++c) {
+        plan.count = n - 2;
+        for (int t = 0; t < n - 2; ++t) {
+            const int* q = found[c].tris[t];
+            plan.tris[std::size_t(t)] = {ring[q[0]], ring[q[1]], ring[q[2]]};
+            pts[t][0] = p[q[0]], pts[t][1] = p[q[1]], pts[t][2] = p[q[2]];
+        }
+        if (!crosses_neighbours(plan.tris.data(), pts, std::size_t(plan.count), fan, std::size_t(n), s))
+            return found[c].worst;
+    }
+    plan.count = 0;
+    return inf;
+}
+
+bool WarpMesh::apply_removal(std::uint32_t v, const Removal& plan, WarpScratch& s) {
+    TriangleRoom& room = *s.room;
+    const auto count = std::uint32_t(plan.count);
+    if (count == 0 || room.end_tri - room.next_tri < count || room.end_entry - room.next_entry < 3 * count)
+        return false;
+    std::uint32_t fan[16];
+    int n = 0;
+    for_each_incident(v, [&](std::uint32_t t) { fan[n++] = t; });
+    for (int i = 0; i < n; ++i) kill(fan[i]);
+    for (const auto& nt : plan.tris) {
+        if (&nt - plan.tris.data() >= plan.count) break;
+        const std::uint32_t t = room.next_tri++;
+        std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+        tv[0] = nt[0], tv[1] = nt[1], tv[2] = nt[2];
+        for (std::uint32_t x : nt) {
+            const std::uint32_t e = room.next_entry++;
+            pool_tri_[e] = t;
+            pool_next_[e] = extra_head_[x];
+            extra_head_[x] = e;
+        }
+    }
+    return true;
 }
 
 double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,

@@ -182,9 +182,14 @@ public:
     /// No change may make an edge longer than this (the slab passes rely on it); infinite unless set.
     void set_edge_cap(double cap) { edge_cap_ = cap, edge_cap2_ = cap * cap; }
     double edge_cap() const { return edge_cap_; }
-    /// Makes one room per entry of `triangles` (that many new triangles each), in order, after the
-    /// triangles there are now. Not to be called while a pass runs.
-    std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles);
+    /// Makes one room per entry of `triangles` (that many new triangles each, with an incidence entry
+    /// each and `extra_entries` more), in order, after the triangles there are now. Not to be called
+    /// while a pass runs.
+    std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles,
+                                         std::size_t extra_entries = 0);
+    /// Whether vertex v started off grid edges (an MC33 vertex inside a cube, or one of a mesh given
+    /// without grid edges).
+    bool started_off_grid_edges(std::uint32_t v) const { return (grid_edge_[v] & key_mask_) == key_mask_; }
     /// Whether vertex v still lies on the grid edge Marching Cubes put it on.
     bool on_grid_edge(std::uint32_t v) const { return (grid_edge_[v] & left_bit) == 0; }
     std::uint64_t grid_edge(std::uint32_t v) const {
@@ -245,6 +250,21 @@ public:
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
                         double& after) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
+    /// Removing vertex v and filling the polygon of its link with triangles, as planned by
+    /// plan_removal: the new triangles (vertex ids) and their count.
+    struct Removal {
+        std::array<std::array<std::uint32_t, 3>, 14> tris;
+        int count = 0;
+    };
+    /// The triangulation of v's link polygon with the lowest worst badness (max B or short edges, as
+    /// triangle_badness) that keeps the mesh a manifold with its Euler characteristic: v inside the
+    /// surface, its link a simple cycle of at most 16 vertices, no new edge there already or longer
+    /// than the cap, every new triangle facing the fan's side and crossing no neighbour. Returns that
+    /// worst badness (infinity when there is none).
+    double plan_removal(std::uint32_t v, double epsilon, Removal& plan, WarpScratch& s) const;
+    /// Makes a removal plan_removal gave (the mesh unchanged since), with new ids from s.room; false
+    /// (and nothing changed) when the room is too small.
+    bool apply_removal(std::uint32_t v, const Removal& plan, WarpScratch& s);
     /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
     /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
     /// cluster_star(k) gathered, the mesh unchanged since.

@@ -605,3 +605,27 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
     EXPECT_GT(flattenings, 50u);
     EXPECT_GT(collapses, 50u);
 }
+
+// Finding 6 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
+// noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
+// make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
+// pass removes the vertex and fills its link polygon instead. These inputs (from a campaign over
+// seeds the other tests do not use) missed the bound before that; warped mc33 meshes of noise still
+// miss it on some inputs (about 2.4%), which is why the tests above hold classic meshes to it.
+TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
+    std::uint64_t removals = 0;
+    for (std::uint64_t seed : {571u,  590u,  610u,  637u,  638u,  818u,  829u,  844u,  845u,  977u, 995u,
+                               1099u, 1163u, 1271u, 1301u, 1325u, 1327u, 1367u, 1378u, 1445u, 1493u}) {
+        Volume v = white_noise(seed, {6 + seed % 11, 7 + seed % 7, 8 + seed % 3});
+        if (seed % 3 == 0) fill_border(v, -1.0f);
+        const Outcome o = extract_and_warp(v, seed % 4 == 0 ? 0.3 : 0.0, Topology::mc33);
+        expect_guarantee(o, "mc33 noise seed " + std::to_string(seed));
+        removals += o.stats.repair_removals;
+    }
+    Volume blobs = gaussian_blobs(1245 + 1000, {16, 15, 14}, 5);
+    fill_border(blobs, -1.0f);
+    const Outcome u8 = extract_and_warp(quantize_u8(blobs, 40.0, 100.0), 100.0, Topology::mc33);
+    expect_guarantee(u8, "mc33 u8 seed 1245");
+    removals += u8.stats.repair_removals;
+    EXPECT_GE(removals, 22u);
+}

@@ -392,7 +392,8 @@ int run_extract(const std::vector<std::string>& args) {
                       << " bubbles dropped; " << w.altitude_collapses << " altitudes flattened ("
                       << w.altitude_refused << " refused); " << w.final_collapses
                       << " final collapses; repair " << w.repair_flips << " flips, " << w.repair_collapses
-                      << " collapses, " << w.repair_moves << " moves\n";
+                      << " collapses, " << w.repair_moves << " moves, " << w.repair_removals
+                      << " vertices removed\n";
             std::cout << "warped, grid units:\n";
         } else {
             std::cout << "quality in grid units:\n";

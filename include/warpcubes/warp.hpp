@@ -61,6 +61,8 @@ struct WarpStats {
     std::uint64_t repair_flips = 0;
     std::uint64_t repair_collapses = 0;
     std::uint64_t repair_moves = 0;
+    /// Vertices that started off grid edges (MC33's inside cubes) removed, their link filled.
+    std::uint64_t repair_removals = 0;
     /// Seconds per pass.
     double short_edges_s = 0, altitudes_s = 0, final_short_edges_s = 0, repair_s = 0;
     /// Largest distance any vertex moved from where Marching Cubes put it, grid units.
