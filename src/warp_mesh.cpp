@@ -872,7 +872,8 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
     Vec3 p[most];
     for (int i = 0; i < n; ++i) p[i] = pos(ring[i]);
     // Across each side ring[i] -> ring[i + 1] of the polygon, the triangle that stays: the new
-    // triangle on that side may not fold over it (their normals more than 120 degrees apart).
+    // triangle on that side may not fold over it (their normals more than 150 degrees apart; 120
+    // left three times as many mc33 noise inputs over the bound).
     Vec3 outer[most];
     bool has_outer[most];
     for (int i = 0; i < n; ++i) {
@@ -886,7 +887,7 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
         if (has_outer[i]) outer[i] = (1.0 / l) * outer[i];
     }
     auto folds_over = [&](int side, const Vec3& unit) {
-        return has_outer[side] && dot(unit, outer[side]) < -0.5;
+        return has_outer[side] && dot(unit, outer[side]) < -0.866;
     };
     // A diagonal may not be an edge already, nor longer than the cap.
     bool usable[most][most] = {};

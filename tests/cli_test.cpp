@@ -204,15 +204,15 @@ TEST(Cli, QualityOfAnEmptyMeshSaysSo) {
 // thinner than epsilon keeps B far over 1.5. The summary says so, with the measured value and a
 // hint, and classic meets the bound on the same samples.
 TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
-    const std::array<std::size_t, 3> dims{11, 7, 9};
-    const warpcubes::Volume noise = warpcubes::testing::white_noise(511, dims);
-    const fs::path raw = scratch("noise511.raw");
+    const std::array<std::size_t, 3> dims{14, 13, 10};
+    const warpcubes::Volume noise = warpcubes::testing::white_noise(1427, dims);
+    const fs::path raw = scratch("noise1427.raw");
     {
         std::ofstream f(raw, std::ios::binary);
         f.write(static_cast<const char*>(noise.data()), static_cast<std::streamsize>(noise.byte_size()));
     }
     const std::string input =
-        raw.string() + " --dims 11,7,9 --type f32 --iso 0 -o " + scratch("n.ply").string();
+        raw.string() + " --dims 14,13,10 --type f32 --iso 0 -o " + scratch("n.ply").string();
     const CliRun mc33 = run("extract " + input + " --topology mc33");
     ASSERT_EQ(mc33.status, 0) << mc33.err;
     EXPECT_NE(mc33.out.find("bound B <= 1.5: NOT met"), std::string::npos) << mc33.out;

@@ -606,7 +606,7 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
     EXPECT_GT(collapses, 50u);
 }
 
-// Finding 6 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
+// Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
 // noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
 // pass removes the vertex and fills its link polygon instead. These inputs (from a campaign over
