@@ -611,7 +611,8 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
 // pass removes the vertex and fills its link polygon instead. These inputs (from a campaign over
 // seeds the other tests do not use) missed the bound before that; warped mc33 meshes of noise still
-// miss it on some inputs (about 2.4%), which is why the tests above hold classic meshes to it.
+// miss it on some inputs (1.2% of a campaign of 13 500), which is why the tests above hold only
+// classic meshes of noise to it.
 TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
     std::uint64_t removals = 0;
     for (std::uint64_t seed : {571u,  590u,  610u,  637u,  638u,  818u,  829u,  844u,  845u,  977u, 995u,
