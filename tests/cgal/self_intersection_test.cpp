@@ -222,8 +222,9 @@ TEST_F(SelfIntersection, PlainMarchingCubesOnSmoothFields) {
 
 // Plain Marching Cubes on the noise volumes the warp is checked on below: tells whether an
 // intersection in a warped mesh was already in its input.
-// Warped mc33 meshes of noise and real scans are checked for classic only: on noise the warp still
-// leaves a few crossing pairs around MC33's interior vertices (3 pairs in seed 3); plain mc33 is clean.
+// Warped meshes of noise and real scans are checked for classic here: on noise the warp still leaves
+// a few crossing pairs around MC33's vertices inside cubes in some mc33 meshes (3 pairs in seed 3;
+// see WarpedMc33WhiteNoiseAwayFromItsKnownCrossings); plain mc33 is clean.
 TEST_F(SelfIntersection, PlainMarchingCubesOnWhiteNoise) {
     for (Topology t : both_topologies) {
         for (std::uint64_t seed = 1; seed <= 10; ++seed) {
@@ -263,6 +264,17 @@ TEST_F(SelfIntersection, WarpedWhiteNoise) {
     for (std::uint64_t seed = 1; seed <= 10; ++seed) {
         check_warped(noise_volume(seed), noise_iso(seed), "noise seed " + std::to_string(seed),
                      {Topology::classic});
+    }
+}
+
+// Warped mc33 meshes of noise, where the repair pass removes MC33's vertices inside cubes (Finding
+// 7 of docs/warping.md) and must not make a crossing doing so. Of seeds 1-80, four still keep a
+// few crossing pairs (3, 19, 37, 64; 18 did before the removal), and are left out here.
+TEST_F(SelfIntersection, WarpedMc33WhiteNoiseAwayFromItsKnownCrossings) {
+    for (std::uint64_t seed = 1; seed <= 24; ++seed) {
+        if (seed == 3 || seed == 19) continue;
+        check_warped(noise_volume(seed), noise_iso(seed), "noise seed " + std::to_string(seed),
+                     {Topology::mc33});
     }
 }
 
