@@ -929,7 +929,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         break;
     }
     case Op::remove:
-        if (!m.apply_removal(tv[best_slot], best_removal, s)) return false;
+        if (!m.apply_removal(best_removal, s)) return false;
         // The new triangles are around the polygon's vertices: all but one go on the list here.
         touched = best_removal.tris[0][0];
         for (int i = 0; i < best_removal.count; ++i)
@@ -965,9 +965,11 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
     });
     for (int round = 0; round < 16; ++round) {
         std::vector<std::size_t> room(slabs.count);
-        // Two triangles per seed for flips, and room for two vertex removals more.
-        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size() + 28;
-        std::vector<TriangleRoom> rooms = m.make_rooms(room, 56);
+        // Two triangles per seed for flips, and room for four vertex removals more (each up to
+        // removal_link_max - 2 triangles, with three entries each).
+        constexpr std::size_t removal_triangles = 4 * (detail::removal_link_max - 2);
+        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size() + removal_triangles;
+        std::vector<TriangleRoom> rooms = m.make_rooms(room, 2 * removal_triangles);
         std::vector<RepairCounts> counts(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
             s.room = &rooms[slab];

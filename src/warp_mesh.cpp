@@ -5,8 +5,6 @@
 #include <algorithm>
 #include <atomic>
 #include <bit>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 
@@ -169,8 +167,7 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     const std::size_t samples = dims_[0] * dims_[1] * dims_[2];
     const auto key_bits = static_cast<unsigned>(std::bit_width(3 * samples));
     packed_ = key_bits + 30 <= 63;
-    key_bits_ = key_bits;
-    key_mask_ = (std::uint64_t{1} << key_bits) - 1;
+    if (packed_) key_bits_ = key_bits, key_mask_ = (std::uint64_t{1} << key_bits) - 1;
     // Whether v lies on the grid edge it names; then its coordinate along it, and the edge's first.
     auto along_edge = [&](std::size_t v, float& along, float& first) {
         const std::uint64_t key = grid_edge_[v];
@@ -218,30 +215,21 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     const std::size_t off_total = off_base.back() + off_edges.back();
     std::size_t loose_total = 0;
     for (std::size_t n : unpacked) loose_total += n;
-    if (packed_ && (loose_total > 0 || off_total > start_mask)) {
-        // Back to the keys alone, with the start words in original_.
-        const std::uint64_t packed_mask = key_mask_;
+    if (!packed_ || loose_total > 0 || off_total > start_mask) {
+        // The keys alone (what was packed above them cleared), with the start words in original_.
+        const std::uint64_t keys = packed_ ? key_mask_ : ~std::uint64_t{0};
         packed_ = false;
         key_bits_ = 63, key_mask_ = ~left_bit;
         reserve_empty(original_, nv);
         original_.resize(nv);
         for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
+            float along = 0, first = 0;
             for (std::size_t v = v0; v < v1; ++v) {
                 if (grid_edge_[v] == no_grid_edge) continue;
-                grid_edge_[v] &= packed_mask;
-                float along = 0, first = 0;
+                grid_edge_[v] &= keys;
                 along_edge(v, along, first);
                 original_[v] = std::bit_cast<std::uint32_t>(along);
             }
-        });
-    } else if (!packed_) {
-        reserve_empty(original_, nv);
-        original_.resize(nv);
-        key_bits_ = 63, key_mask_ = ~left_bit;
-        for_ranges(nv, [&](std::size_t, std::size_t v0, std::size_t v1) {
-            float along = 0, first = 0;
-            for (std::size_t v = v0; v < v1; ++v)
-                if (along_edge(v, along, first)) original_[v] = std::bit_cast<std::uint32_t>(along);
         });
     }
     original_extra_.resize(off_total);
@@ -324,7 +312,7 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
             ring_next_[v] = static_cast<std::uint32_t>(v);
         }
     });
-    const std::size_t pool_room = nt / 4 + 16; // an entry per triangle the passes make
+    const std::size_t pool_room = nt / 4 + 16; // about an entry per triangle the passes make
     reserve_empty(pool_tri_, pool_room);
     reserve_empty(pool_next_, pool_room);
 }
@@ -716,12 +704,7 @@ void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<s
                 repoint(pool_tri_[n]);
             r = ring_next_[r];
         } while (r != x && found < held);
-        for (; taken < wanted; ++taken) {
-            const std::uint32_t n = room.next_entry++;
-            pool_tri_[n] = need[taken];
-            pool_next_[n] = extra_head_[x];
-            extra_head_[x] = n;
-        }
+        for (; taken < wanted; ++taken) add_entry(x, need[taken], room);
     }
 }
 
@@ -831,10 +814,9 @@ void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {
 
 double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, WarpScratch& s) const {
     constexpr double inf = std::numeric_limits<double>::infinity();
-    constexpr int most = 16;
-    plan.count = 0;
+    constexpr int most = removal_link_max;
+    plan.count = plan.fan_count = 0;
     if (is_boundary_vertex(v, s.tmp)) return inf;
-    std::uint32_t fan[most];
     std::array<std::uint32_t, 2> link[most];
     int n = 0;
     bool fits = true;
@@ -845,10 +827,11 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
         }
         const auto tv = tri(t);
         const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
-        fan[n] = t;
+        plan.fan[std::size_t(n)] = t;
         link[n++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
     });
     if (!fits || n < 3) return inf;
+    plan.fan_count = n;
     // The link polygon in order: each link edge a -> b, followed from the first.
     std::uint32_t ring[most];
     ring[0] = link[0][0];
@@ -898,9 +881,7 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
         }
     // Each triangle (i, k, j) of ring indices i < k < j that a triangulation may use: its badness,
     // or infinity (a diagonal that may not be, degenerate, or folding over a triangle that stays).
-    static constexpr int enumerated = 9; // Catalan(7) = 429 triangulations at most
-    if (n > enumerated) return inf;
-    double cost[enumerated][enumerated][enumerated];
+    double cost[most][most][most];
     for (int a = 0; a < n; ++a)
         for (int k = a + 1; k < n; ++k)
             for (int b = k + 1; b < n; ++b) {
@@ -917,13 +898,10 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
             }
     // Every triangulation, with its worst badness: intervals of the ring still to fill are split at
     // each possible k in turn.
-    struct Candidate {
-        double worst;
-        int tris[enumerated - 2][3];
-    };
-    std::vector<Candidate> found;
-    Candidate current{};
-    int pending[enumerated][2], placed = 0;
+    std::vector<WarpScratch::Triangulation>& found = s.triangulations;
+    found.clear();
+    WarpScratch::Triangulation current{};
+    int pending[most][2], placed = 0;
     auto fill = [&](auto&& self, int open, double worst) -> void {
         if (open == 0) {
             current.worst = worst;
@@ -937,8 +915,7 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
             int next = open - 1;
             if (k - a >= 2) pending[next][0] = a, pending[next][1] = k, ++next;
             if (b - k >= 2) pending[next][0] = k, pending[next][1] = b, ++next;
-            current.tris[placed][0] = a, current.tris[placed][1] = k, current.tris[placed][2] = b;
-            ++placed;
+            current.tris[std::size_t(placed++)] = {std::uint8_t(a), std::uint8_t(k), std::uint8_t(b)};
             self(self, next, std::max(worst, c));
             --placed;
             pending[open - 1][0] = a, pending[open - 1][1] = b; // restore what the children overwrote
@@ -947,43 +924,35 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
     pending[0][0] = 0, pending[0][1] = n - 1;
     fill(fill, 1, 0.0);
     std::stable_sort(found.begin(), found.end(),
-                     [](const Candidate& x, const Candidate& y) { return x.worst < y.worst; });
+                     [](const auto& x, const auto& y) { return x.worst < y.worst; });
     // The best that crosses no neighbour (a few tried at most).
-    Vec3 pts[enumerated - 2][3];
+    Vec3 pts[most - 2][3];
     for (std::size_t c = 0; c < found.size() && c < 16; ++c) {
         plan.count = n - 2;
         for (int t = 0; t < n - 2; ++t) {
-            const int* q = found[c].tris[t];
+            const auto& q = found[c].tris[std::size_t(t)];
             plan.tris[std::size_t(t)] = {ring[q[0]], ring[q[1]], ring[q[2]]};
             pts[t][0] = p[q[0]], pts[t][1] = p[q[1]], pts[t][2] = p[q[2]];
         }
-        if (!crosses_neighbours(plan.tris.data(), pts, std::size_t(plan.count), fan, std::size_t(n), s))
+        if (!crosses_neighbours(plan.tris.data(), pts, std::size_t(plan.count), plan.fan.data(),
+                                std::size_t(n), s))
             return found[c].worst;
     }
     plan.count = 0;
     return inf;
 }
 
-bool WarpMesh::apply_removal(std::uint32_t v, const Removal& plan, WarpScratch& s) {
+bool WarpMesh::apply_removal(const Removal& plan, WarpScratch& s) {
     TriangleRoom& room = *s.room;
     const auto count = std::uint32_t(plan.count);
     if (count == 0 || room.end_tri - room.next_tri < count || room.end_entry - room.next_entry < 3 * count)
         return false;
-    std::uint32_t fan[16];
-    int n = 0;
-    for_each_incident(v, [&](std::uint32_t t) { fan[n++] = t; });
-    for (int i = 0; i < n; ++i) kill(fan[i]);
-    for (const auto& nt : plan.tris) {
-        if (&nt - plan.tris.data() >= plan.count) break;
+    for (int i = 0; i < plan.fan_count; ++i) kill(plan.fan[std::size_t(i)]);
+    for (std::size_t i = 0; i < count; ++i) {
         const std::uint32_t t = room.next_tri++;
         std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-        tv[0] = nt[0], tv[1] = nt[1], tv[2] = nt[2];
-        for (std::uint32_t x : nt) {
-            const std::uint32_t e = room.next_entry++;
-            pool_tri_[e] = t;
-            pool_next_[e] = extra_head_[x];
-            extra_head_[x] = e;
-        }
+        for (int c = 0; c < 3; ++c) tv[c] = plan.tris[i][std::size_t(c)];
+        for (std::uint32_t x : plan.tris[i]) add_entry(x, t, room);
     }
     return true;
 }

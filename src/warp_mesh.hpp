@@ -81,9 +81,9 @@ inline bool may_exceed_bound(const Vec3& a, const Vec3& b, const Vec3& c, double
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
 /// Where the triangles one slab of a pass creates go: a range of triangle ids and of incidence
-/// entries (one per triangle: see replace_pair) made for it before the pass, so that slabs working at once
-/// never append to one array and the ids do not depend on the thread count. One cache line each: the slabs
-/// working at once write theirs all the time.
+/// entries (one per triangle for the pairs of replace_pair, three for a vertex removal's) made for it
+/// before the pass, so that slabs working at once never append to one array and the ids do not depend
+/// on the thread count. One cache line each: the slabs working at once write theirs all the time.
 struct alignas(64) TriangleRoom {
     std::uint32_t next_tri = 0, end_tri = 0;
     std::uint32_t next_entry = 0, end_entry = 0;
@@ -117,6 +117,10 @@ private:
     std::array<std::uint8_t, slots> used_{};
 };
 
+/// The most vertices a removed vertex's link may have (WarpMesh::plan_removal tries every
+/// triangulation of it: Catalan(7) = 429 at most).
+inline constexpr int removal_link_max = 9;
+
 /// Per-thread scratch space for the checks below, and the room new triangles go to (cache-line
 /// aligned, so that two threads' scratch never share a line).
 struct alignas(64) WarpScratch {
@@ -135,6 +139,12 @@ struct alignas(64) WarpScratch {
     };
     std::vector<Role> roles;
     std::vector<std::array<Vec3, 3>> corners; // a star triangle's vertex positions
+    /// A triangulation of a link polygon (triangles as polygon indices) and its worst badness.
+    struct Triangulation {
+        double worst;
+        std::array<std::array<std::uint8_t, 3>, removal_link_max - 2> tris;
+    };
+    std::vector<Triangulation> triangulations;
     EdgeTable edge_table;
     TriangleRoom* room = nullptr;
 };
@@ -251,20 +261,22 @@ public:
                         double& after) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
     /// Removing vertex v and filling the polygon of its link with triangles, as planned by
-    /// plan_removal: the new triangles (vertex ids) and their count.
+    /// plan_removal: the triangles around v, and the new ones (vertex ids).
     struct Removal {
-        std::array<std::array<std::uint32_t, 3>, 14> tris;
-        int count = 0;
+        std::array<std::uint32_t, removal_link_max> fan;
+        std::array<std::array<std::uint32_t, 3>, removal_link_max - 2> tris;
+        int fan_count = 0, count = 0;
     };
     /// The triangulation of v's link polygon with the lowest worst badness (max B or short edges, as
     /// triangle_badness) that keeps the mesh a manifold with its Euler characteristic: v inside the
-    /// surface, its link a simple cycle of at most 16 vertices, no new edge there already or longer
-    /// than the cap, every new triangle facing the fan's side and crossing no neighbour. Returns that
-    /// worst badness (infinity when there is none).
+    /// surface, its link a simple cycle of at most removal_link_max vertices, no new edge there
+    /// already or longer than the cap, no new triangle degenerate or meeting a triangle that stays
+    /// at more than 150 degrees, none crossing a neighbour (of the 16 best, the first that does not).
+    /// Returns that worst badness (infinity when there is none).
     double plan_removal(std::uint32_t v, double epsilon, Removal& plan, WarpScratch& s) const;
     /// Makes a removal plan_removal gave (the mesh unchanged since), with new ids from s.room; false
     /// (and nothing changed) when the room is too small.
-    bool apply_removal(std::uint32_t v, const Removal& plan, WarpScratch& s);
+    bool apply_removal(const Removal& plan, WarpScratch& s);
     /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
     /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
     /// cluster_star(k) gathered, the mesh unchanged since.
@@ -299,6 +311,13 @@ private:
     /// all, not six.
     void replace_pair(std::uint32_t t, std::uint32_t u, const std::array<std::uint32_t, 3>& n1,
                       const std::array<std::uint32_t, 3>& n2, WarpScratch& s);
+    /// Lists triangle t around vertex x, with an entry from `room`.
+    void add_entry(std::uint32_t x, std::uint32_t t, TriangleRoom& room) {
+        const std::uint32_t n = room.next_entry++;
+        pool_tri_[n] = t;
+        pool_next_[n] = extra_head_[x];
+        extra_head_[x] = n;
+    }
     /// Marks t dead: its vertex ids become no_vertex, which is what alive() tests, and what lets the
     /// incidence walks, which meet dead triangles in the lists, pass it over by its ids alone.
     void kill(std::uint32_t t) {
