@@ -15,8 +15,9 @@ namespace warpcubes::detail {
 /// InputError with the same message, std::bad_alloc, anything else as RuntimeError. A child that dies
 /// (the abort of a failed assertion in `library`, a crash), ends without a result, or runs longer than
 /// `seconds` (it is then killed) becomes an InputError "PREFIX: LIBRARY stopped on this file (...)",
-/// PREFIX being prefix(k) for the item k it was on. `work` must not start threads or rely on the
-/// caller's other threads.
+/// PREFIX being prefix(k) for the item k it was on. `work` may start threads, but must not rely on
+/// the caller's other threads or on a lock one of them may hold: the child has only the thread that
+/// forked. (A thread pool that outlives its work, like TBB's, must be joined before the call.)
 std::vector<std::string> run_isolated(std::size_t count,
                                       const std::function<std::string(std::size_t)>& prefix,
                                       const char* library, double seconds,

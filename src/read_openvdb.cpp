@@ -1,8 +1,10 @@
 // OpenVDB grids as sparse block volumes. OpenVDB's reader is not safe on damaged files (fuzzing
 // found it overflowing a buffer, allocating what a header claims, and looping over counts it read),
-// so it never runs in this process: a child process reads the file with OpenVDB, through a stream
-// that throws at its first failed read, after the layout has been checked here, and passes the grid
-// back as plain arrays (its leaves and its tiles). A child that dies or hangs is an error message.
+// so it runs in a child process: the child reads the file with OpenVDB, through a stream that throws
+// at its first failed read, after the layout has been checked here, and passes the grid back as plain
+// arrays (its leaves and its tiles). A child that dies or hangs is an error message. TBB's workers
+// are joined before the fork (tbb_workers_joined); only while another thread keeps TBB busy does
+// OpenVDB read the file in this process.
 //
 // The sample grid is the active voxel bounding box grown by one voxel on every side, so that a
 // surface reaching the active voxels closes in the background. Voxel (x, y, z) of the grid is sample
@@ -16,17 +18,21 @@
 #ifdef WARPCUBES_HAVE_OPENVDB
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <memory>
 #include <string>
+#include <thread>
 #include <type_traits>
 #include <unordered_map>
 #include <utility>
 #include <vector>
 
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/version.h>
 #include <openvdb/io/Archive.h>
 #include <openvdb/io/File.h>
 #include <openvdb/io/GridDescriptor.h>
@@ -555,6 +561,26 @@ std::string grid_list(openvdb::io::File& file) {
     return names.empty() ? "none" : names;
 }
 
+/// OpenVDB runs TBB algorithms in the child (a tree's clear() is a parallel_for). A child forked
+/// while TBB's worker threads are still about (after any parallel work in this process: OpenVDB's
+/// own deep copies, the caller's) inherits a scheduler whose workers do not exist there, and its
+/// first parallel_for can wait for them forever (seen about once in 600 forks on a loaded machine).
+/// So the workers are joined first: finalize() ends them, and TBB starts new ones at its next
+/// parallel work. It fails while another thread is inside TBB work or holds a task arena; true when
+/// the workers are gone, false when they stayed for 0.2 s.
+bool tbb_workers_joined() {
+#if TBB_INTERFACE_VERSION >= 12060
+    for (int attempt = 0; attempt < 20; ++attempt) {
+        tbb::task_scheduler_handle handle{tbb::attach{}};
+        if (tbb::finalize(handle, std::nothrow)) return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+#else
+    return true; // no way to join them: fork as before
+#endif
+}
+
 } // namespace
 #endif
 
@@ -579,54 +605,58 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name) 
         return true;
     }();
     (void)initialized;
-    // The child's reply: the grid's name, its value type (0 float, 1 double), then the grid.
-    const std::vector<std::string> reply = detail::run_isolated(
-        1, [&](std::size_t) { return path; }, "OpenVDB", detail::isolated_time_limit(file_size),
-        [&](std::size_t) {
-            try {
-                openvdb::io::File file(path);
-                file.open(false);
-                std::string name = grid_name;
-                if (name.empty()) {
-                    for (auto it = file.beginName(); it != file.endName() && name.empty(); ++it) {
-                        const openvdb::GridBase::ConstPtr meta = file.readGridMetadata(*it);
-                        if (meta->isType<openvdb::FloatGrid>() || meta->isType<openvdb::DoubleGrid>())
-                            name = *it;
-                    }
-                    if (name.empty())
-                        throw_input_error(
-                            path, "no float or double grid in the file (grids: " + grid_list(file) + ")");
-                } else if (!file.hasGrid(name)) {
-                    throw_input_error(path, "no grid named " + quote_text(name) +
-                                                " (grids: " + grid_list(file) + ")");
+    // The reply: the grid's name, its value type (0 float, 1 double), then the grid.
+    const auto read = [&](std::size_t) -> std::string {
+        try {
+            openvdb::io::File file(path);
+            file.open(false);
+            std::string name = grid_name;
+            if (name.empty()) {
+                for (auto it = file.beginName(); it != file.endName() && name.empty(); ++it) {
+                    const openvdb::GridBase::ConstPtr meta = file.readGridMetadata(*it);
+                    if (meta->isType<openvdb::FloatGrid>() || meta->isType<openvdb::DoubleGrid>()) name = *it;
                 }
-                file.close();
-                const openvdb::GridBase::Ptr base = GuardedGridLoader().load(path, name);
-                detail::Packer out;
-                out.text(name);
-                if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
-                    out.u64(0);
-                    pack_grid(copy_grid(path, *g), out);
-                    return out.take();
-                }
-                if (auto g = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
-                    out.u64(1);
-                    pack_grid(copy_grid(path, *g), out);
-                    return out.take();
-                }
-                throw_input_error(path, "grid " + quote_text(name) + " holds " + base->valueType() +
-                                            " values; only float and double grids are supported");
-            } catch (const InputError&) {
-                throw;
-            } catch (const std::bad_alloc&) {
-                // The grids fit in the file (check_layout), so a failed allocation while reading
-                // them comes from a size the file claims.
-                throw_input_error(path, "cannot read OpenVDB file: it claims a buffer too large to allocate "
-                                        "(damaged file?)");
-            } catch (const std::exception& e) {
-                throw_input_error(path, "cannot read OpenVDB file: " + first_line(e.what()));
+                if (name.empty())
+                    throw_input_error(path,
+                                      "no float or double grid in the file (grids: " + grid_list(file) + ")");
+            } else if (!file.hasGrid(name)) {
+                throw_input_error(path,
+                                  "no grid named " + quote_text(name) + " (grids: " + grid_list(file) + ")");
             }
-        });
+            file.close();
+            const openvdb::GridBase::Ptr base = GuardedGridLoader().load(path, name);
+            detail::Packer out;
+            out.text(name);
+            if (auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) {
+                out.u64(0);
+                pack_grid(copy_grid(path, *g), out);
+                return out.take();
+            }
+            if (auto g = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
+                out.u64(1);
+                pack_grid(copy_grid(path, *g), out);
+                return out.take();
+            }
+            throw_input_error(path, "grid " + quote_text(name) + " holds " + base->valueType() +
+                                        " values; only float and double grids are supported");
+        } catch (const InputError&) {
+            throw;
+        } catch (const std::bad_alloc&) {
+            // The grids fit in the file (check_layout), so a failed allocation while reading
+            // them comes from a size the file claims.
+            throw_input_error(path, "cannot read OpenVDB file: it claims a buffer too large to allocate "
+                                    "(damaged file?)");
+        } catch (const std::exception& e) {
+            throw_input_error(path, "cannot read OpenVDB file: " + first_line(e.what()));
+        }
+    };
+    // While another thread keeps TBB busy, a child could hang on the scheduler it inherits; the
+    // file is then read here, after the same layout check, through the same throwing stream.
+    const std::vector<std::string> reply = tbb_workers_joined()
+                                               ? detail::run_isolated(
+                                                     1, [&](std::size_t) { return path; }, "OpenVDB",
+                                                     detail::isolated_time_limit(file_size), read)
+                                               : std::vector<std::string>{read(0)};
     detail::Unpacker in(reply[0]);
     const std::string name = in.text();
     if (in.u64() != 0) return block_volume<double>(path, name, unpack_grid<double>(in));

@@ -2,11 +2,17 @@
 // dense Marching Cubes of the same values read through OpenVDB's accessor.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetSphere.h>
@@ -244,6 +250,63 @@ TEST_F(OpenVdb, GridNamesAndErrors) {
     const std::string cut = dir.file("cut.vdb");
     warpcubes::testing::write_file(cut, bytes.str().substr(0, bytes.str().size() / 2));
     EXPECT_INPUT_ERROR(cut, read_openvdb(cut, "second"), "");
+}
+
+std::size_t threads_in_this_process() {
+    std::size_t n = 0;
+    for (const auto& task : std::filesystem::directory_iterator("/proc/self/task")) n += task.exists();
+    return n;
+}
+
+void some_parallel_work() {
+    std::atomic<long> sum{0};
+    tbb::parallel_for(0, 20000, [&](int k) { sum += k; });
+    ASSERT_EQ(sum.load(), 20000L * 19999 / 2);
+}
+
+/// Every sample of the volume, in x-fastest order.
+std::vector<float> all_samples(const BlockVolume& v) {
+    const Volume box = v.source.read_box({0, 0, 0}, v.source.dims);
+    const float* f = static_cast<const float*>(box.data());
+    return std::vector<float>(f, f + box.sample_count());
+}
+
+TEST_F(OpenVdb, TbbWorkersAreJoinedBeforeTheReaderForks) {
+    // A child forked while TBB's workers linger after parallel work of this process inherits a
+    // scheduler whose workers do not exist there, and OpenVDB's first parallel_for in it can wait
+    // for them forever (a test run once ended so: "did not finish reading this file in 60 s").
+    // So no worker may be left when the reader has forked. Threads that are not TBB's (OpenVDB's
+    // logging library keeps four) are counted once TBB's are joined here.
+    {
+        tbb::task_scheduler_handle handle{tbb::attach{}};
+        ASSERT_TRUE(tbb::finalize(handle, std::nothrow));
+    }
+    const std::size_t threads_not_tbb = threads_in_this_process();
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(8.0f, {0, 0, 0}, 1.0f, 3.0f);
+    const std::string path = dir.file("ball.vdb");
+    write(path, {sphere});
+    const std::vector<float> expected = all_samples(read_openvdb(path));
+    ASSERT_FALSE(expected.empty());
+    for (int round = 0; round < 40; ++round) {
+        some_parallel_work();
+        if (round == 0 && std::thread::hardware_concurrency() > 1) {
+            ASSERT_GT(threads_in_this_process(), threads_not_tbb)
+                << "TBB started no workers: nothing is tested";
+        }
+        EXPECT_EQ(all_samples(read_openvdb(path)), expected) << "round " << round;
+        EXPECT_EQ(threads_in_this_process(), threads_not_tbb) << "round " << round;
+    }
+    // While a task arena is alive, TBB's workers cannot be joined: the file is then read in this
+    // process, to the same samples, and a damaged file is still an input error.
+    tbb::task_arena arena(2);
+    arena.execute(some_parallel_work);
+    EXPECT_EQ(all_samples(read_openvdb(path)), expected);
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    const std::string cut = dir.file("cut.vdb");
+    warpcubes::testing::write_file(cut, bytes.str().substr(0, bytes.str().size() * 3 / 4));
+    EXPECT_INPUT_ERROR(cut, read_openvdb(cut), "");
 }
 
 TEST_F(OpenVdb, CommandLine) {
