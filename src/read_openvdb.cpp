@@ -567,13 +567,13 @@ std::string grid_list(openvdb::io::File& file) {
 /// first parallel_for can wait for them forever (seen about once in 600 forks on a loaded machine).
 /// So the workers are joined first: finalize() ends them, and TBB starts new ones at its next
 /// parallel work. It fails while another thread is inside TBB work or holds a task arena; true when
-/// the workers are gone, false when they stayed for 0.2 s.
+/// the workers are gone, false when they stayed for 50 ms (a read from inside a TBB task never joins them).
 bool tbb_workers_joined() {
 #if TBB_INTERFACE_VERSION >= 12060
-    for (int attempt = 0; attempt < 20; ++attempt) {
+    for (int attempt = 0; attempt < 10; ++attempt) {
         tbb::task_scheduler_handle handle{tbb::attach{}};
         if (tbb::finalize(handle, std::nothrow)) return true;
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return false;
 #else

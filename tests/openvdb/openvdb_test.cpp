@@ -296,11 +296,13 @@ TEST_F(OpenVdb, TbbWorkersAreJoinedBeforeTheReaderForks) {
         EXPECT_EQ(all_samples(read_openvdb(path)), expected) << "round " << round;
         EXPECT_EQ(threads_in_this_process(), threads_not_tbb) << "round " << round;
     }
-    // While a task arena is alive, TBB's workers cannot be joined: the file is then read in this
-    // process, to the same samples, and a damaged file is still an input error.
+    // While a task arena is alive, or from inside a TBB task, TBB's workers cannot be joined: the
+    // file is then read in this process, to the same samples, and a damaged file is still an input
+    // error.
     tbb::task_arena arena(2);
     arena.execute(some_parallel_work);
     EXPECT_EQ(all_samples(read_openvdb(path)), expected);
+    tbb::parallel_for(0, 1, [&](int) { EXPECT_EQ(all_samples(read_openvdb(path)), expected); });
     std::ifstream in(path, std::ios::binary);
     std::stringstream bytes;
     bytes << in.rdbuf();
