@@ -86,6 +86,10 @@ Volume read_dicom(const std::string& path, const std::string& series_uid = "");
 /// transform must be linear, axis-aligned and uniformly scaled: spacing is the voxel size and origin the
 /// world position of sample (0, 0, 0). The default iso is 0 for a level set, else the midpoint of the
 /// active values. Needs OpenVDB (otherwise InputError "built without OpenVDB support").
+/// OpenVDB reads the file in a child process (it is not safe on damaged files). Before the fork, TBB's
+/// idle worker threads in this process are ended (tbb::finalize; TBB starts new ones at its next
+/// parallel work), since a child forked beside them can hang. While another thread keeps TBB busy, or
+/// when called from inside a TBB task, the file is read in this process instead.
 BlockVolume read_openvdb(const std::string& path, const std::string& grid_name = "");
 
 /// What read_volume passes on to the DICOM and OpenVDB readers.
