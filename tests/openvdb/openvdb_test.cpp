@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -258,6 +259,19 @@ std::size_t threads_in_this_process() {
     return n;
 }
 
+/// The thread count once it has not changed for 20 ms (at most 2 s): a thread that was joined can
+/// stay listed for a moment while the kernel ends it.
+std::size_t settled_thread_count() {
+    std::size_t n = threads_in_this_process();
+    for (int i = 0; i < 100; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        const std::size_t now = threads_in_this_process();
+        if (now == n) break;
+        n = now;
+    }
+    return n;
+}
+
 void some_parallel_work() {
     std::atomic<long> sum{0};
     tbb::parallel_for(0, 20000, [&](int k) { sum += k; });
@@ -281,7 +295,7 @@ TEST_F(OpenVdb, TbbWorkersAreJoinedBeforeTheReaderForks) {
         tbb::task_scheduler_handle handle{tbb::attach{}};
         ASSERT_TRUE(tbb::finalize(handle, std::nothrow));
     }
-    const std::size_t threads_not_tbb = threads_in_this_process();
+    const std::size_t threads_not_tbb = settled_thread_count();
     auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(8.0f, {0, 0, 0}, 1.0f, 3.0f);
     const std::string path = dir.file("ball.vdb");
     write(path, {sphere});
@@ -294,7 +308,7 @@ TEST_F(OpenVdb, TbbWorkersAreJoinedBeforeTheReaderForks) {
                 << "TBB started no workers: nothing is tested";
         }
         EXPECT_EQ(all_samples(read_openvdb(path)), expected) << "round " << round;
-        EXPECT_EQ(threads_in_this_process(), threads_not_tbb) << "round " << round;
+        EXPECT_EQ(settled_thread_count(), threads_not_tbb) << "round " << round;
     }
     // While a task arena is alive, or from inside a TBB task, TBB's workers cannot be joined: the
     // file is then read in this process, to the same samples, and a damaged file is still an input
