@@ -794,8 +794,9 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     double best_gain = 0, best_after = 0;
     int best_slot = 0;
     Vec3 best_target{};
+    // Takes the change when it is the best so far (true then).
     auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
-        if (!(after < before)) return;
+        if (!(after < before)) return false;
         // Prefer the lowest result; break ties by the larger improvement.
         if (op == Op::none || after < best_after || (after == best_after && before - after > best_gain)) {
             op = o;
@@ -803,7 +804,9 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             best_gain = before - after;
             best_slot = slot;
             best_target = target;
+            return true;
         }
+        return false;
     };
     // Cheapest first; stop looking once a change brings its region within the bound.
     auto settled = [&] { return op != Op::none && best_after <= bound_b; };
@@ -834,10 +837,8 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         if (!m.started_off_grid_edges(v)) continue;
         m.star(v, s.around);
         const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
-        const double after = m.plan_removal(v, epsilon, removal, s);
-        if (!(after < before) || (op != Op::none && after > best_after)) continue;
-        consider(Op::remove, before, after, slot, {});
-        if (op == Op::remove && best_slot == slot) best_removal = removal;
+        if (consider(Op::remove, before, m.plan_removal(v, epsilon, removal, s), slot, {}))
+            best_removal = removal;
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
@@ -928,15 +929,19 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         ++counts.collapses;
         break;
     }
-    case Op::remove:
+    case Op::remove: {
         if (!m.apply_removal(best_removal, s)) return false;
-        // The new triangles are around the polygon's vertices: all but one go on the list here.
+        // The new triangles are around the polygon's vertices: all but one go on the list here, once.
         touched = best_removal.tris[0][0];
+        const auto first = std::ptrdiff_t(counts.touched.size());
         for (int i = 0; i < best_removal.count; ++i)
-            for (std::uint32_t x : best_removal.tris[i])
-                if (x != touched) counts.touched.push_back(x);
+            for (std::uint32_t x : best_removal.tris[std::size_t(i)])
+                if (x != touched && std::find(counts.touched.begin() + first, counts.touched.end(), x) ==
+                                        counts.touched.end())
+                    counts.touched.push_back(x);
         ++counts.removals;
         break;
+    }
     case Op::move:
         m.set_pos(tv[best_slot], best_target);
         m.leave_grid_edge(tv[best_slot]);
@@ -1002,7 +1007,7 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
         for (auto& list : seeds) list.clear();
         gather_by_slab<std::uint32_t>(counts.size(), slabs.count, threads, seeds,
                                       [&](std::size_t i, auto&& push, std::size_t w) {
-                                          WarpScratch& s = scratch[w];
+                                          WarpScratch& s = scratch[w]; // for_each_slab made one per worker
                                           auto add = [&](std::uint32_t t) {
                                               if (m.alive(t) && over_bound(m, t, epsilon))
                                                   push(slabs.of(lowest_z(m, t)), t);

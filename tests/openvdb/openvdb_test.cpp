@@ -311,18 +311,14 @@ TEST_F(OpenVdb, TbbWorkersAreJoinedBeforeTheReaderForks) {
         EXPECT_EQ(settled_thread_count(), threads_not_tbb) << "round " << round;
     }
     // While a task arena is alive, or from inside a TBB task, TBB's workers cannot be joined: the
-    // file is then read in this process, to the same samples, and a damaged file is still an input
-    // error.
+    // file is then read in this process, to the same samples, and what OpenVDB finds wrong is still
+    // an input error.
     tbb::task_arena arena(2);
     arena.execute(some_parallel_work);
     EXPECT_EQ(all_samples(read_openvdb(path)), expected);
     tbb::parallel_for(0, 1, [&](int) { EXPECT_EQ(all_samples(read_openvdb(path)), expected); });
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream bytes;
-    bytes << in.rdbuf();
-    const std::string cut = dir.file("cut.vdb");
-    warpcubes::testing::write_file(cut, bytes.str().substr(0, bytes.str().size() * 3 / 4));
-    EXPECT_INPUT_ERROR(cut, read_openvdb(cut), "");
+    // OpenVDB's own complaint (not the layout check's, which comes before either path).
+    EXPECT_INPUT_ERROR(path, read_openvdb(path, "nope"), "no grid named 'nope'");
 }
 
 TEST_F(OpenVdb, CommandLine) {
