@@ -1,6 +1,9 @@
 #include "page_release.hpp"
+#include "warpcubes/mesh.hpp"
 
 #include <cstdint>
+#include <cstdlib>
+#include <string_view>
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -23,6 +26,19 @@ void advise_whole_pages(void* data, std::size_t bytes, std::uintptr_t page, int 
 
 } // namespace
 #endif
+
+void advise_huge_pages(void* data, std::size_t bytes) noexcept {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    static const bool wanted = [] {
+        const char* env = std::getenv("WARPCUBES_HUGE_PAGES");
+        return !(env && std::string_view(env) == "0");
+    }();
+    if (wanted && bytes >= huge_page_advice_min) advise_whole_pages(data, bytes, std::uintptr_t{2} << 20, MADV_HUGEPAGE);
+#else
+    (void)data;
+    (void)bytes;
+#endif
+}
 
 void release_pages(const void* data, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_DONTNEED)

@@ -1,12 +1,6 @@
-// Giving memory pages back to the system while an array or a mapping stays in use.
-//
-// The mesh arrays are not advised onto transparent huge pages. The 2-core development machine is a
-// virtual machine whose kernel reports large free blocks to the host (free page reporting), so the
-// first touch of a huge page, which is carved from such a block, waits on the host; 4 KiB pages
-// come from smaller, unreported fragments. With the advice, Marching Cubes on the 512³ gyroid took
-// 0.41-0.88 s at 2 threads in the command line (four runs), and without it 0.37-0.38 s; the warp's
-// editable mesh took 0.8-1.4 s to build instead of 0.3 s. (Repeated runs in one process reuse freed
-// huge pages before they are reported, and there the advice was faster: bench/README.md.)
+// Giving memory pages back to the system while an array or a mapping stays in use. (The advice that
+// puts the large arrays on transparent huge pages, detail::advise_huge_pages, is declared with the
+// mesh arrays' allocator in warpcubes/mesh.hpp and defined beside release_pages.)
 #pragma once
 
 #include <cstddef>

@@ -116,7 +116,7 @@ public:
 
 private:
     std::atomic_ref<std::uint32_t> ref(std::uint32_t x) { return std::atomic_ref<std::uint32_t>(parent_[x]); }
-    std::vector<std::uint32_t> parent_;
+    MeshArray<std::uint32_t> parent_;
     bool concurrent_;
 };
 
@@ -451,8 +451,9 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     const bool concurrent = threads > 1;
     // B per triangle, for the percentiles; left uninitialized (every entry is written below).
     std::unique_ptr<double[]> B(new double[n_triangles]);
+    detail::advise_huge_pages(B.get(), n_triangles * sizeof(double));
     // Each vertex's degree, made in place into where its list of triangles begins (pass 2).
-    std::vector<std::uint64_t> cursor(n_vertices, 0);
+    MeshArray<std::uint64_t> cursor(n_vertices, 0);
     UnionFind components(n_vertices, concurrent);
     const std::size_t n_tri_chunks = (n_triangles + triangle_chunk - 1) / triangle_chunk;
     std::vector<GeometryPart> geometry_parts(n_tri_chunks);
@@ -492,6 +493,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         at += degree;
     }
     std::unique_ptr<std::uint32_t[]> star(new std::uint32_t[3 * n_triangles]);
+    detail::advise_huge_pages(star.get(), 3 * n_triangles * sizeof(std::uint32_t));
     for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
         std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
         for (std::size_t t = c * triangle_chunk; t < end; ++t) {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "page_release.hpp"
+#include "warpcubes/mesh.hpp"
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
 
@@ -80,6 +81,7 @@ bool parse_scalar_type(const std::string& name, ScalarType& type) {
 Volume::Volume(ScalarType type, std::array<std::size_t, 3> dims) : type_(type), dims_(dims) {
     const std::size_t bytes = sample_count() * scalar_size(type);
     std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes > 0 ? bytes : 1]);
+    detail::advise_huge_pages(storage.get(), bytes);
     std::memset(storage.get(), 0, bytes > 0 ? bytes : 1);
     data_ = storage.get();
     owned_ = std::shared_ptr<void>(storage, storage.get());

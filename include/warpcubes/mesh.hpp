@@ -11,6 +11,16 @@
 
 namespace warpcubes {
 
+namespace detail {
+/// Advises the kernel to back the whole 2 MiB pages inside [data, data + bytes) with transparent huge
+/// pages, before the memory is first touched. It does nothing for ranges under huge_page_advice_min,
+/// off Linux, or when the environment sets WARPCUBES_HUGE_PAGES=0. The large arrays are written once,
+/// front to back, and then read at random by the warp: a 2 MiB page takes one page fault where 4 KiB
+/// pages take 512, and one TLB entry. (bench/README.md gives the measurements.)
+void advise_huge_pages(void* data, std::size_t bytes) noexcept;
+inline constexpr std::size_t huge_page_advice_min = std::size_t{8} << 20;
+} // namespace detail
+
 /// Marker in Mesh::vertex_grid_edge for a vertex that does not lie on a grid edge.
 inline constexpr std::uint64_t no_grid_edge = ~std::uint64_t{0};
 
@@ -21,7 +31,8 @@ inline std::uint64_t grid_edge_key(std::uint64_t i, std::uint64_t j, std::uint64
     return 3 * (i + nx * (j + ny * k)) + axis;
 }
 
-/// The allocator of the mesh arrays: like std::allocator, except that an element made without a value
+/// The allocator of the mesh arrays: like std::allocator, except that an array of 8 MiB or more is
+/// advised onto huge pages (detail::advise_huge_pages), and that an element made without a value
 /// (resize(n), vector(n)) is left uninitialised instead of zeroed. Whoever sizes an array that way
 /// writes every element: Marching Cubes sizes its output from its counting pass and fills it from
 /// all threads, and a serial zero fill first would cost a tenth of the job. resize(n, value) and
@@ -31,6 +42,11 @@ template <class T> struct MeshAllocator : std::allocator<T> {
     MeshAllocator() noexcept = default;
     template <class U> MeshAllocator(const MeshAllocator<U>&) noexcept {}
     template <class U> struct rebind { using other = MeshAllocator<U>; };
+    T* allocate(std::size_t n) {
+        T* p = std::allocator<T>::allocate(n);
+        if (n * sizeof(T) >= detail::huge_page_advice_min) detail::advise_huge_pages(p, n * sizeof(T));
+        return p;
+    }
     template <class U> void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
         ::new (static_cast<void*>(p)) U;
     }
