@@ -23,7 +23,9 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
     if (options.warp) {
         if (options.measure) {
             result.quality_before_warp = measure_quality(result.mesh, extract.threads);
-            t1 = seconds_now();
+            t0 = seconds_now();
+            result.timings.emplace_back("quality_before_warp", t0 - t1);
+            t1 = t0;
         }
         WarpOptions warp = options.warp_options;
         if (warp.threads == 0) warp.threads = extract.threads;

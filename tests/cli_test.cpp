@@ -5,12 +5,14 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <unistd.h>
+#include <vector>
 
 #include "test_volumes.hpp"
 
@@ -94,6 +96,56 @@ TEST(Cli, BuiltInFieldMeetsTheBoundAndStatsAgreeWithQuality) {
     EXPECT_EQ(json_number(q.out, "triangles"), json_number(json, "triangles"));
     EXPECT_EQ(json_number(q.out, "boundary_edges"), 0);
     EXPECT_LE(json_number(q.out, "b_max"), 1.5);
+}
+
+// Every stage the job spends time in is listed: the stage times add up to the total. (The
+// quality measured before warping once went unlisted: a sixth of a default run.)
+TEST(Cli, StageTimesAddUpToTheTotal) {
+    // A float gyroid in a raw NRRD, meshed without --iso: the default iso takes a scan of the samples.
+    const std::size_t n = 96;
+    const fs::path volume = scratch("sum.nrrd"), stats = scratch("sum.json");
+    {
+        std::ofstream f(volume, std::ios::binary);
+        f << "NRRD0004\ntype: float\ndimension: 3\nsizes: " << n << ' ' << n << ' ' << n
+          << "\nencoding: raw\nendian: little\n\n";
+        std::vector<float> samples(n * n * n);
+        for (std::size_t z = 0; z < n; ++z)
+            for (std::size_t y = 0; y < n; ++y)
+                for (std::size_t x = 0; x < n; ++x) {
+                    const double u = 0.4 * double(x), v = 0.4 * double(y), w = 0.4 * double(z);
+                    samples[x + n * (y + n * z)] =
+                        float(std::sin(u) * std::cos(v) + std::sin(v) * std::cos(w) + std::sin(w) * std::cos(u));
+                }
+        f.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * sizeof(float)));
+    }
+    for (const std::string& args : {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1"}) {
+        const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
+                             stats.string() + " --quiet");
+        ASSERT_EQ(r.status, 0) << r.err;
+        const std::string json = read_text(stats);
+        const std::size_t begin = json.find("\"timings_s\": {");
+        ASSERT_NE(begin, std::string::npos);
+        const std::string timings = json.substr(begin + 14, json.find('}', begin) - begin - 14);
+        // "key": value pairs, the last one the total.
+        double sum = 0, total = -1;
+        std::vector<std::string> keys;
+        for (std::size_t at = timings.find(": "); at != std::string::npos; at = timings.find(": ", at + 1)) {
+            const std::size_t key_end = timings.rfind('"', at - 1), key_begin = timings.rfind('"', key_end - 1);
+            keys.push_back(timings.substr(key_begin + 1, key_end - key_begin - 1));
+            const double value = std::stod(timings.substr(at + 2));
+            if (keys.back() == "total")
+                total = value;
+            else
+                sum += value;
+        }
+        ASSERT_FALSE(keys.empty());
+        EXPECT_EQ(keys.back(), "total") << timings;
+        EXPECT_GT(total, 0) << timings;
+        EXPECT_NEAR(sum, total, 0.01 + 0.05 * total) << args << ": " << timings;
+        auto has = [&](const char* key) { return std::find(keys.begin(), keys.end(), key) != keys.end(); };
+        EXPECT_EQ(has("quality_before_warp"), args.find("--no-warp") == std::string::npos) << timings;
+        EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos) << timings;
+    }
 }
 
 TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCodePaths) {

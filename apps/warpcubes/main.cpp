@@ -320,6 +320,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.warp_options.eta = a.eta;
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
+    double range_s = -1; // the scan for the default iso, when there is one
     if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
@@ -327,12 +328,15 @@ int run_extract(const std::vector<std::string>& args) {
     } else if (blocks) {
         options.extract.iso = blocks->default_iso;
     } else {
+        const double t = seconds_now();
         const auto [lo, hi] = finite_sample_range(volume, a.threads);
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
+        range_s = seconds_now() - t;
     }
     const std::string what = a.field.empty() ? a.input : "field " + a.field;
     if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
+    if (range_s >= 0) result.timings.insert(result.timings.begin(), {"sample_range", range_s});
     if (a.iso && result.mesh.empty() && !blocks)
         warn_iso_outside(volume, options.extract.iso, what, a.threads);
 
