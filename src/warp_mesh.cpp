@@ -295,7 +295,7 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     for_ranges(nv, [&](std::size_t w, std::size_t v0, std::size_t v1) {
         const auto base = static_cast<std::uint32_t>(range_base[w]);
         for (std::size_t v = v0; v < v1; ++v) csr_start_[v + 1] += base;
-        std::vector<std::uint32_t> fill(v1 - v0);
+        MeshArray<std::uint32_t> fill(v1 - v0); // every entry written next
         // The range's first list starts at the base (csr_start_[v0] belongs to the worker before).
         for (std::size_t v = v0; v < v1; ++v) fill[v - v0] = v == v0 ? base : csr_start_[v];
         sweep(v0, v1, [&](std::size_t v, std::size_t t) {
