@@ -126,9 +126,41 @@ inline double pseudo_angle(double y, double x) {
     return 1.0 - x / (std::abs(x) + y);
 }
 
+/// The smallest angle of a triangle, atan2(y, x) for y = twice its area and x the dot product of the
+/// edges at that corner, in radians: a quarter of the whole measurement went to atan2. The angle is
+/// at most 60 degrees, so y / x lies in [0, tan 60]. It is split into the nearest multiple of 5
+/// degrees, k * 5, and a rest of at most 2.5 degrees, whose tangent u = (t - tan k5) / (1 + t tan k5)
+/// is at most 0.0437; atan(u) by its series to u^11 (the next term is below 1e-17 of it). Agrees
+/// with atan2 to a few units in the last place; any other case goes to atan2 itself.
+double smallest_angle(double y, double x) {
+    constexpr double step = std::numbers::pi / 36;
+    struct Table {
+        double tan_step[13];    // tan(k * 5 deg)
+        double tan_between[12]; // tan((k + 0.5) * 5 deg): the bounds between steps
+        Table() {
+            for (int k = 0; k < 13; ++k) tan_step[k] = std::tan(k * step);
+            for (int k = 0; k < 12; ++k) tan_between[k] = std::tan((k + 0.5) * step);
+        }
+    };
+    static const Table table;
+    if (!(x > 0) || !(y >= 0)) return std::atan2(y, x);
+    const double t = y / x;
+    if (!(t <= table.tan_between[11] * 1.0001)) return std::atan2(y, x); // over 62.5 degrees, or inf
+    int k = 0;
+    for (int i = 0; i < 12; ++i) k += t > table.tan_between[i];
+    const double c = table.tan_step[k];
+    const double u = (t - c) / (1 + t * c), u2 = u * u;
+    const double series =
+        u * (1 - u2 * (1.0 / 3 - u2 * (1.0 / 5 - u2 * (1.0 / 7 - u2 * (1.0 / 9 - u2 * (1.0 / 11))))));
+    return k * step + series;
+}
+
 /// Per-chunk geometry accumulators, merged in chunk order.
 struct GeometryPart {
     double min_angle = infinity;
+    /// The (y, x) the smallest min_angle came from: the report takes atan2 of it at the end.
+    double min_angle_y = 0.0;
+    double min_angle_x = -1.0;
     /// Largest angle as pseudo_angle() and the (y, x) it came from; atan2 is only taken at the end.
     double max_pseudo_angle = -1.0;
     double max_angle_y = 0.0;
@@ -281,10 +313,11 @@ double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
     }
     double l_min = len[shortest], l_max = len[longest];
 
-    double B, min_angle, max_y, max_x, max_pseudo;
+    double B, min_angle, min_y, min_x, max_y, max_x, max_pseudo;
     if (!(area > zero_area_ratio * l_max * l_max)) {
         B = infinity;
         min_angle = 0.0;
+        min_y = 0.0, min_x = 1.0; // 0 degrees
         max_y = 0.0, max_x = -1.0, max_pseudo = 2.0; // 180 degrees
         ++part.zero_area;
     } else {
@@ -297,14 +330,20 @@ double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
             const double* w = e[(i + 2) % 3];
             return -(u[0] * w[0] + u[1] * w[1] + u[2] * w[2]);
         };
-        min_angle = std::atan2(twice_area, corner_dot(shortest)) * rad_to_deg;
+        min_y = twice_area;
+        min_x = corner_dot(shortest);
+        min_angle = smallest_angle(min_y, min_x) * rad_to_deg;
         max_y = twice_area;
         max_x = corner_dot(longest);
         max_pseudo = pseudo_angle(max_y, max_x);
         part.sum_B += B;
         ++part.finite_B;
     }
-    part.min_angle = std::min(part.min_angle, min_angle);
+    if (min_angle < part.min_angle) {
+        part.min_angle = min_angle;
+        part.min_angle_y = min_y;
+        part.min_angle_x = min_x;
+    }
     if (max_pseudo > part.max_pseudo_angle) {
         part.max_pseudo_angle = max_pseudo;
         part.max_angle_y = max_y;
@@ -327,7 +366,11 @@ double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
 }
 
 void merge(GeometryPart& into, const GeometryPart& from) {
-    into.min_angle = std::min(into.min_angle, from.min_angle);
+    if (from.min_angle < into.min_angle) {
+        into.min_angle = from.min_angle;
+        into.min_angle_y = from.min_angle_y;
+        into.min_angle_x = from.min_angle_x;
+    }
     if (from.max_pseudo_angle > into.max_pseudo_angle) {
         into.max_pseudo_angle = from.max_pseudo_angle;
         into.max_angle_y = from.max_angle_y;
@@ -555,7 +598,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     report.unreferenced_vertices = n_vertices - topology.vertices;
     report.edges = topology.edges;
     if (n_triangles > 0) {
-        report.min_angle_deg = geometry.min_angle;
+        report.min_angle_deg = std::atan2(geometry.min_angle_y, geometry.min_angle_x) * rad_to_deg;
         report.max_angle_deg = std::atan2(geometry.max_angle_y, geometry.max_angle_x) * rad_to_deg;
         report.mean_min_angle_deg = geometry.sum_min_angle / static_cast<double>(n_triangles);
         report.B_max = geometry.B_max;

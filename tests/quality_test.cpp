@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -663,3 +664,57 @@ TEST(Quality, Summary) {
 }
 
 } // namespace
+
+// The smallest angle of every triangle, from the law of cosines on the stored (float) points, against
+// the measured minimum, mean and histogram: 200 000 seeded random triangles of every shape, from
+// slivers to equilateral ones (the measurement does not call atan2 per triangle).
+TEST(QualitySmallestAngle, AgreesWithTheLawOfCosinesOnRandomTriangles) {
+    std::uint64_t state = 0x9e3779b97f4a7c15ull;
+    auto uniform = [&] { // xorshift64*, in [0, 1)
+        state ^= state >> 12, state ^= state << 25, state ^= state >> 27;
+        return double((state * 0x2545f4914f6cdd1dull) >> 11) / double(1ull << 53);
+    };
+    std::vector<P> points;
+    std::vector<std::uint32_t> triangles;
+    const std::uint32_t count = 200000;
+    for (std::uint32_t i = 0; i < count; ++i) {
+        // Near-equilateral, ordinary and needle-like shapes: a random apex over a unit base, spread
+        // over scales from 1e-3 to 1e2.
+        const double height = std::pow(10.0, -3 + 5 * uniform()), along = 2 * uniform() - 0.5;
+        const double z = 7.0 * i;
+        points.insert(points.end(), {{0, 0, z}, {1, 0, z}, {along, height * (uniform() < 0.5 ? 1 : 0.866), z}});
+        triangles.insert(triangles.end(), {3 * i, 3 * i + 1, 3 * i + 2});
+    }
+    const Mesh mesh = make_mesh(points, triangles);
+    double expected_min = 360, expected_sum = 0;
+    std::array<std::uint64_t, 10> expected_histogram{};
+    for (std::uint32_t i = 0; i < count; ++i) {
+        double q[3][3];
+        for (int c = 0; c < 3; ++c)
+            for (int k = 0; k < 3; ++k) q[c][k] = mesh.positions[3 * (3 * i + c) + k];
+        auto length = [&](int a, int b) {
+            return std::sqrt((q[a][0] - q[b][0]) * (q[a][0] - q[b][0]) + (q[a][1] - q[b][1]) * (q[a][1] - q[b][1]) +
+                             (q[a][2] - q[b][2]) * (q[a][2] - q[b][2]));
+        };
+        double l[3] = {length(1, 2), length(2, 0), length(0, 1)};
+        std::sort(l, l + 3);
+        // The smallest angle faces the shortest edge (law of cosines, clamped against rounding).
+        const double cosine = std::clamp((l[1] * l[1] + l[2] * l[2] - l[0] * l[0]) / (2 * l[1] * l[2]), -1.0, 1.0);
+        const double angle = std::acos(cosine) * deg;
+        expected_min = std::min(expected_min, angle);
+        expected_sum += angle;
+        ++expected_histogram[std::min<std::size_t>(9, static_cast<std::size_t>(angle / 6.0))];
+    }
+    for (unsigned threads : {1u, 2u}) {
+        const QualityReport r = measure_quality(mesh, threads);
+        ASSERT_EQ(r.zero_area, 0u);
+        // acos near 0 loses digits that atan2 keeps: the bounds below are acos's, not the measurement's.
+        EXPECT_NEAR(r.min_angle_deg, expected_min, 1e-6 * std::max(1.0, expected_min));
+        EXPECT_NEAR(r.mean_min_angle_deg, expected_sum / count, 1e-9);
+        // A triangle within acos's rounding of a bucket's edge may land on either side.
+        std::uint64_t moved = 0;
+        for (int b = 0; b < 10; ++b)
+            moved += std::uint64_t(std::llabs(std::int64_t(r.min_angle_histogram[b]) - std::int64_t(expected_histogram[b])));
+        EXPECT_LE(moved, 2u);
+    }
+}
