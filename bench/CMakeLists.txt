@@ -12,3 +12,9 @@ target_link_libraries(warpcubes_compare PRIVATE warpcubes ZLIB::ZLIB)
 add_executable(warpcubes_write_bench write_bench.cpp)
 target_compile_options(warpcubes_write_bench PRIVATE -Wall -Wextra)
 target_link_libraries(warpcubes_write_bench PRIVATE warpcubes)
+
+# What first touching memory costs here, in 4 KiB and in huge pages (no library needed).
+add_executable(warpcubes_page_faults page_faults.cpp)
+target_compile_options(warpcubes_page_faults PRIVATE -Wall -Wextra)
+find_package(Threads REQUIRED)
+target_link_libraries(warpcubes_page_faults PRIVATE Threads::Threads)

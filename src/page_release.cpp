@@ -29,11 +29,11 @@ void advise_whole_pages(void* data, std::size_t bytes, std::uintptr_t page, int 
 
 void advise_huge_pages(void* data, std::size_t bytes) noexcept {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
-    static const bool wanted = [] {
-        const char* env = std::getenv("WARPCUBES_HUGE_PAGES");
-        return !(env && std::string_view(env) == "0");
-    }();
-    if (wanted && bytes >= huge_page_advice_min) advise_whole_pages(data, bytes, std::uintptr_t{2} << 20, MADV_HUGEPAGE);
+    // Read on every call: there are few arrays this large, and a test can then turn it off.
+    const char* env = std::getenv("WARPCUBES_HUGE_PAGES");
+    const bool wanted = !(env && std::string_view(env) == "0");
+    if (wanted && bytes >= huge_page_advice_min)
+        advise_whole_pages(data, bytes, std::uintptr_t{2} << 20, MADV_HUGEPAGE);
 #else
     (void)data;
     (void)bytes;

@@ -317,7 +317,7 @@ double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
     if (!(area > zero_area_ratio * l_max * l_max)) {
         B = infinity;
         min_angle = 0.0;
-        min_y = 0.0, min_x = 1.0; // 0 degrees
+        min_y = 0.0, min_x = 1.0;                    // 0 degrees
         max_y = 0.0, max_x = -1.0, max_pseudo = 2.0; // 180 degrees
         ++part.zero_area;
     } else {

@@ -8,9 +8,9 @@
 #include <vector>
 
 #include "page_release.hpp"
-#include "warpcubes/mesh.hpp"
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
+#include "warpcubes/mesh.hpp"
 
 namespace warpcubes {
 

@@ -113,12 +113,14 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
             for (std::size_t y = 0; y < n; ++y)
                 for (std::size_t x = 0; x < n; ++x) {
                     const double u = 0.4 * double(x), v = 0.4 * double(y), w = 0.4 * double(z);
-                    samples[x + n * (y + n * z)] =
-                        float(std::sin(u) * std::cos(v) + std::sin(v) * std::cos(w) + std::sin(w) * std::cos(u));
+                    samples[x + n * (y + n * z)] = float(
+                        std::sin(u) * std::cos(v) + std::sin(v) * std::cos(w) + std::sin(w) * std::cos(u));
                 }
-        f.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * sizeof(float)));
+        f.write(reinterpret_cast<const char*>(samples.data()),
+                std::streamsize(samples.size() * sizeof(float)));
     }
-    for (const std::string& args : {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1"}) {
+    for (const std::string& args :
+         {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
                              stats.string() + " --quiet");
         ASSERT_EQ(r.status, 0) << r.err;
@@ -130,7 +132,8 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         double sum = 0, total = -1;
         std::vector<std::string> keys;
         for (std::size_t at = timings.find(": "); at != std::string::npos; at = timings.find(": ", at + 1)) {
-            const std::size_t key_end = timings.rfind('"', at - 1), key_begin = timings.rfind('"', key_end - 1);
+            const std::size_t key_end = timings.rfind('"', at - 1),
+                              key_begin = timings.rfind('"', key_end - 1);
             keys.push_back(timings.substr(key_begin + 1, key_end - key_begin - 1));
             const double value = std::stod(timings.substr(at + 2));
             if (keys.back() == "total")

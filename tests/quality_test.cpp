@@ -682,7 +682,8 @@ TEST(QualitySmallestAngle, AgreesWithTheLawOfCosinesOnRandomTriangles) {
         // over scales from 1e-3 to 1e2.
         const double height = std::pow(10.0, -3 + 5 * uniform()), along = 2 * uniform() - 0.5;
         const double z = 7.0 * i;
-        points.insert(points.end(), {{0, 0, z}, {1, 0, z}, {along, height * (uniform() < 0.5 ? 1 : 0.866), z}});
+        points.insert(points.end(),
+                      {{0, 0, z}, {1, 0, z}, {along, height * (uniform() < 0.5 ? 1 : 0.866), z}});
         triangles.insert(triangles.end(), {3 * i, 3 * i + 1, 3 * i + 2});
     }
     const Mesh mesh = make_mesh(points, triangles);
@@ -693,13 +694,15 @@ TEST(QualitySmallestAngle, AgreesWithTheLawOfCosinesOnRandomTriangles) {
         for (int c = 0; c < 3; ++c)
             for (int k = 0; k < 3; ++k) q[c][k] = mesh.positions[3 * (3 * i + c) + k];
         auto length = [&](int a, int b) {
-            return std::sqrt((q[a][0] - q[b][0]) * (q[a][0] - q[b][0]) + (q[a][1] - q[b][1]) * (q[a][1] - q[b][1]) +
+            return std::sqrt((q[a][0] - q[b][0]) * (q[a][0] - q[b][0]) +
+                             (q[a][1] - q[b][1]) * (q[a][1] - q[b][1]) +
                              (q[a][2] - q[b][2]) * (q[a][2] - q[b][2]));
         };
         double l[3] = {length(1, 2), length(2, 0), length(0, 1)};
         std::sort(l, l + 3);
         // The smallest angle faces the shortest edge (law of cosines, clamped against rounding).
-        const double cosine = std::clamp((l[1] * l[1] + l[2] * l[2] - l[0] * l[0]) / (2 * l[1] * l[2]), -1.0, 1.0);
+        const double cosine =
+            std::clamp((l[1] * l[1] + l[2] * l[2] - l[0] * l[0]) / (2 * l[1] * l[2]), -1.0, 1.0);
         const double angle = std::acos(cosine) * deg;
         expected_min = std::min(expected_min, angle);
         expected_sum += angle;
@@ -714,7 +717,8 @@ TEST(QualitySmallestAngle, AgreesWithTheLawOfCosinesOnRandomTriangles) {
         // A triangle within acos's rounding of a bucket's edge may land on either side.
         std::uint64_t moved = 0;
         for (int b = 0; b < 10; ++b)
-            moved += std::uint64_t(std::llabs(std::int64_t(r.min_angle_histogram[b]) - std::int64_t(expected_histogram[b])));
+            moved += std::uint64_t(
+                std::llabs(std::int64_t(r.min_angle_histogram[b]) - std::int64_t(expected_histogram[b])));
         EXPECT_LE(moved, 2u);
     }
 }

@@ -40,8 +40,8 @@ struct MemoryCosts {
     static constexpr double mc33_extra_vertices = 0.15;
     /// Fixed cost: the program with its libraries, thread stacks and output buffer (a job on a
     /// 16³ field peaks at 45 MiB, as `warpcubes --help` does), and 32 MiB of margin. The margin
-    /// once covered the large arrays' huge pages, each resident whole once touched. The arrays
-    /// are no longer advised onto huge pages, and the margin was kept.
+    /// covers the large arrays' huge pages, each resident whole once touched (up to 2 MiB more
+    /// per array at its end).
     static constexpr double fixed_bytes = (48.0 + 32.0) * 1024 * 1024;
 };
 
