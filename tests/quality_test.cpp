@@ -722,3 +722,15 @@ TEST(QualitySmallestAngle, AgreesWithTheLawOfCosinesOnRandomTriangles) {
         EXPECT_LE(moved, 2u);
     }
 }
+
+// A triangle with a NaN position has no area to speak of: it counts as zero-area, with a smallest
+// angle of 0 (so the reported minimum comes from it, not from some other triangle's numbers).
+TEST(QualitySmallestAngle, ANaNPositionCountsAsZeroAreaWithAngleZero) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const QualityReport q = measure_quality(
+        make_mesh({{nan, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 5}, {1, 0, 5}, {0, 1, 5}}, {0, 1, 2, 3, 4, 5}));
+    EXPECT_EQ(q.zero_area, 1u);
+    EXPECT_EQ(q.min_angle_deg, 0.0);
+    EXPECT_EQ(q.min_angle_histogram[0], 1u);
+    EXPECT_NEAR(q.mean_min_angle_deg, 45.0 / 2, 1e-12);
+}
