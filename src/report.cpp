@@ -569,8 +569,11 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     std::vector<Stage> stages;
     stages.push_back({"read", "timings_s.read", json_double(info.read_s), info.read_s, false});
     for (const auto& [name, s] : result.timings) {
-        stages.push_back({name == "extract" ? "extract (Marching Cubes)" : name, "timings_s." + name,
-                          json_double(s), s, false});
+        const std::string label = name == "extract"               ? "extract (Marching Cubes)"
+                                  : name == "quality_before_warp" ? "quality before warping"
+                                  : name == "sample_range"        ? "sample range (for the default iso)"
+                                                                  : name;
+        stages.push_back({label, "timings_s." + name, json_double(s), s, false});
         if (name == "warp" && result.warped) {
             const WarpStats& w = result.warp;
             stages.push_back({"short edges at corners", "warp.timings_s.short_edges",
