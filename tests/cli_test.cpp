@@ -14,6 +14,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "test_files.hpp"
 #include "test_volumes.hpp"
 
 namespace fs = std::filesystem;
@@ -104,21 +105,17 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
     // A float gyroid in a raw NRRD, meshed without --iso: the default iso takes a scan of the samples.
     const std::size_t n = 96;
     const fs::path volume = scratch("sum.nrrd"), stats = scratch("sum.json");
-    {
-        std::ofstream f(volume, std::ios::binary);
-        f << "NRRD0004\ntype: float\ndimension: 3\nsizes: " << n << ' ' << n << ' ' << n
-          << "\nencoding: raw\nendian: little\n\n";
-        std::vector<float> samples(n * n * n);
-        for (std::size_t z = 0; z < n; ++z)
-            for (std::size_t y = 0; y < n; ++y)
-                for (std::size_t x = 0; x < n; ++x) {
-                    const double u = 0.4 * double(x), v = 0.4 * double(y), w = 0.4 * double(z);
-                    samples[x + n * (y + n * z)] = float(
-                        std::sin(u) * std::cos(v) + std::sin(v) * std::cos(w) + std::sin(w) * std::cos(u));
-                }
-        f.write(reinterpret_cast<const char*>(samples.data()),
-                std::streamsize(samples.size() * sizeof(float)));
-    }
+    const warpcubes::Volume gyroid =
+        warpcubes::testing::float_volume({n, n, n}, [](double x, double y, double z) {
+            const double u = 0.4 * x, v = 0.4 * y, w = 0.4 * z;
+            return std::sin(u) * std::cos(v) + std::sin(v) * std::cos(w) + std::sin(w) * std::cos(u);
+        });
+    const std::string header = "NRRD0004\ntype: float\ndimension: 3\nsizes: " + std::to_string(n) + " " +
+                               std::to_string(n) + " " + std::to_string(n) +
+                               "\nencoding: raw\nendian: little\n\n";
+    warpcubes::testing::write_file(
+        volume.string(),
+        header + std::string(static_cast<const char*>(gyroid.data()), n * n * n * sizeof(float)));
     for (const std::string& args :
          {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +

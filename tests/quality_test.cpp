@@ -663,8 +663,6 @@ TEST(Quality, Summary) {
     EXPECT_NE(text.find("triangles 192"), std::string::npos);
 }
 
-} // namespace
-
 // The smallest angle of every triangle, from the law of cosines on the stored (float) points, against
 // the measured minimum, mean and histogram: 200 000 seeded random triangles of every shape, from
 // slivers to equilateral ones (the measurement does not call atan2 per triangle).
@@ -734,3 +732,5 @@ TEST(QualitySmallestAngle, ANaNPositionCountsAsZeroAreaWithAngleZero) {
     EXPECT_EQ(q.min_angle_histogram[0], 1u);
     EXPECT_NEAR(q.mean_min_angle_deg, 45.0 / 2, 1e-12);
 }
+
+} // namespace
