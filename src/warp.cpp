@@ -961,7 +961,7 @@ bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
 /// Repairs the triangles over the bound, in rounds until a round changes nothing. Each round takes
 /// the triangles over the bound at its start, slab by slab in id order, and after each change the
 /// triangles it left over the bound around the vertex it touched (while their stars are still in
-/// cache), up to as many again as the slab had seeds. Only the first round sweeps the mesh: a
+/// cache), up to a quarter as many again as the slab had seeds. Only the first round sweeps the mesh: a
 /// triangle over the bound at the start of a later round was one the round before could not change,
 /// one in another slab, or one around a change past that limit.
 void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
@@ -975,14 +975,16 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
         // Two triangles per seed and per follow-up for flips, and room for four vertex removals more
         // (each up to removal_link_max - 2 triangles, with three entries each).
         constexpr std::size_t removal_triangles = 4 * (detail::removal_link_max - 2);
-        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 4 * seeds[i].size() + removal_triangles;
+        auto limit = [](std::size_t seed_count) { return seed_count + seed_count / 4 + 64; };
+        for (std::size_t i = 0; i < slabs.count; ++i)
+            room[i] = 2 * limit(seeds[i].size()) + removal_triangles;
         std::vector<TriangleRoom> rooms = m.make_rooms(room, 2 * removal_triangles);
         std::vector<RepairCounts> counts(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
             s.room = &rooms[slab];
             RepairCounts& c = counts[slab];
             std::vector<std::uint32_t>& queue = seeds[slab];
-            const std::size_t limit = 2 * queue.size();
+            const std::size_t most = limit(queue.size());
             for (std::size_t q = 0; q < queue.size(); ++q) {
                 const std::uint32_t t = queue[q];
                 if (!m.alive(t)) continue;
@@ -999,13 +1001,13 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
                     continue;
                 }
                 c.touched.push_back(vertex);
-                if (queue.size() >= limit) continue; // left to the next round
+                if (queue.size() >= most) continue; // left to the next round
                 for (std::size_t i = first_touched; i < c.touched.size(); ++i) {
                     m.star(c.touched[i], s.tris);
                     for (std::uint32_t u : s.tris)
-                        if (queue.size() < limit && over_bound(m, u, epsilon)) queue.push_back(u);
+                        if (queue.size() < most && over_bound(m, u, epsilon)) queue.push_back(u);
                 }
-                if (queue.size() < limit) c.touched.resize(first_touched);
+                if (queue.size() < most) c.touched.resize(first_touched);
             }
             queue.clear();
             s.room = nullptr;
