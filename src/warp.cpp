@@ -617,8 +617,10 @@ struct ShortEdge {
 };
 
 /// Collapses edges shorter than epsilon, shortest first in each slab, in up to four rounds; returns
-/// (collapsed, refused). Only the first round sweeps the mesh for short edges: a short edge at the
-/// start of a later round is one the round before refused or left, or is at a vertex it merged into.
+/// (collapsed, refused). Only the first round sweeps the mesh for short edges. The short edges at a
+/// vertex a collapse merged into join the slab's round at once (in a heap beside its sorted list,
+/// while the vertex's star is in cache), so a short edge at the start of a later round is one the
+/// round before refused or left.
 std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads,
                                                                 std::vector<WarpScratch>& scratch) {
     const Slabs slabs = make_slabs(m);
@@ -636,12 +638,11 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
     });
     std::uint64_t collapsed = 0, refused = 0;
     for (int round = 0; round < 4; ++round) {
-        // Per slab, on its own cache line: collapses done, refused, left for the next round; the edges
-        // to look at again, and the vertices collapses kept.
+        // Per slab, on its own cache line: collapses done, refused, left for the next round, and the
+        // edges to look at again.
         struct alignas(64) Round {
             std::uint64_t done = 0, refused = 0, left = 0;
             std::vector<ShortEdge> again;
-            std::vector<std::uint32_t> merged;
         };
         std::vector<Round> rounds(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
@@ -651,7 +652,22 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 std::unique(list.begin(), list.end(),
                             [](const ShortEdge& x, const ShortEdge& y) { return x.a == y.a && x.b == y.b; }),
                 list.end());
-            for (const ShortEdge& e : list) {
+            std::vector<ShortEdge> later; // a min-heap of the short edges at merged vertices
+            const auto heap_order = [](const ShortEdge& x, const ShortEdge& y) { return y < x; };
+            std::size_t next = 0;
+            ShortEdge last{-1, no_vertex, no_vertex};
+            while (next < list.size() || !later.empty()) {
+                ShortEdge e;
+                if (later.empty() || (next < list.size() && list[next] < later.front())) {
+                    e = list[next++];
+                } else {
+                    std::pop_heap(later.begin(), later.end(), heap_order);
+                    e = later.back();
+                    later.pop_back();
+                }
+                // The same edge from both streams (or twice from the heap) is looked at once.
+                if (e.a == last.a && e.b == last.b && e.length == last.length) continue;
+                last = e;
                 if (!slabs.holds(slab, lowest_z(m, e.a, e.b))) {
                     ++rounds[slab].left;
                     rounds[slab].again.push_back(e);
@@ -670,7 +686,16 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 }
                 if (kept != no_vertex) {
                     ++rounds[slab].done;
-                    rounds[slab].merged.push_back(kept);
+                    // The triangles around the merged vertex are those of the edge's star left alive.
+                    ShortEdge f;
+                    for (std::uint32_t t : s.tris) {
+                        if (!m.alive(t)) continue;
+                        for (std::uint32_t w : m.tri(t)) {
+                            if (w == kept || !short_edge(kept, w, f)) continue;
+                            later.push_back(f);
+                            std::push_heap(later.begin(), later.end(), heap_order);
+                        }
+                    }
                 } else {
                     ++rounds[slab].refused;
                     rounds[slab].again.push_back(e);
@@ -683,22 +708,13 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
         for (const Round& r : rounds) done += r.done, refused += r.refused, left += r.left;
         collapsed += done;
         if (done == 0 && left == 0) break;
-        // The next round's short edges, as a sweep would find them.
+        // The next round's short edges: those this one refused or left, still short and there.
         gather_by_slab<ShortEdge>(rounds.size(), slabs.count, threads, edges,
-                                  [&](std::size_t i, auto&& push, std::size_t worker) {
-                                      // for_each_slab made a scratch per worker
-                                      WarpScratch& s = scratch[worker];
+                                  [&](std::size_t i, auto&& push, std::size_t) {
                                       ShortEdge e;
                                       for (const ShortEdge& old : rounds[i].again)
                                           if (short_edge(old.a, old.b, e) && m.adjacent(e.a, e.b))
                                               push(slabs.of(lowest_z(m, e.a, e.b)), e);
-                                      for (std::uint32_t v : rounds[i].merged) {
-                                          m.star(v, s.tris);
-                                          for (std::uint32_t t : s.tris)
-                                              for (std::uint32_t w : m.tri(t))
-                                                  if (w != v && short_edge(v, w, e))
-                                                      push(slabs.of(lowest_z(m, e.a, e.b)), e);
-                                      }
                                   });
     }
     return {collapsed, refused};
