@@ -545,16 +545,45 @@ void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>
     }
 }
 
-void altitude_pass(WarpMesh& m, double eta, unsigned threads, std::vector<WarpScratch>& scratch,
-                   WarpStats& st) {
+/// Whether triangle t may have an edge shorter than epsilon (false only when it certainly has none).
+bool may_have_short_edge(const WarpMesh& m, std::uint32_t t, double epsilon) {
+    const auto tv = m.tri(t);
+    const Vec3 &a = m.pos(tv[0]), &b = m.pos(tv[1]), &c = m.pos(tv[2]);
+    const Vec3 ab = b - a, bc = c - b, ca = a - c;
+    const double limit = epsilon * epsilon * (1 + 1e-9);
+    return dot(ab, ab) < limit || dot(bc, bc) < limit || dot(ca, ca) < limit;
+}
+
+/// The altitude pass. Its sweep also lists, per slab, the triangles that may have a short edge, and
+/// it adds those around each vertex it moves: every triangle with a short edge when the pass ends
+/// is then on `short_edge_triangles` (one the pass did not change had that edge at the sweep), so
+/// the final short-edge pass need not sweep the mesh again.
+void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
+                   std::vector<WarpScratch>& scratch, WarpStats& st,
+                   std::vector<std::vector<std::uint32_t>>& short_edge_triangles) {
     const Slabs slabs = make_slabs(m);
     // One sweep over the triangles there are at the start, in id order per slab: those flat at the
     // start, and those a flattening before them (in the same slab) makes flat, as a serial sweep over
     // all of them would find. Triangles the pass creates are left to the passes after it: re-queuing
     // them lets one vertex collect an unbounded fan of flattenings.
     const auto original = static_cast<std::uint32_t>(m.triangle_count());
-    auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-        if (may_be_flat(m, t, eta)) push(slabs.of(lowest_z(m, t)), t);
+    constexpr std::uint64_t flat_bit = 1, short_bit = 2; // below the triangle id, shifted up by two
+    auto found = collect_by_slab<std::uint64_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
+        const std::uint64_t bits =
+            (may_be_flat(m, t, eta) ? flat_bit : 0) | (may_have_short_edge(m, t, epsilon) ? short_bit : 0);
+        if (bits != 0) push(slabs.of(lowest_z(m, t)), std::uint64_t{t} << 2 | bits);
+    });
+    std::vector<std::vector<std::uint32_t>> seeds(slabs.count);
+    short_edge_triangles.assign(slabs.count, {});
+    parallel_for(slabs.count, resolve_threads(threads), [&](std::size_t s0, std::size_t s1) {
+        for (std::size_t slab = s0; slab < s1; ++slab) {
+            for (std::uint64_t item : found[slab]) {
+                if (item & flat_bit) seeds[slab].push_back(static_cast<std::uint32_t>(item >> 2));
+                if (item & short_bit)
+                    short_edge_triangles[slab].push_back(static_cast<std::uint32_t>(item >> 2));
+            }
+            found[slab] = {};
+        }
     });
     // Room for half as many flattenings again as there are seeds; one that finds none is refused.
     std::vector<std::size_t> room(slabs.count);
@@ -591,6 +620,7 @@ void altitude_pass(WarpMesh& m, double eta, unsigned threads, std::vector<WarpSc
             if (!may_be_flat(m, t, eta)) continue;
             const Altitude alt = altitude(m, t);
             if (!(alt.height < eta)) continue;
+            const std::uint32_t apex = m.tri(t)[alt.apex];
             if (s.room->end_tri - s.room->next_tri < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
                 ++counts[slab].refused;
                 continue;
@@ -602,6 +632,10 @@ void altitude_pass(WarpMesh& m, double eta, unsigned threads, std::vector<WarpSc
                     later.push_back(u);
                     std::push_heap(later.begin(), later.end(), std::greater<>());
                 }
+            // Every triangle the flattening changed or made is around the apex now.
+            m.star(apex, s.around);
+            for (std::uint32_t u : s.around)
+                if (may_have_short_edge(m, u, epsilon)) short_edge_triangles[slab].push_back(u);
         }
         s.room = nullptr;
     });
@@ -617,12 +651,14 @@ struct ShortEdge {
 };
 
 /// Collapses edges shorter than epsilon, shortest first in each slab, in up to four rounds; returns
-/// (collapsed, refused). Only the first round sweeps the mesh for short edges. The short edges at a
+/// (collapsed, refused). The first round's short edges are those of `short_edge_triangles` (every
+/// triangle with a short edge is there, as the altitude pass left them; see there). The short edges at a
 /// vertex a collapse merged into join the slab's round at once (in a heap beside its sorted list,
 /// while the vertex's star is in cache), so a short edge at the start of a later round is one the
 /// round before refused or left.
-std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads,
-                                                                std::vector<WarpScratch>& scratch) {
+std::pair<std::uint64_t, std::uint64_t>
+general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
+                        const std::vector<std::vector<std::uint32_t>>& short_edge_triangles) {
     const Slabs slabs = make_slabs(m);
     auto short_edge = [&](std::uint32_t a, std::uint32_t b, ShortEdge& out) {
         const Vec3 d = m.pos(a) - m.pos(b);
@@ -630,12 +666,18 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
         out = {detail::norm(d), std::min(a, b), std::max(a, b)};
         return out.length < epsilon;
     };
-    auto edges = collect_by_slab<ShortEdge>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-        const auto tv = m.tri(t);
-        ShortEdge e;
-        for (int i = 0; i < 3; ++i)
-            if (short_edge(tv[i], tv[(i + 1) % 3], e)) push(slabs.of(lowest_z(m, e.a, e.b)), e);
-    });
+    std::vector<std::vector<ShortEdge>> edges(slabs.count);
+    gather_by_slab<ShortEdge>(short_edge_triangles.size(), slabs.count, threads, edges,
+                              [&](std::size_t i, auto&& push, std::size_t) {
+                                  ShortEdge e;
+                                  for (std::uint32_t t : short_edge_triangles[i]) {
+                                      if (!m.alive(t)) continue;
+                                      const auto tv = m.tri(t);
+                                      for (int j = 0; j < 3; ++j)
+                                          if (short_edge(tv[j], tv[(j + 1) % 3], e))
+                                              push(slabs.of(lowest_z(m, e.a, e.b)), e);
+                                  }
+                              });
     std::uint64_t collapsed = 0, refused = 0;
     for (int round = 0; round < 4; ++round) {
         // Per slab, on its own cache line: collapses done, refused, left for the next round, and the
@@ -1089,12 +1131,15 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     // an edge there is): the slab passes rely on it.
     m.set_edge_cap(std::max(4.0, m.longest_edge(options.threads) * (1 + 1e-9)));
     std::vector<WarpScratch> scratch;
-    altitude_pass(m, options.eta, options.threads, scratch, st);
+    std::vector<std::vector<std::uint32_t>> short_edge_triangles;
+    altitude_pass(m, options.eta, options.epsilon, options.threads, scratch, st, short_edge_triangles);
     t0 = seconds_now();
     st.altitudes_s = t0 - t1;
     progress(0.5);
 
-    const auto [collapsed, refused] = general_short_edge_pass(m, options.epsilon, options.threads, scratch);
+    const auto [collapsed, refused] =
+        general_short_edge_pass(m, options.epsilon, options.threads, scratch, short_edge_triangles);
+    short_edge_triangles = {};
     st.final_collapses = collapsed;
     st.final_refused = refused;
     t1 = seconds_now();
