@@ -554,35 +554,79 @@ bool may_have_short_edge(const WarpMesh& m, std::uint32_t t, double epsilon) {
     return dot(ab, ab) < limit || dot(bc, bc) < limit || dot(ca, ca) < limit;
 }
 
-/// The altitude pass. Its sweep also lists, per slab, the triangles that may have a short edge, and
-/// it adds those around each vertex it moves: every triangle with a short edge when the pass ends
-/// is then on `short_edge_triangles` (one the pass did not change had that edge at the sweep), so
-/// the final short-edge pass need not sweep the mesh again.
+/// The triangles the altitude and final passes start from, as one sweep over the mesh finds them:
+/// per worker, in id order, t << 2 | the bits below; and the longest edge.
+struct Found {
+    static constexpr std::uint64_t flat = 1;       // may be flat (altitude pass)
+    static constexpr std::uint64_t short_edge = 2; // may have a short edge (final pass)
+    double longest = 0;
+    std::vector<std::vector<std::uint64_t>> items;
+};
+
+Found sweep_after_corners(const WarpMesh& m, double eta, double epsilon, unsigned threads) {
+    const unsigned workers = resolve_threads(threads);
+    Found found;
+    found.items.resize(workers);
+    std::vector<double> longest2(workers, 0.0);
+    parallel_ranges(m.triangle_count(), workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
+        std::vector<std::uint64_t> items; // local until done: the workers' vectors share lines
+        const double short2 = epsilon * epsilon * (1 + 1e-9);
+        double l2 = 0;
+        for (auto t = static_cast<std::uint32_t>(t0); t < t1; ++t) {
+            if (!m.alive(t)) continue;
+            const auto tv = m.tri(t);
+            const Vec3 a = m.pos(tv[0]), b = m.pos(tv[1]), c = m.pos(tv[2]);
+            const Vec3 ab = b - a, bc = c - b, ca = a - c;
+            const double lab = dot(ab, ab), lbc = dot(bc, bc), lca = dot(ca, ca);
+            const double longest = std::max({lab, lbc, lca});
+            l2 = std::max(l2, longest);
+            const Vec3 n = cross(ab, ca);
+            // As may_be_flat and may_have_short_edge.
+            const std::uint64_t bits = (dot(n, n) < eta * eta * longest * (1 + 1e-9) ? Found::flat : 0) |
+                                       (lab < short2 || lbc < short2 || lca < short2 ? Found::short_edge : 0);
+            if (bits != 0) items.push_back(std::uint64_t{t} << 2 | bits);
+        }
+        longest2[w] = l2;
+        found.items[w] = std::move(items);
+    });
+    found.longest = std::sqrt(*std::max_element(longest2.begin(), longest2.end()));
+    return found;
+}
+
+/// Triangles per slab that a later pass is to look at (a superset: it checks each again).
+using SlabLists = std::vector<std::vector<std::uint32_t>>;
+
+/// The altitude pass, from what the sweep found. It also lists, per slab, the triangles that may
+/// have a short edge: those the sweep found, and after each flattening those around the apex (every
+/// triangle a flattening changes or makes is there). A triangle with a short edge when the pass
+/// ends is then listed: one the pass did not change had that edge at the sweep. So the final pass
+/// need not sweep the mesh again.
 void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
-                   std::vector<WarpScratch>& scratch, WarpStats& st,
-                   std::vector<std::vector<std::uint32_t>>& short_edge_triangles) {
+                   std::vector<WarpScratch>& scratch, WarpStats& st, Found& found,
+                   SlabLists& short_edge_triangles) {
     const Slabs slabs = make_slabs(m);
     // One sweep over the triangles there are at the start, in id order per slab: those flat at the
     // start, and those a flattening before them (in the same slab) makes flat, as a serial sweep over
     // all of them would find. Triangles the pass creates are left to the passes after it: re-queuing
     // them lets one vertex collect an unbounded fan of flattenings.
     const auto original = static_cast<std::uint32_t>(m.triangle_count());
-    constexpr std::uint64_t flat_bit = 1, short_bit = 2; // below the triangle id, shifted up by two
-    auto found = collect_by_slab<std::uint64_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
-        const std::uint64_t bits =
-            (may_be_flat(m, t, eta) ? flat_bit : 0) | (may_have_short_edge(m, t, epsilon) ? short_bit : 0);
-        if (bits != 0) push(slabs.of(lowest_z(m, t)), std::uint64_t{t} << 2 | bits);
-    });
-    std::vector<std::vector<std::uint32_t>> seeds(slabs.count);
+    std::vector<std::vector<std::uint64_t>> by_slab(slabs.count);
+    gather_by_slab<std::uint64_t>(
+        found.items.size(), slabs.count, threads, by_slab, [&](std::size_t i, auto&& push, std::size_t) {
+            for (std::uint64_t item : found.items[i])
+                push(slabs.of(lowest_z(m, static_cast<std::uint32_t>(item >> 2))), item);
+            found.items[i] = {};
+        });
+    SlabLists seeds(slabs.count);
     short_edge_triangles.assign(slabs.count, {});
     parallel_for(slabs.count, resolve_threads(threads), [&](std::size_t s0, std::size_t s1) {
         for (std::size_t slab = s0; slab < s1; ++slab) {
-            for (std::uint64_t item : found[slab]) {
-                if (item & flat_bit) seeds[slab].push_back(static_cast<std::uint32_t>(item >> 2));
-                if (item & short_bit)
-                    short_edge_triangles[slab].push_back(static_cast<std::uint32_t>(item >> 2));
+            for (std::uint64_t item : by_slab[slab]) {
+                const auto t = static_cast<std::uint32_t>(item >> 2);
+                if (item & Found::flat) seeds[slab].push_back(t);
+                if (item & Found::short_edge) short_edge_triangles[slab].push_back(t);
             }
-            found[slab] = {};
+            by_slab[slab] = {};
         }
     });
     // Room for half as many flattenings again as there are seeds; one that finds none is refused.
@@ -656,9 +700,9 @@ struct ShortEdge {
 /// vertex a collapse merged into join the slab's round at once (in a heap beside its sorted list,
 /// while the vertex's star is in cache), so a short edge at the start of a later round is one the
 /// round before refused or left.
-std::pair<std::uint64_t, std::uint64_t>
-general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
-                        const std::vector<std::vector<std::uint32_t>>& short_edge_triangles) {
+std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, double epsilon, unsigned threads,
+                                                                std::vector<WarpScratch>& scratch,
+                                                                const SlabLists& short_edge_triangles) {
     const Slabs slabs = make_slabs(m);
     auto short_edge = [&](std::uint32_t a, std::uint32_t b, ShortEdge& out) {
         const Vec3 d = m.pos(a) - m.pos(b);
@@ -1127,12 +1171,14 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     st.short_edges_s = t1 - t0;
     progress(0.25);
 
-    // From here on no change may make an edge longer than the cap (at least 4 voxels, and never below
-    // an edge there is): the slab passes rely on it.
-    m.set_edge_cap(std::max(4.0, m.longest_edge(options.threads) * (1 + 1e-9)));
+    // One sweep for what the altitude and final passes start from (see altitude_pass). From here on no
+    // change may make an edge longer than the cap (at least 4 voxels, and never below an edge there
+    // is): the slab passes rely on it.
+    Found found = sweep_after_corners(m, options.eta, options.epsilon, options.threads);
+    m.set_edge_cap(std::max(4.0, found.longest * (1 + 1e-9)));
     std::vector<WarpScratch> scratch;
-    std::vector<std::vector<std::uint32_t>> short_edge_triangles;
-    altitude_pass(m, options.eta, options.epsilon, options.threads, scratch, st, short_edge_triangles);
+    SlabLists short_edge_triangles;
+    altitude_pass(m, options.eta, options.epsilon, options.threads, scratch, st, found, short_edge_triangles);
     t0 = seconds_now();
     st.altitudes_s = t0 - t1;
     progress(0.5);

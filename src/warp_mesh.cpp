@@ -730,24 +730,6 @@ std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& t
     return rooms;
 }
 
-double WarpMesh::longest_edge(unsigned threads) const {
-    const unsigned workers = resolve_threads(threads);
-    std::vector<double> longest2(workers, 0.0);
-    parallel_ranges(triangle_count(), workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
-        double l2 = 0;
-        for (std::size_t t = t0; t < t1; ++t) {
-            if (!alive(std::uint32_t(t))) continue;
-            const auto tv = tri(std::uint32_t(t));
-            for (int i = 0; i < 3; ++i) {
-                const Vec3 d = pos(tv[i]) - pos(tv[(i + 1) % 3]);
-                l2 = std::max(l2, dot(d, d));
-            }
-        }
-        longest2[w] = l2;
-    });
-    return std::sqrt(*std::max_element(longest2.begin(), longest2.end()));
-}
-
 bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, WarpScratch& s) {
     const Vec3 foot = to_float_grid(wanted);
     const auto tv = tri(t);

@@ -187,8 +187,6 @@ public:
     /// Lowest and highest z of the input mesh's vertices.
     double low_z() const { return lo_[2]; }
     double high_z() const { return hi_[2]; }
-    /// The longest edge of a live triangle.
-    double longest_edge(unsigned threads) const;
     /// No change may make an edge longer than this (the slab passes rely on it); infinite unless set.
     void set_edge_cap(double cap) { edge_cap_ = cap, edge_cap2_ = cap * cap; }
     double edge_cap() const { return edge_cap_; }
