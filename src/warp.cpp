@@ -912,6 +912,14 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     };
     // Cheapest first; stop looking once a change brings its region within the bound.
     auto settled = [&] { return op != Op::none && best_after <= bound_b; };
+    // A candidate is considered only when its worst badness after is below the one before and not
+    // above the best so far; past that, working it out may stop early.
+    auto limit = [&](double before) {
+        detail::BadnessLimit l;
+        l.at_least = before;
+        if (op != Op::none) l.above = best_after;
+        return l;
+    };
     for (int slot = 0; slot < 3; ++slot) {
         double before = 0, after = 0;
         if (m.flip_candidate(t, slot, coplanar, epsilon, before, after))
@@ -924,7 +932,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         bool star_in_tris = false; // the collapse check's copy of it
         for (const Vec3& target : targets) {
-            const double after = m.cluster_badness(s.around, k, 2, &target, epsilon);
+            const double after = m.cluster_badness(s.around, k, 2, &target, epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             if (!star_in_tris) s.tris = s.around, star_in_tris = true;
             if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;
@@ -986,7 +994,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         }
         for (int c = 0; c < n; ++c) {
             if (c == 2 && settled()) break;
-            const double after = m.star_badness(s.around, v, candidates[c], epsilon);
+            const double after = m.star_badness(s.around, v, candidates[c], epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
             consider(Op::move, before, after, slot, candidates[c]);
@@ -1004,7 +1012,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                 Vec3 q = m.pos(v);
                 q[axis / 2] += axis % 2 ? -step : step;
                 if (norm(q - m.original_pos(v)) > 0.5) continue;
-                const double after = m.star_badness(s.around, v, q, epsilon);
+                const double after = m.star_badness(s.around, v, q, epsilon, limit(before));
                 if (!(after < before) || (op != Op::none && after > best_after)) continue;
                 if (m.folds(v, q, detail::no_vertex, s)) continue;
                 consider(Op::move, before, after, slot, q);

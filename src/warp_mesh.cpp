@@ -940,7 +940,7 @@ bool WarpMesh::apply_removal(const Removal& plan, WarpScratch& s) {
 }
 
 double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
-                                 const Vec3* wanted, double epsilon) const {
+                                 const Vec3* wanted, double epsilon, BadnessLimit limit) const {
     const Vec3 snapped = wanted ? to_float_grid(*wanted) : Vec3{};
     const Vec3* target = wanted ? &snapped : nullptr;
     double worst = 0;
@@ -954,6 +954,7 @@ double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const s
             if (inside != 1) continue;
         }
         worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
+        if (limit.reached(worst)) break;
     }
     return worst;
 }
@@ -978,7 +979,7 @@ long long WarpMesh::cluster_euler(const std::uint32_t* k, int count, WarpScratch
 }
 
 double WarpMesh::star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& wanted,
-                              double epsilon) const {
+                              double epsilon, BadnessLimit limit) const {
     const Vec3 at = to_float_grid(wanted);
     double worst = 0;
     for (std::uint32_t t : tris) {
@@ -987,6 +988,7 @@ double WarpMesh::star_badness(const std::vector<std::uint32_t>& tris, std::uint3
         for (int i = 0; i < 3; ++i)
             if (tv[i] == v) p[i] = at;
         worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
+        if (limit.reached(worst)) break;
     }
     return worst;
 }

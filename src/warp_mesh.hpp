@@ -149,6 +149,14 @@ struct alignas(64) WarpScratch {
     TriangleRoom* room = nullptr;
 };
 
+/// A caller's use for a worst badness: none once it is at least `at_least` or above `above`,
+/// which lets the functions below stop early, returning a value past the limit.
+struct BadnessLimit {
+    double at_least = std::numeric_limits<double>::infinity();
+    double above = std::numeric_limits<double>::infinity();
+    bool reached(double worst) const { return worst >= at_least || worst > above; }
+};
+
 class WarpMesh {
 public:
     /// Takes over `mesh`'s positions, triangles and grid edges (no copies: the arrays move here and
@@ -277,16 +285,16 @@ public:
     bool apply_removal(const Removal& plan, WarpScratch& s);
     /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
     /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
-    /// cluster_star(k) gathered, the mesh unchanged since.
+    /// cluster_star(k) gathered, the mesh unchanged since. Exact unless past `limit`.
     double cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
-                           const Vec3* target, double epsilon) const;
+                           const Vec3* target, double epsilon, BadnessLimit limit = {}) const;
     /// Euler characteristic V - E + F of the triangles around the cluster `k` (for a bubble: the
     /// whole component).
     long long cluster_euler(const std::uint32_t* k, int count, WarpScratch& s) const;
     /// Worst badness of the triangles around v, with v at `at`; `tris` are the triangles star(v)
-    /// gathered, the mesh unchanged since.
+    /// gathered, the mesh unchanged since. Exact unless past `limit`.
     double star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& at,
-                        double epsilon) const;
+                        double epsilon, BadnessLimit limit = {}) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s) const;
 
