@@ -664,7 +664,7 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
             if (!may_be_flat(m, t, eta)) continue;
             const Altitude alt = altitude(m, t);
             if (!(alt.height < eta)) continue;
-            const std::uint32_t apex = m.tri(t)[alt.apex];
+            const std::uint32_t first_new = s.room->next_tri;
             if (s.room->end_tri - s.room->next_tri < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
                 ++counts[slab].refused;
                 continue;
@@ -676,9 +676,11 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
                     later.push_back(u);
                     std::push_heap(later.begin(), later.end(), std::greater<>());
                 }
-            // Every triangle the flattening changed or made is around the apex now.
-            m.star(apex, s.around);
-            for (std::uint32_t u : s.around)
+            // Every triangle the flattening changed or made is around the apex now: those that were
+            // (less t, now dead) and those it made.
+            for (std::uint32_t u : s.tris)
+                if (m.alive(u) && may_have_short_edge(m, u, epsilon)) short_edge_triangles[slab].push_back(u);
+            for (std::uint32_t u = first_new; u < s.room->next_tri; ++u)
                 if (may_have_short_edge(m, u, epsilon)) short_edge_triangles[slab].push_back(u);
         }
         s.room = nullptr;
@@ -759,13 +761,24 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                     rounds[slab].again.push_back(e);
                     continue;
                 }
-                if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon) || !m.adjacent(e.a, e.b)) continue;
+                if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon)) continue;
                 const std::uint32_t k[2] = {e.a, e.b};
+                // The edge's star, for the collapse checks; the edge is still there when a triangle
+                // of it has both ends (the first triangle not at a is one at b only).
+                m.cluster_star(k, 2, s.tris);
+                bool there = false;
+                for (std::uint32_t t : s.tris) {
+                    const auto tv = m.tri(t);
+                    if (tv[0] == e.b || tv[1] == e.b || tv[2] == e.b) {
+                        there = true;
+                        break;
+                    }
+                }
+                if (!there) continue;
                 const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
                 std::uint32_t kept = no_vertex;
                 for (int c = 0; c < 3; ++c) {
-                    // The first check gathers the edge's star; the others use it.
-                    if (m.check_collapse(k, 2, candidates[c], s, c > 0) != WarpMesh::CollapseCheck::ok)
+                    if (m.check_collapse(k, 2, candidates[c], s, true) != WarpMesh::CollapseCheck::ok)
                         continue;
                     kept = m.apply_collapse(k, 2, candidates[c], s, true);
                     break;

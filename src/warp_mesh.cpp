@@ -599,10 +599,11 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
     return keep;
 }
 
-bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s) const {
+bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s,
+                     bool star_gathered) const {
     std::vector<std::uint32_t>& scratch = s.tris;
     const Vec3 to = to_float_grid(wanted);
-    star(moved, scratch);
+    if (!star_gathered) star(moved, scratch);
     // The moved vertex's fan (less `skip`) stays embedded: closed when every neighbour is reached
     // once as "next" and once as "previous".
     std::array<std::uint32_t, 2> link[64];
@@ -745,7 +746,14 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     }
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || too_long(foot, pos(o)) || adjacent(v, o) || folds(v, foot, t, s)) return false;
+    if (o == v || too_long(foot, pos(o))) return false;
+    // v's star serves both the test that o is not a neighbour yet and the fold test.
+    star(v, s.tris);
+    for (std::uint32_t u : s.tris) {
+        const auto uv = tri(u);
+        if (uv[0] == o || uv[1] == o || uv[2] == o) return false;
+    }
+    if (folds(v, foot, t, s, true)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
         const unsigned faces = border_axes(pos(v));

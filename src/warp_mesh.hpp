@@ -296,7 +296,9 @@ public:
     double star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& at,
                         double epsilon, BadnessLimit limit = {}) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
-    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s) const;
+    /// `star_gathered`: s.tris holds star(moved) already.
+    bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s,
+               bool star_gathered = false) const;
 
     /// The largest distance of a vertex from where it started.
     double max_displacement(unsigned threads) const;
