@@ -110,19 +110,30 @@ bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, co
 
 } // namespace
 
-double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
-    const double la = norm(b - c), lb = norm(c - a), lc = norm(a - b);
+namespace {
+
+/// B of the triangle (a, b, c) with edge lengths la = |b - c|, lb = |c - a|, lc = |a - b|.
+[[gnu::always_inline]] inline double b_of(const Vec3& a, const Vec3& b, const Vec3& c, double la, double lb,
+                                          double lc) {
     const double area = 0.5 * norm(cross(b - a, c - a));
     const double shortest = std::min({la, lb, lc});
     if (!(area > 0.0) || !(shortest > 0.0)) return std::numeric_limits<double>::infinity();
     return la * lb * lc / (4.0 * area) / shortest;
 }
 
+} // namespace
+
+double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
+    return b_of(a, b, c, norm(b - c), norm(c - a), norm(a - b));
+}
+
 double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon) {
-    const double shortest = std::min({norm(b - c), norm(c - a), norm(a - b)});
+    // The edge lengths once, for both terms.
+    const double la = norm(b - c), lb = norm(c - a), lc = norm(a - b);
+    const double shortest = std::min({la, lb, lc});
     const double edge_term =
         shortest > 0 ? 1.5 * epsilon / shortest : std::numeric_limits<double>::infinity();
-    return std::max(triangle_b(a, b, c), edge_term);
+    return std::max(b_of(a, b, c, la, lb, lc), edge_term);
 }
 
 namespace {
