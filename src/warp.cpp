@@ -1095,12 +1095,13 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
     });
     for (int round = 0; round < 16; ++round) {
         std::vector<std::size_t> room(slabs.count);
-        // Two triangles per seed and per follow-up for flips, and room for four vertex removals more
-        // (each up to removal_link_max - 2 triangles, with three entries each).
+        // Two triangles per seed for flips (about half the changes are flips, so that leaves room
+        // for the follow-ups' flips too; a change that might not find room waits for the next
+        // round), and room for four vertex removals more (each up to removal_link_max - 2
+        // triangles, with three entries each).
         constexpr std::size_t removal_triangles = 4 * (detail::removal_link_max - 2);
         auto limit = [](std::size_t seed_count) { return seed_count + seed_count / 4 + 64; };
-        for (std::size_t i = 0; i < slabs.count; ++i)
-            room[i] = 2 * limit(seeds[i].size()) + removal_triangles;
+        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size() + removal_triangles;
         std::vector<TriangleRoom> rooms = m.make_rooms(room, 2 * removal_triangles);
         std::vector<RepairCounts> counts(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
@@ -1117,6 +1118,11 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
                     continue;
                 }
                 if (!over_bound(m, t, epsilon)) continue;
+                if (s.room->end_tri - s.room->next_tri < 2 || s.room->end_entry - s.room->next_entry < 2) {
+                    ++c.left; // no room for a flip
+                    c.kept.push_back(t);
+                    continue;
+                }
                 const std::size_t first_touched = c.touched.size();
                 std::uint32_t vertex = no_vertex;
                 if (!repair_triangle(m, t, epsilon, s, c, vertex)) {
