@@ -296,8 +296,12 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
         if (edge == no_grid_edge) return false;
         const Vec3 p = m.pos(v);
         const int axis = static_cast<int>(edge % 3);
-        const double c = std::round(p[axis]);
-        if (!(std::abs(p[axis] - c) < epsilon)) return false;
+        // std::round, without the library call: positions are floats, so for one in [0, 2^31)
+        // x + 0.5 is exact and truncating it rounds half away from zero.
+        const double x = p[axis];
+        const double c =
+            x >= 0 && x < 2147483647.0 ? double(static_cast<std::int64_t>(x + 0.5)) : std::round(x);
+        if (!(std::abs(x - c) < epsilon)) return false;
         key = 0;
         for (int a = 2; a >= 0; --a) key = key << 21 | static_cast<std::uint64_t>(a == axis ? c : p[a]);
         return true;
