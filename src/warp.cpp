@@ -436,15 +436,31 @@ Altitude altitude(const WarpMesh& m, std::uint32_t t) {
     return best;
 }
 
-/// False when triangle t's altitude onto its longest edge is certainly at least eta (no square roots;
-/// the apex over the longest edge always projects inside it, so the altitude is 2 area / longest).
-bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
+/// A triangle's squared edge lengths and its normal (twice its area in length), for the filters
+/// below, which need no square roots.
+struct SquaredShape {
+    double ab, bc, ca; // squared lengths of the edges
+    Vec3 normal;
+    double longest() const { return std::max({ab, bc, ca}); }
+    /// False when the altitude onto the longest edge is certainly at least eta (the apex over the
+    /// longest edge always projects inside it, so the altitude is 2 area / longest).
+    bool may_be_flat(double eta) const { return dot(normal, normal) < eta * eta * longest() * (1 + 1e-9); }
+    /// False when every edge is certainly at least epsilon long.
+    bool may_have_short_edge(double epsilon) const {
+        const double limit = epsilon * epsilon * (1 + 1e-9);
+        return ab < limit || bc < limit || ca < limit;
+    }
+};
+
+SquaredShape squared_shape(const WarpMesh& m, std::uint32_t t) {
     const auto tv = m.tri(t);
-    const Vec3 &a = m.pos(tv[0]), &b = m.pos(tv[1]), &c = m.pos(tv[2]);
+    const Vec3 a = m.pos(tv[0]), b = m.pos(tv[1]), c = m.pos(tv[2]);
     const Vec3 ab = b - a, bc = c - b, ca = a - c;
-    const double longest = std::max({dot(ab, ab), dot(bc, bc), dot(ca, ca)});
-    const Vec3 n = cross(ab, ca);
-    return dot(n, n) < eta * eta * longest * (1 + 1e-9);
+    return {dot(ab, ab), dot(bc, bc), dot(ca, ca), cross(ab, ca)};
+}
+
+bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
+    return squared_shape(m, t).may_be_flat(eta);
 }
 
 /// Slabs of the mesh along z for the passes after the corner pass. Every change starts from a seed
@@ -549,13 +565,8 @@ void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>
     }
 }
 
-/// Whether triangle t may have an edge shorter than epsilon (false only when it certainly has none).
 bool may_have_short_edge(const WarpMesh& m, std::uint32_t t, double epsilon) {
-    const auto tv = m.tri(t);
-    const Vec3 &a = m.pos(tv[0]), &b = m.pos(tv[1]), &c = m.pos(tv[2]);
-    const Vec3 ab = b - a, bc = c - b, ca = a - c;
-    const double limit = epsilon * epsilon * (1 + 1e-9);
-    return dot(ab, ab) < limit || dot(bc, bc) < limit || dot(ca, ca) < limit;
+    return squared_shape(m, t).may_have_short_edge(epsilon);
 }
 
 /// The triangles the altitude and final passes start from, as one sweep over the mesh finds them:
@@ -574,20 +585,13 @@ Found sweep_after_corners(const WarpMesh& m, double eta, double epsilon, unsigne
     std::vector<double> longest2(workers, 0.0);
     parallel_ranges(m.triangle_count(), workers, [&](std::size_t w, std::size_t t0, std::size_t t1) {
         std::vector<std::uint64_t> items; // local until done: the workers' vectors share lines
-        const double short2 = epsilon * epsilon * (1 + 1e-9);
         double l2 = 0;
         for (auto t = static_cast<std::uint32_t>(t0); t < t1; ++t) {
             if (!m.alive(t)) continue;
-            const auto tv = m.tri(t);
-            const Vec3 a = m.pos(tv[0]), b = m.pos(tv[1]), c = m.pos(tv[2]);
-            const Vec3 ab = b - a, bc = c - b, ca = a - c;
-            const double lab = dot(ab, ab), lbc = dot(bc, bc), lca = dot(ca, ca);
-            const double longest = std::max({lab, lbc, lca});
-            l2 = std::max(l2, longest);
-            const Vec3 n = cross(ab, ca);
-            // As may_be_flat and may_have_short_edge.
-            const std::uint64_t bits = (dot(n, n) < eta * eta * longest * (1 + 1e-9) ? Found::flat : 0) |
-                                       (lab < short2 || lbc < short2 || lca < short2 ? Found::short_edge : 0);
+            const SquaredShape shape = squared_shape(m, t);
+            l2 = std::max(l2, shape.longest());
+            const std::uint64_t bits = (shape.may_be_flat(eta) ? Found::flat : 0) |
+                                       (shape.may_have_short_edge(epsilon) ? Found::short_edge : 0);
             if (bits != 0) items.push_back(std::uint64_t{t} << 2 | bits);
         }
         longest2[w] = l2;
@@ -767,18 +771,9 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
                 }
                 if (!(detail::norm(m.pos(e.a) - m.pos(e.b)) < epsilon)) continue;
                 const std::uint32_t k[2] = {e.a, e.b};
-                // The edge's star, for the collapse checks; the edge is still there when a triangle
-                // of it has both ends (the first triangle not at a is one at b only).
+                // The edge's star, for the collapse checks, tells whether the edge is still there.
                 m.cluster_star(k, 2, s.tris);
-                bool there = false;
-                for (std::uint32_t t : s.tris) {
-                    const auto tv = m.tri(t);
-                    if (tv[0] == e.b || tv[1] == e.b || tv[2] == e.b) {
-                        there = true;
-                        break;
-                    }
-                }
-                if (!there) continue;
+                if (!m.edge_among(s.tris, e.a, e.b)) continue;
                 const Vec3 candidates[3] = {0.5 * (m.pos(e.a) + m.pos(e.b)), m.pos(e.a), m.pos(e.b)};
                 std::uint32_t kept = no_vertex;
                 for (int c = 0; c < 3; ++c) {

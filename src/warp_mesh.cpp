@@ -110,30 +110,14 @@ bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, co
 
 } // namespace
 
-namespace {
-
-/// B of the triangle (a, b, c) with edge lengths la = |b - c|, lb = |c - a|, lc = |a - b|.
-[[gnu::always_inline]] inline double b_of(const Vec3& a, const Vec3& b, const Vec3& c, double la, double lb,
-                                          double lc) {
-    const double area = 0.5 * norm(cross(b - a, c - a));
-    const double shortest = std::min({la, lb, lc});
-    if (!(area > 0.0) || !(shortest > 0.0)) return std::numeric_limits<double>::infinity();
-    return la * lb * lc / (4.0 * area) / shortest;
-}
-
-} // namespace
-
-double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c) {
-    return b_of(a, b, c, norm(b - c), norm(c - a), norm(a - b));
-}
-
 double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon) {
-    // The edge lengths once, for both terms.
+    constexpr double inf = std::numeric_limits<double>::infinity();
     const double la = norm(b - c), lb = norm(c - a), lc = norm(a - b);
     const double shortest = std::min({la, lb, lc});
-    const double edge_term =
-        shortest > 0 ? 1.5 * epsilon / shortest : std::numeric_limits<double>::infinity();
-    return std::max(b_of(a, b, c, la, lb, lc), edge_term);
+    const double edge_term = shortest > 0 ? 1.5 * epsilon / shortest : inf;
+    const double area = 0.5 * norm(cross(b - a, c - a));
+    const double B = !(area > 0.0) || !(shortest > 0.0) ? inf : la * lb * lc / (4.0 * area) / shortest;
+    return std::max(B, edge_term);
 }
 
 namespace {
@@ -760,11 +744,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (o == v || too_long(foot, pos(o))) return false;
     // v's star serves both the test that o is not a neighbour yet and the fold test.
     star(v, s.tris);
-    for (std::uint32_t u : s.tris) {
-        const auto uv = tri(u);
-        if (uv[0] == o || uv[1] == o || uv[2] == o) return false;
-    }
-    if (folds(v, foot, t, s, true)) return false;
+    if (edge_among(s.tris, v, o) || folds(v, foot, t, s, true)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tmp)) {
         const unsigned faces = border_axes(pos(v));

@@ -59,10 +59,9 @@ inline Vec3 to_float_grid(const Vec3& p) {
     return {round_to_float(p[0]), round_to_float(p[1]), round_to_float(p[2])};
 }
 
-/// B = circumradius / shortest edge of a triangle (infinity when degenerate).
-double triangle_b(const Vec3& a, const Vec3& b, const Vec3& c);
-/// How far a triangle is from the bound: max(B, 1.5 * epsilon / shortest edge). Above 1.5 exactly
-/// when B > 1.5 or an edge is shorter than epsilon.
+/// How far a triangle is from the bound: max(B, 1.5 * epsilon / shortest edge), with B =
+/// circumradius / shortest edge (infinity when degenerate). Above 1.5 exactly when B > 1.5 or an
+/// edge is shorter than epsilon.
 double triangle_badness(const Vec3& a, const Vec3& b, const Vec3& c, double epsilon);
 
 /// A filter for triangle_badness(a, b, c, epsilon) > 1.5 without square roots, for sweeps over every
@@ -240,6 +239,16 @@ public:
     std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
     /// True when a and b share a live triangle.
     bool adjacent(std::uint32_t a, std::uint32_t b) const;
+    /// True when one of `tris` has both a and b: adjacent(a, b) for `tris` gathered around a (a
+    /// star or a cluster star), without walking the mesh again.
+    bool edge_among(const std::vector<std::uint32_t>& tris, std::uint32_t a, std::uint32_t b) const {
+        for (std::uint32_t t : tris) {
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+            if ((tv[0] == a || tv[1] == a || tv[2] == a) && (tv[0] == b || tv[1] == b || tv[2] == b))
+                return true;
+        }
+        return false;
+    }
 
     enum class CollapseCheck { ok, bubble, topology, fold, boundary };
     /// Checks merging the vertices `k` (connected through mesh edges) into one at `target`: the
