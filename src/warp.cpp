@@ -200,8 +200,8 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
         // The stars of the vertices close to another, kept for the collapse check below.
         for (int i = 0; i < n; ++i) {
             if (!near_any[i]) continue;
-            m.star(verts[i], s.corner_star[i]);
-            for (std::uint32_t t : s.corner_star[i])
+            m.star(verts[i], s.stars[i]);
+            for (std::uint32_t t : s.stars[i])
                 for (std::uint32_t w : m.tri(t))
                     for (int j = i + 1; j < n; ++j)
                         if (close[i][j] && w == verts[j]) short_edge[i][j] = short_edge[j][i] = true;
@@ -251,7 +251,7 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
         // The cluster's star, from the stars of its vertices gathered above.
         s.tris.clear();
         for (int a = 0; a < size; ++a)
-            for (std::uint32_t t : s.corner_star[comp[a]]) m.add_to_cluster_star(k, a, t, s.tris);
+            for (std::uint32_t t : s.stars[comp[a]]) m.add_to_cluster_star(k, a, t, s.tris);
         auto check = m.check_collapse(k, size, target, s, true);
         Vec3 chosen = target;
         // Another point of the cluster when the preferred one folds a triangle or leaves the border.
@@ -820,12 +820,13 @@ std::pair<std::uint64_t, std::uint64_t> general_short_edge_pass(WarpMesh& m, dou
 
 /// Moves a border vertex along the border: toward the midpoint of its two border neighbours, keeping
 /// the coordinate of the volume face it lies on. False when it has no such face.
-bool border_midpoint(const WarpMesh& m, std::uint32_t v, double step, Vec3& out, WarpScratch& s) {
-    m.star(v, s.verts);
+/// `star`: the triangles star(v) gathered.
+bool border_midpoint(const WarpMesh& m, std::uint32_t v, const std::vector<std::uint32_t>& star, double step,
+                     Vec3& out, WarpScratch& s) {
     // Border neighbours: reached only as "next" or only as "previous" around v.
     std::vector<std::uint32_t>& ends = s.tmp;
     ends.clear();
-    for (std::uint32_t t : s.verts) {
+    for (std::uint32_t t : star) {
         const auto tv = m.tri(t);
         const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
         ends.push_back(tv[(i + 1) % 3] << 1);
@@ -853,11 +854,10 @@ bool border_midpoint(const WarpMesh& m, std::uint32_t v, double step, Vec3& out,
     return faces != 0;
 }
 
-/// The unit area-weighted normal at v (zero when degenerate).
-Vec3 vertex_normal(const WarpMesh& m, std::uint32_t v, WarpScratch& s) {
-    m.star(v, s.verts);
+/// The unit area-weighted normal of the triangles `star` (zero when degenerate).
+Vec3 star_normal(const WarpMesh& m, const std::vector<std::uint32_t>& star) {
     Vec3 normal{0, 0, 0};
-    for (std::uint32_t t : s.verts) {
+    for (std::uint32_t t : star) {
         const auto tv = m.tri(t);
         normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
     }
@@ -866,14 +866,14 @@ Vec3 vertex_normal(const WarpMesh& m, std::uint32_t v, WarpScratch& s) {
 }
 
 /// Moves v toward the centroid of its neighbours within its tangent plane (along the border for a
-/// border vertex).
-bool tangential_centroid(const WarpMesh& m, std::uint32_t v, double step, Vec3& out, WarpScratch& s) {
-    if (m.is_boundary_vertex(v, s.tmp)) return border_midpoint(m, v, step, out, s);
-    m.star(v, s.verts);
-    if (s.verts.empty()) return false;
+/// border vertex, `on_boundary`). `star`: the triangles star(v) gathered.
+bool tangential_centroid(const WarpMesh& m, std::uint32_t v, const std::vector<std::uint32_t>& star,
+                         bool on_boundary, double step, Vec3& out, WarpScratch& s) {
+    if (on_boundary) return border_midpoint(m, v, star, step, out, s);
+    if (star.empty()) return false;
     Vec3 centroid{0, 0, 0}, normal{0, 0, 0};
     double weight = 0;
-    for (std::uint32_t t : s.verts) {
+    for (std::uint32_t t : star) {
         const auto tv = m.tri(t);
         normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
         for (std::uint32_t w : tv)
@@ -932,14 +932,27 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         if (op != Op::none) l.above = best_after;
         return l;
     };
+    // The stars of t's vertices, gathered once for every candidate: nothing changes the mesh until
+    // the best is made. Whether each vertex is on the boundary, worked out when first asked.
+    const std::vector<std::uint32_t>* stars = s.stars;
+    for (int slot = 0; slot < 3; ++slot) m.star(tv[slot], s.stars[slot]);
+    int boundary_known[3] = {-1, -1, -1};
+    auto on_boundary = [&](int slot) {
+        if (boundary_known[slot] < 0)
+            boundary_known[slot] = m.is_boundary_vertex(tv[slot], stars[slot], s.tmp);
+        return boundary_known[slot] == 1;
+    };
     for (int slot = 0; slot < 3; ++slot) {
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, coplanar, epsilon, before, after))
+        if (m.flip_candidate(t, slot, coplanar, epsilon, before, after, stars))
             consider(Op::flip, before, after, slot, {});
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
-        m.cluster_star(k, 2, s.around); // unchanged until a change is made
+        // cluster_star(k, 2) from the two stars (unchanged until a change is made).
+        s.around.clear();
+        for (std::uint32_t u : stars[slot]) m.add_to_cluster_star(k, 0, u, s.around);
+        for (std::uint32_t u : stars[(slot + 1) % 3]) m.add_to_cluster_star(k, 1, u, s.around);
         const double before = m.cluster_badness(s.around, k, 2, nullptr, epsilon);
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         bool star_in_tris = false; // the collapse check's copy of it
@@ -957,23 +970,22 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
         if (!m.started_off_grid_edges(v)) continue;
-        m.star(v, s.around);
-        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
+        const double before = m.star_badness(stars[slot], v, m.pos(v), epsilon);
         if (consider(Op::remove, before, m.plan_removal(v, epsilon, removal, s), slot, {}))
             best_removal = removal;
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
-        m.star(v, s.around);
-        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
+        const std::vector<std::uint32_t>& star = stars[slot];
+        const double before = m.star_badness(star, v, m.pos(v), epsilon);
         Vec3 centroid;
-        if (!tangential_centroid(m, v, 1.0, centroid, s)) continue;
+        if (!tangential_centroid(m, v, star, on_boundary(slot), 1.0, centroid, s)) continue;
         // The tangential centroid, half-way to it, and rings of points around the vertex in the
         // plane it may move in: its tangent plane, or for a border vertex the volume face.
         Vec3 basis[2] = {};
         int dims = 0;
-        if (!m.is_boundary_vertex(v, s.tmp)) {
-            const Vec3 normal = vertex_normal(m, v, s);
+        if (!on_boundary(slot)) {
+            const Vec3 normal = star_normal(m, star);
             const Vec3 axis = std::abs(normal[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
             basis[0] = cross(normal, axis);
             basis[0] = (1.0 / norm(basis[0])) * basis[0];
@@ -1004,11 +1016,12 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                 candidates[n++] = m.pos(v) + radius * offset;
             }
         }
+        s.tris = star; // for the fold tests
         for (int c = 0; c < n; ++c) {
             if (c == 2 && settled()) break;
-            const double after = m.star_badness(s.around, v, candidates[c], epsilon, limit(before));
+            const double after = m.star_badness(star, v, candidates[c], epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
-            if (m.folds(v, candidates[c], detail::no_vertex, s)) continue;
+            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot))) continue;
             consider(Op::move, before, after, slot, candidates[c]);
         }
     }
@@ -1016,17 +1029,18 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     // put it (for surfaces too rough for a tangent plane to mean much, such as noise).
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         const std::uint32_t v = tv[slot];
-        if (m.is_boundary_vertex(v, s.tmp)) continue;
-        m.star(v, s.around);
-        const double before = m.star_badness(s.around, v, m.pos(v), epsilon);
+        if (on_boundary(slot)) continue;
+        const std::vector<std::uint32_t>& star = stars[slot];
+        const double before = m.star_badness(star, v, m.pos(v), epsilon);
+        s.tris = star; // for the fold tests
         for (double step : {0.1, 0.2, 0.3, 0.4}) {
             for (int axis = 0; axis < 6; ++axis) {
                 Vec3 q = m.pos(v);
                 q[axis / 2] += axis % 2 ? -step : step;
                 if (norm(q - m.original_pos(v)) > 0.5) continue;
-                const double after = m.star_badness(s.around, v, q, epsilon, limit(before));
+                const double after = m.star_badness(star, v, q, epsilon, limit(before));
                 if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                if (m.folds(v, q, detail::no_vertex, s)) continue;
+                if (m.folds(v, q, detail::no_vertex, s, true, false)) continue;
                 consider(Op::move, before, after, slot, q);
             }
         }
@@ -1034,7 +1048,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     // Last resort: a flip between triangles up to 60 degrees apart.
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, 0.5, epsilon, before, after))
+        if (m.flip_candidate(t, slot, 0.5, epsilon, before, after, stars))
             consider(Op::flip, before, after, slot, {});
     }
     switch (op) {

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <bit>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 namespace warpcubes::detail {
@@ -350,6 +351,21 @@ void WarpMesh::cluster_star(const std::uint32_t* k, int count, std::vector<std::
         for_each_incident(k[i], [&](std::uint32_t t) { add_to_cluster_star(k, i, t, out); });
 }
 
+namespace {
+
+/// Whether the neighbours listed in `ends` (each as x << 1 when reached as "next" around a vertex,
+/// x << 1 | 1 when reached as "previous") leave the vertex on the boundary; sorts `ends`.
+bool boundary_ends(std::vector<std::uint32_t>& scratch) {
+    std::sort(scratch.begin(), scratch.end());
+    for (std::size_t i = 0; i < scratch.size(); i += 2)
+        if (i + 1 >= scratch.size() || (scratch[i] >> 1) != (scratch[i + 1] >> 1) ||
+            scratch[i] == scratch[i + 1])
+            return true;
+    return false;
+}
+
+} // namespace
+
 bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const {
     // Each neighbour x of an interior vertex is reached once as "next" and once as "previous".
     scratch.clear();
@@ -359,12 +375,19 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
         scratch.push_back(tv[(s + 1) % 3] << 1);
         scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
     });
-    std::sort(scratch.begin(), scratch.end());
-    for (std::size_t i = 0; i < scratch.size(); i += 2)
-        if (i + 1 >= scratch.size() || (scratch[i] >> 1) != (scratch[i + 1] >> 1) ||
-            scratch[i] == scratch[i + 1])
-            return true;
-    return false;
+    return boundary_ends(scratch);
+}
+
+bool WarpMesh::is_boundary_vertex(std::uint32_t v, const std::vector<std::uint32_t>& star,
+                                  std::vector<std::uint32_t>& scratch) const {
+    scratch.clear();
+    for (std::uint32_t t : star) {
+        const auto tv = tri(t);
+        const int s = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+        scratch.push_back(tv[(s + 1) % 3] << 1);
+        scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
+    }
+    return boundary_ends(scratch);
 }
 
 std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b) const {
@@ -595,7 +618,7 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
 }
 
 bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s,
-                     bool star_gathered) const {
+                     bool star_gathered, std::optional<bool> on_boundary) const {
     std::vector<std::uint32_t>& scratch = s.tris;
     const Vec3 to = to_float_grid(wanted);
     if (!star_gathered) star(moved, scratch);
@@ -613,7 +636,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         if (too_long(to, pos(tv[(i + 1) % 3])) || too_long(to, pos(tv[(i + 2) % 3]))) return true;
         fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
     }
-    const bool closed = skip == no_vertex && !is_boundary_vertex(moved, s.tmp);
+    const bool closed = skip == no_vertex && !(on_boundary ? *on_boundary : is_boundary_vertex(moved, s.tmp));
     if (faces_along(scratch, skip, *this, fan_normal)) {
         if (!fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
     } else {
@@ -746,7 +769,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     star(v, s.tris);
     if (edge_among(s.tris, v, o) || folds(v, foot, t, s, true)) return false;
     // A border vertex stays on the volume faces it is on.
-    if (is_boundary_vertex(v, s.tmp)) {
+    if (is_boundary_vertex(v, s.tris, s.tmp)) {
         const unsigned faces = border_axes(pos(v));
         for (int axis = 0; axis < 3; ++axis)
             if (((faces >> axis) & 1) && foot[axis] != pos(v)[axis]) return false;
@@ -763,14 +786,27 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 }
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
-                              double& before, double& after) const {
+                              double& before, double& after, const std::vector<std::uint32_t>* stars) const {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
-    const std::uint32_t across = triangle_with_edge(b, a);
+    std::uint32_t across = no_vertex;
+    if (stars) {
+        // triangle_with_edge(b, a) over b's gathered star: its first triangle with the edge b->a.
+        for (std::uint32_t u : stars[(slot + 1) % 3]) {
+            const std::uint32_t* uv = tri_.data() + 3 * std::size_t(u);
+            if ((uv[0] == b && uv[1] == a) || (uv[1] == b && uv[2] == a) || (uv[2] == b && uv[0] == a)) {
+                across = u;
+                break;
+            }
+        }
+    } else {
+        across = triangle_with_edge(b, a);
+    }
     if (across == no_vertex) return false;
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
-    if (o == v || too_long(pos(v), pos(o)) || adjacent(v, o)) return false;
+    if (o == v || too_long(pos(v), pos(o))) return false;
+    if (stars ? edge_among(stars[(slot + 2) % 3], v, o) : adjacent(v, o)) return false;
     const Vec3 n1 = normal_of(pos(a), pos(b), pos(v)), n2 = normal_of(pos(b), pos(a), pos(o));
     const double l1 = norm(n1), l2 = norm(n2);
     if (!(l1 > 0) || !(l2 > 0) || dot(n1, n2) < min_normal_cos * l1 * l2) return false;

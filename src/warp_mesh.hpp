@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "warpcubes/mesh.hpp"
@@ -127,8 +128,10 @@ struct alignas(64) WarpScratch {
     std::vector<std::uint64_t> edges;
     std::vector<std::uint32_t> near;
     std::vector<std::array<std::uint32_t, 2>> link;
-    std::vector<std::uint32_t> around;         // a star kept while other checks use the vectors above
-    std::vector<std::uint32_t> corner_star[6]; // the stars of one grid corner's vertices
+    std::vector<std::uint32_t> around; // a star kept while other checks use the vectors above
+    /// Stars gathered once for several checks: of one grid corner's vertices (the corner pass), or
+    /// of a triangle's three (the repair pass).
+    std::vector<std::uint32_t> stars[6];
     std::vector<Vec3> normals;
     /// A star triangle's vertices, how many of them are in the cluster, and the slot of its one
     /// cluster vertex (-1 if not exactly one).
@@ -235,6 +238,9 @@ public:
     }
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
+    /// The same, for the `star` that star(v) gathered (the mesh unchanged since).
+    bool is_boundary_vertex(std::uint32_t v, const std::vector<std::uint32_t>& star,
+                            std::vector<std::uint32_t>& scratch) const;
     /// The live triangle holding the directed edge a->b, or no_vertex.
     std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
     /// True when a and b share a live triangle.
@@ -272,8 +278,9 @@ public:
     bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
     /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
+    /// `stars`: null, or star() of t's three vertices, in t's order, gathered with the mesh as it is.
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
-                        double& after) const;
+                        double& after, const std::vector<std::uint32_t>* stars = nullptr) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
     /// Removing vertex v and filling the polygon of its link with triangles, as planned by
     /// plan_removal: the triangles around v, and the new ones (vertex ids).
@@ -305,9 +312,10 @@ public:
     double star_badness(const std::vector<std::uint32_t>& tris, std::uint32_t v, const Vec3& at,
                         double epsilon, BadnessLimit limit = {}) const;
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
-    /// `star_gathered`: s.tris holds star(moved) already.
+    /// `star_gathered`: s.tris holds star(moved) already; `on_boundary`: whether `moved` is a boundary
+    /// vertex, when the caller knows.
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s,
-               bool star_gathered = false) const;
+               bool star_gathered = false, std::optional<bool> on_boundary = std::nullopt) const;
 
     /// The largest distance of a vertex from where it started.
     double max_displacement(unsigned threads) const;
