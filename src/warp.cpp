@@ -942,6 +942,15 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             boundary_known[slot] = m.is_boundary_vertex(tv[slot], stars[slot], s.tmp);
         return boundary_known[slot] == 1;
     };
+    // The worst badness around each vertex now, also worked out when first asked: it is the "before"
+    // of every move of that vertex, and the worst around an edge (a collapse's "before") is the worse
+    // of its two ends'.
+    double worst_known[3] = {-1, -1, -1};
+    auto worst_around = [&](int slot) {
+        if (worst_known[slot] < 0)
+            worst_known[slot] = m.star_badness(stars[slot], tv[slot], m.pos(tv[slot]), epsilon);
+        return worst_known[slot];
+    };
     for (int slot = 0; slot < 3; ++slot) {
         double before = 0, after = 0;
         if (m.flip_candidate(t, slot, coplanar, epsilon, before, after, stars))
@@ -953,7 +962,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         s.around.clear();
         for (std::uint32_t u : stars[slot]) m.add_to_cluster_star(k, 0, u, s.around);
         for (std::uint32_t u : stars[(slot + 1) % 3]) m.add_to_cluster_star(k, 1, u, s.around);
-        const double before = m.cluster_badness(s.around, k, 2, nullptr, epsilon);
+        const double before = std::max(worst_around(slot), worst_around((slot + 1) % 3));
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         bool star_in_tris = false; // the collapse check's copy of it
         for (const Vec3& target : targets) {
@@ -970,14 +979,14 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
         if (!m.started_off_grid_edges(v)) continue;
-        const double before = m.star_badness(stars[slot], v, m.pos(v), epsilon);
+        const double before = worst_around(slot);
         if (consider(Op::remove, before, m.plan_removal(v, epsilon, removal, s), slot, {}))
             best_removal = removal;
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
         const std::vector<std::uint32_t>& star = stars[slot];
-        const double before = m.star_badness(star, v, m.pos(v), epsilon);
+        const double before = worst_around(slot);
         Vec3 centroid;
         if (!tangential_centroid(m, v, star, on_boundary(slot), 1.0, centroid, s)) continue;
         // The tangential centroid, half-way to it, and rings of points around the vertex in the
@@ -1031,7 +1040,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         const std::uint32_t v = tv[slot];
         if (on_boundary(slot)) continue;
         const std::vector<std::uint32_t>& star = stars[slot];
-        const double before = m.star_badness(star, v, m.pos(v), epsilon);
+        const double before = worst_around(slot);
         s.tris = star; // for the fold tests
         for (double step : {0.1, 0.2, 0.3, 0.4}) {
             for (int axis = 0; axis < 6; ++axis) {
