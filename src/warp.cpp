@@ -951,10 +951,20 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             worst_known[slot] = m.star_badness(stars[slot], tv[slot], m.pos(tv[slot]), epsilon);
         return worst_known[slot];
     };
+    // Flips first, the longest edge's first (the usual cure of a triangle with a wide angle): the
+    // first that brings the two triangles within the bound is taken.
+    int by_length[3] = {0, 1, 2};
+    double length2[3];
     for (int slot = 0; slot < 3; ++slot) {
+        const Vec3 d = m.pos(tv[(slot + 1) % 3]) - m.pos(tv[slot]);
+        length2[slot] = dot(d, d);
+    }
+    std::stable_sort(by_length, by_length + 3, [&](int a, int b) { return length2[a] > length2[b]; });
+    for (int slot : by_length) {
         double before = 0, after = 0;
         if (m.flip_candidate(t, slot, coplanar, epsilon, before, after, stars))
             consider(Op::flip, before, after, slot, {});
+        if (settled()) break;
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
