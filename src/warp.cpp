@@ -966,7 +966,10 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             consider(Op::flip, before, after, slot, {});
         if (settled()) break;
     }
-    for (int slot = 0; slot < 3 && !settled(); ++slot) {
+    // Then collapses, the shortest edge's first (the usual cure of a needle), at its midpoint or
+    // either end; again the first that brings its region within the bound is taken.
+    for (int n = 2; n >= 0 && !settled(); --n) {
+        const int slot = by_length[n];
         const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
         // cluster_star(k, 2) from the two stars (unchanged until a change is made).
         s.around.clear();
@@ -981,6 +984,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             if (!star_in_tris) s.tris = s.around, star_in_tris = true;
             if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;
             consider(Op::collapse, before, after, slot, target);
+            if (settled()) break;
         }
     }
     // A vertex that started off grid edges (an MC33 vertex inside a cube) may go, its link polygon
