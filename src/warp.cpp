@@ -895,11 +895,12 @@ struct alignas(64) RepairCounts {
     std::vector<std::uint32_t> kept, touched;
 };
 
-/// Improves triangle t (over the bound) with the best of: flipping one of its edges, collapsing one
-/// of its edges, or moving one of its vertices within its tangent plane. A change is made only when
-/// it lowers the worst badness of the triangles it touches, so the sorted list of badness values
-/// falls at every step and the pass cannot cycle. Returns whether it changed the mesh; then every
-/// triangle it changed or made is around `touched`.
+/// Improves triangle t (over the bound) by flipping one of its edges, collapsing one of its edges, or
+/// moving one of its vertices within its tangent plane: the first change, in that order, that brings
+/// the triangles it touches within the bound, or else the one that leaves the lowest worst badness.
+/// A change is made only when it lowers the worst badness of the triangles it touches, so the sorted
+/// list of badness values falls at every step and the pass cannot cycle. Returns whether it changed
+/// the mesh; then every triangle it changed or made is around `touched`.
 bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& s, RepairCounts& counts,
                      std::uint32_t& touched) {
     const double coplanar = std::cos(35.0 * 3.14159265358979 / 180.0);
@@ -933,7 +934,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         return l;
     };
     // The stars of t's vertices, gathered once for every candidate: nothing changes the mesh until
-    // the best is made. Whether each vertex is on the boundary, worked out when first asked.
+    // the chosen one is made. Whether each vertex is on the boundary, worked out when first asked.
     const std::vector<std::uint32_t>* stars = s.stars;
     for (int slot = 0; slot < 3; ++slot) m.star(tv[slot], s.stars[slot]);
     int boundary_known[3] = {-1, -1, -1};
