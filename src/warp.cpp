@@ -967,6 +967,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             consider(Op::flip, before, after, slot, {});
         if (settled()) break;
     }
+    bool chosen_checked = false; // the last collapse check was of the change chosen
     // Then collapses, the shortest edge's first (the usual cure of a needle), at its midpoint or
     // either end; again the first that brings its region within the bound is taken.
     for (int n = 2; n >= 0 && !settled(); --n) {
@@ -985,7 +986,10 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             if (!star_in_tris) s.tris = s.around, star_in_tris = true;
             if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;
             consider(Op::collapse, before, after, slot, target);
-            if (settled()) break;
+            if (settled()) {
+                chosen_checked = true; // nothing below runs: s.tris and s.roles stay this check's
+                break;
+            }
         }
     }
     // A vertex that started off grid edges (an MC33 vertex inside a cube) may go, its link polygon
@@ -1085,7 +1089,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         break;
     case Op::collapse: {
         const std::uint32_t k[2] = {tv[best_slot], tv[(best_slot + 1) % 3]};
-        touched = m.apply_collapse(k, 2, best_target, s);
+        touched = m.apply_collapse(k, 2, best_target, s, chosen_checked);
         ++counts.collapses;
         break;
     }
