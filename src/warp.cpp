@@ -463,6 +463,10 @@ bool may_be_flat(const WarpMesh& m, std::uint32_t t, double eta) {
     return squared_shape(m, t).may_be_flat(eta);
 }
 
+bool may_have_short_edge(const WarpMesh& m, std::uint32_t t, double epsilon) {
+    return squared_shape(m, t).may_have_short_edge(epsilon);
+}
+
 /// Slabs of the mesh along z for the passes after the corner pass. Every change starts from a seed
 /// (a triangle, or an edge) and reads the mesh within two edges of the seed's vertices; while a pass
 /// runs no edge is longer than the cap (changes that would make one are refused), and a seed is
@@ -563,10 +567,6 @@ void for_each_slab(std::size_t slabs, unsigned threads, std::vector<WarpScratch>
                 for (std::size_t i; (i = next.fetch_add(1)) < n;) work(2 * i + parity, scratch[w]);
         });
     }
-}
-
-bool may_have_short_edge(const WarpMesh& m, std::uint32_t t, double epsilon) {
-    return squared_shape(m, t).may_have_short_edge(epsilon);
 }
 
 /// The triangles the altitude and final passes start from, as one sweep over the mesh finds them:
@@ -825,13 +825,7 @@ bool border_midpoint(const WarpMesh& m, std::uint32_t v, const std::vector<std::
                      Vec3& out, WarpScratch& s) {
     // Border neighbours: reached only as "next" or only as "previous" around v.
     std::vector<std::uint32_t>& ends = s.tmp;
-    ends.clear();
-    for (std::uint32_t t : star) {
-        const auto tv = m.tri(t);
-        const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
-        ends.push_back(tv[(i + 1) % 3] << 1);
-        ends.push_back(tv[(i + 2) % 3] << 1 | 1);
-    }
+    m.link_ends(v, star, ends);
     std::sort(ends.begin(), ends.end());
     std::uint32_t border[2];
     int found = 0;
@@ -981,7 +975,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         bool star_in_tris = false; // the collapse check's copy of it
         for (const Vec3& target : targets) {
-            const double after = m.cluster_badness(s.around, k, 2, &target, epsilon, limit(before));
+            const double after = m.cluster_badness(s.around, k, 2, target, epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             if (!star_in_tris) s.tris = s.around, star_in_tris = true;
             if (m.check_collapse(k, 2, target, s, true) != WarpMesh::CollapseCheck::ok) continue;

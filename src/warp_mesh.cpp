@@ -380,20 +380,21 @@ bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& s
 
 bool WarpMesh::is_boundary_vertex(std::uint32_t v, const std::vector<std::uint32_t>& star,
                                   std::vector<std::uint32_t>& scratch) const {
-    scratch.clear();
-    for (std::uint32_t t : star) {
-        const auto tv = tri(t);
-        const int s = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
-        scratch.push_back(tv[(s + 1) % 3] << 1);
-        scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
-    }
+    link_ends(v, star, scratch);
     return boundary_ends(scratch);
 }
 
+namespace {
+
+/// Whether the triangle with vertex ids tv holds the directed edge a->b.
+bool holds_edge(const std::uint32_t* tv, std::uint32_t a, std::uint32_t b) {
+    return (tv[0] == a && tv[1] == b) || (tv[1] == a && tv[2] == b) || (tv[2] == a && tv[0] == b);
+}
+
+} // namespace
+
 std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b) const {
-    return first_incident(a, [&](std::uint32_t, const std::uint32_t* tv) {
-        return (tv[0] == a && tv[1] == b) || (tv[1] == a && tv[2] == b) || (tv[2] == a && tv[0] == b);
-    });
+    return first_incident(a, [&](std::uint32_t, const std::uint32_t* tv) { return holds_edge(tv, a, b); });
 }
 
 bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b) const {
@@ -793,8 +794,7 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
     if (stars) {
         // triangle_with_edge(b, a) over b's gathered star: its first triangle with the edge b->a.
         for (std::uint32_t u : stars[(slot + 1) % 3]) {
-            const std::uint32_t* uv = tri_.data() + 3 * std::size_t(u);
-            if ((uv[0] == b && uv[1] == a) || (uv[1] == b && uv[2] == a) || (uv[2] == b && uv[0] == a)) {
+            if (holds_edge(tri_.data() + 3 * std::size_t(u), b, a)) {
                 across = u;
                 break;
             }
@@ -975,19 +975,16 @@ bool WarpMesh::apply_removal(const Removal& plan, WarpScratch& s) {
 }
 
 double WarpMesh::cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
-                                 const Vec3* wanted, double epsilon, BadnessLimit limit) const {
-    const Vec3 snapped = wanted ? to_float_grid(*wanted) : Vec3{};
-    const Vec3* target = wanted ? &snapped : nullptr;
+                                 const Vec3& wanted, double epsilon, BadnessLimit limit) const {
+    const Vec3 target = to_float_grid(wanted);
     double worst = 0;
     for (std::uint32_t t : tris) {
         const auto tv = tri(t);
         Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
-        if (target) {
-            int inside = 0;
-            for (int i = 0; i < 3; ++i)
-                if (std::find(k, k + count, tv[i]) != k + count) ++inside, p[i] = *target;
-            if (inside != 1) continue;
-        }
+        int inside = 0;
+        for (int i = 0; i < 3; ++i)
+            if (std::find(k, k + count, tv[i]) != k + count) ++inside, p[i] = target;
+        if (inside != 1) continue;
         worst = std::max(worst, triangle_badness(p[0], p[1], p[2], epsilon));
         if (limit.reached(worst)) break;
     }

@@ -241,6 +241,19 @@ public:
     /// The same, for the `star` that star(v) gathered (the mesh unchanged since).
     bool is_boundary_vertex(std::uint32_t v, const std::vector<std::uint32_t>& star,
                             std::vector<std::uint32_t>& scratch) const;
+    /// v's neighbours as its `star` reaches them, into `ends` (cleared first): x << 1 for each
+    /// triangle's next vertex after v, x << 1 | 1 for its previous one. Around an interior vertex
+    /// every neighbour is there exactly twice, once each way.
+    void link_ends(std::uint32_t v, const std::vector<std::uint32_t>& star,
+                   std::vector<std::uint32_t>& ends) const {
+        ends.clear();
+        for (std::uint32_t t : star) {
+            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+            const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+            ends.push_back(tv[(i + 1) % 3] << 1);
+            ends.push_back(tv[(i + 2) % 3] << 1 | 1);
+        }
+    }
     /// The live triangle holding the directed edge a->b, or no_vertex.
     std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
     /// True when a and b share a live triangle.
@@ -299,11 +312,11 @@ public:
     /// Makes a removal plan_removal gave (the mesh unchanged since), with new ids from s.room; false
     /// (and nothing changed) when the room is too small.
     bool apply_removal(const Removal& plan, WarpScratch& s);
-    /// Worst badness of the triangles around the cluster `k` now (target null), or of those left
-    /// after merging it at `target` (call after check_collapse said ok); `tris` are the triangles
-    /// cluster_star(k) gathered, the mesh unchanged since. Exact unless past `limit`.
+    /// Worst badness of the triangles left after merging the cluster `k` at `target` (call after
+    /// check_collapse said ok); `tris` are the triangles cluster_star(k) gathered, the mesh unchanged
+    /// since. Exact unless past `limit`. (The worst around it now is star_badness at each vertex.)
     double cluster_badness(const std::vector<std::uint32_t>& tris, const std::uint32_t* k, int count,
-                           const Vec3* target, double epsilon, BadnessLimit limit = {}) const;
+                           const Vec3& target, double epsilon, BadnessLimit limit = {}) const;
     /// Euler characteristic V - E + F of the triangles around the cluster `k` (for a bubble: the
     /// whole component).
     long long cluster_euler(const std::uint32_t* k, int count, WarpScratch& s) const;
