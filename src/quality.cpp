@@ -25,6 +25,7 @@
 #include <type_traits>
 
 #include "parallel.hpp"
+#include "triangle_geometry.hpp"
 #include "warpcubes/error.hpp"
 
 namespace warpcubes {
@@ -33,7 +34,6 @@ namespace {
 
 constexpr std::size_t triangle_chunk = 16384;
 constexpr std::size_t vertex_chunk = 16384;
-constexpr double zero_area_ratio = 1e-12;
 constexpr double infinity = std::numeric_limits<double>::infinity();
 constexpr double rad_to_deg = 180.0 / std::numbers::pi;
 
@@ -75,8 +75,10 @@ template <class T> inline T increment(T& counter, bool concurrent) {
 /// shortened, so parent[x] <= x always holds.
 class UnionFind {
 public:
-    UnionFind(std::size_t n, bool concurrent) : parent_(n), concurrent_(concurrent) {
-        for (std::size_t i = 0; i < n; ++i) parent_[i] = static_cast<std::uint32_t>(i);
+    UnionFind(std::size_t n, bool concurrent, unsigned threads) : parent_(n), concurrent_(concurrent) {
+        detail::parallel_ranges(n, threads, [&](std::size_t, std::size_t begin, std::size_t end) {
+            for (std::size_t i = begin; i < end; ++i) parent_[i] = static_cast<std::uint32_t>(i);
+        });
     }
 
     std::uint32_t find(std::uint32_t x) {
@@ -130,8 +132,8 @@ inline double pseudo_angle(double y, double x) {
 /// edges at that corner, in radians: a quarter of the whole measurement went to atan2. The angle is
 /// at most 60 degrees, so y / x lies in [0, tan 60]. It is split into the nearest multiple of 5
 /// degrees, k * 5, and a rest of at most 2.5 degrees, whose tangent u = (t - tan k5) / (1 + t tan k5)
-/// is at most 0.0437; atan(u) by its series to u^11 (the next term is below 1e-17 of it). Agrees
-/// with atan2 to a few units in the last place; any other case goes to atan2 itself.
+/// = (y - x tan k5) / (x + y tan k5) is at most 0.0437; atan(u) by its series to u^11 (the next term is below
+/// 1e-17 of it). Agrees with atan2 to a few units in the last place; any other case goes to atan2 itself.
 double smallest_angle(double y, double x) {
     constexpr double step = std::numbers::pi / 36;
     struct Table {
@@ -144,12 +146,12 @@ double smallest_angle(double y, double x) {
     };
     static const Table table;
     if (!(x > 0) || !(y >= 0)) return std::atan2(y, x);
-    const double t = y / x;
-    if (!(t <= table.tan_between[11] * 1.0001)) return std::atan2(y, x); // over 62.5 degrees, or inf
+    // t = y / x is compared as y against x * bound (x > 0), and u = (y - c x) / (x + c y).
+    if (!(y <= x * (table.tan_between[11] * 1.0001))) return std::atan2(y, x); // over 62.5 degrees, or inf
     int k = 0;
-    for (int i = 0; i < 12; ++i) k += t > table.tan_between[i];
+    for (int i = 0; i < 12; ++i) k += y > x * table.tan_between[i];
     const double c = table.tan_step[k];
-    const double u = (t - c) / (1 + t * c), u2 = u * u;
+    const double u = (y - c * x) / (x + c * y), u2 = u * u;
     const double series =
         u * (1 - u2 * (1.0 / 3 - u2 * (1.0 / 5 - u2 * (1.0 / 7 - u2 * (1.0 / 9 - u2 * (1.0 / 11))))));
     return k * step + series;
@@ -174,8 +176,9 @@ struct GeometryPart {
     std::uint64_t below_30 = 0;
     std::uint64_t zero_area = 0;
     std::uint64_t degenerate_index = 0;
-    double shortest = infinity;
-    double longest = -infinity;
+    /// Shortest and longest edge, squared.
+    double shortest_squared = infinity;
+    double longest_squared = -infinity;
     double min_altitude = infinity;
     std::array<std::uint64_t, 10> angle_histogram{};
     std::array<std::uint64_t, 5> B_histogram{};
@@ -287,54 +290,23 @@ void select_ranks(double* values, std::size_t n, const std::size_t* ranks, int c
 double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
     const std::uint32_t* tri = &mesh.triangles[3 * t];
     const float* pos = mesh.positions.data();
-    double p[3][3];
-    for (int i = 0; i < 3; ++i)
-        for (int k = 0; k < 3; ++k) p[i][k] = static_cast<double>(pos[3 * std::size_t{tri[i]} + k]);
-    // e[i] is the edge opposite corner i.
-    double e[3][3];
-    for (int k = 0; k < 3; ++k) {
-        e[0][k] = p[2][k] - p[1][k];
-        e[1][k] = p[0][k] - p[2][k];
-        e[2][k] = p[1][k] - p[0][k];
-    }
-    double len[3];
-    for (int i = 0; i < 3; ++i) len[i] = std::sqrt(e[i][0] * e[i][0] + e[i][1] * e[i][1] + e[i][2] * e[i][2]);
-    // (p1 - p0) x (p2 - p0) = e2 x (-e1).
-    double cx = -(e[2][1] * e[1][2] - e[2][2] * e[1][1]);
-    double cy = -(e[2][2] * e[1][0] - e[2][0] * e[1][2]);
-    double cz = -(e[2][0] * e[1][1] - e[2][1] * e[1][0]);
-    double twice_area = std::sqrt(cx * cx + cy * cy + cz * cz);
-    double area = 0.5 * twice_area;
-
-    int shortest = 0, longest = 0;
-    for (int i = 1; i < 3; ++i) {
-        if (len[i] < len[shortest]) shortest = i;
-        if (len[i] > len[longest]) longest = i;
-    }
-    double l_min = len[shortest], l_max = len[longest];
-
-    double B, min_angle, min_y, min_x, max_y, max_x, max_pseudo;
-    if (!(area > zero_area_ratio * l_max * l_max)) {
-        B = infinity;
+    const detail::TriangleGeometry g = detail::triangle_geometry(
+        pos + 3 * std::size_t{tri[0]}, pos + 3 * std::size_t{tri[1]}, pos + 3 * std::size_t{tri[2]});
+    const double twice_area = g.twice_area, cross_squared = g.cross_squared;
+    const double s_min = g.squared[g.shortest], s_max = g.squared[g.longest];
+    const double B = g.B;
+    double min_angle, min_y, min_x, max_y, max_x, max_pseudo;
+    if (g.zero_area) {
         min_angle = 0.0;
         min_y = 0.0, min_x = 1.0;                    // 0 degrees
         max_y = 0.0, max_x = -1.0, max_pseudo = 2.0; // 180 degrees
         ++part.zero_area;
     } else {
-        double R = len[0] * len[1] * len[2] / (4.0 * area);
-        B = R / l_min;
-        // The edges leaving corner i are e[(i + 2) % 3] and -e[(i + 1) % 3] (corner 0: p1 - p0 = e2 and
-        // p2 - p0 = -e1), so their dot product is -(e[(i + 1) % 3] . e[(i + 2) % 3]).
-        auto corner_dot = [&](int i) {
-            const double* u = e[(i + 1) % 3];
-            const double* w = e[(i + 2) % 3];
-            return -(u[0] * w[0] + u[1] * w[1] + u[2] * w[2]);
-        };
         min_y = twice_area;
-        min_x = corner_dot(shortest);
+        min_x = g.corner_dot(g.shortest);
         min_angle = smallest_angle(min_y, min_x) * rad_to_deg;
         max_y = twice_area;
-        max_x = corner_dot(longest);
+        max_x = g.corner_dot(g.longest);
         max_pseudo = pseudo_angle(max_y, max_x);
         part.sum_B += B;
         ++part.finite_B;
@@ -354,13 +326,16 @@ double analyze_triangle(const Mesh& mesh, std::size_t t, GeometryPart& part) {
         part.B_max = B;
         part.worst = static_cast<std::int64_t>(t);
     }
-    if (min_angle < 10.0) ++part.below_10;
-    if (min_angle < 30.0) ++part.below_30;
-    part.shortest = std::min(part.shortest, l_min);
-    part.longest = std::max(part.longest, l_max);
-    part.min_altitude = std::min(part.min_altitude, l_max > 0.0 ? twice_area / l_max : 0.0);
-    part.angle_histogram[std::min<std::size_t>(9, static_cast<std::size_t>(min_angle / 6.0))]++;
-    int bucket = B < 1.0 ? 0 : B <= 1.5 ? 1 : B <= 2.0 ? 2 : B <= 5.0 ? 3 : 4;
+    part.below_10 += min_angle < 10.0;
+    part.below_30 += min_angle < 30.0;
+    part.shortest_squared = std::min(part.shortest_squared, s_min);
+    part.longest_squared = std::max(part.longest_squared, s_max);
+    // The altitude 2A / L is worked out only where it may be the smallest yet: (2A)^2 / L^2 against
+    // the smallest squared, with room for rounding, so the minimum is the one dividing every time.
+    if (!(s_max > 0.0) || cross_squared <= part.min_altitude * part.min_altitude * s_max * (1 + 1e-9))
+        part.min_altitude = std::min(part.min_altitude, s_max > 0.0 ? twice_area / std::sqrt(s_max) : 0.0);
+    part.angle_histogram[std::min(9, static_cast<int>(min_angle / 6.0))]++;
+    const int bucket = B < 1.0 ? 0 : B <= 1.5 ? 1 : B <= 2.0 ? 2 : B <= 5.0 ? 3 : 4;
     part.B_histogram[bucket]++;
     return B;
 }
@@ -387,8 +362,8 @@ void merge(GeometryPart& into, const GeometryPart& from) {
     into.below_30 += from.below_30;
     into.zero_area += from.zero_area;
     into.degenerate_index += from.degenerate_index;
-    into.shortest = std::min(into.shortest, from.shortest);
-    into.longest = std::max(into.longest, from.longest);
+    into.shortest_squared = std::min(into.shortest_squared, from.shortest_squared);
+    into.longest_squared = std::max(into.longest_squared, from.longest_squared);
     into.min_altitude = std::min(into.min_altitude, from.min_altitude);
     for (std::size_t i = 0; i < into.angle_histogram.size(); ++i)
         into.angle_histogram[i] += from.angle_histogram[i];
@@ -490,19 +465,19 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     QualityReport report;
     report.triangles = n_triangles;
 
-    // Pass 1: geometry, degrees, components.
+    // Pass 1: geometry, components, and the range of vertex indices each chunk of triangles uses.
     const bool concurrent = threads > 1;
     // B per triangle, for the percentiles; left uninitialized (every entry is written below).
     std::unique_ptr<double[]> B(new double[n_triangles]);
     detail::advise_huge_pages(B.get(), n_triangles * sizeof(double));
-    // Each vertex's degree, made in place into where its list of triangles begins (pass 2).
-    MeshArray<std::uint64_t> cursor(n_vertices, 0);
-    UnionFind components(n_vertices, concurrent);
+    UnionFind components(n_vertices, concurrent, threads);
     const std::size_t n_tri_chunks = (n_triangles + triangle_chunk - 1) / triangle_chunk;
     std::vector<GeometryPart> geometry_parts(n_tri_chunks);
+    std::vector<std::array<std::uint32_t, 2>> chunk_span(n_tri_chunks); // lowest, highest index
     for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
         // Accumulated here and stored once: neighbouring chunks' parts share cache lines.
         GeometryPart part;
+        std::uint32_t lowest = std::numeric_limits<std::uint32_t>::max(), highest = 0;
         std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
         for (std::size_t t = c * triangle_chunk; t < end; ++t) {
             const std::uint32_t* tri = &mesh.triangles[3 * t];
@@ -512,7 +487,8 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
                 continue;
             }
             B[t] = analyze_triangle(mesh, t, part);
-            for (int i = 0; i < 3; ++i) increment(cursor[tri[i]], concurrent);
+            lowest = std::min({lowest, tri[0], tri[1], tri[2]});
+            highest = std::max({highest, tri[0], tri[1], tri[2]});
             if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
                 ++part.degenerate_index;
                 continue;
@@ -521,6 +497,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
             components.unite(tri[0], tri[2]);
         }
         geometry_parts[c] = part;
+        chunk_span[c] = {lowest, highest};
     });
     GeometryPart geometry;
     for (const GeometryPart& part : geometry_parts) merge(geometry, part);
@@ -528,45 +505,108 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         throw InputError("mesh triangle " + std::to_string(geometry.bad_triangle) +
                          ": vertex index out of range (" + std::to_string(n_vertices) + " vertices)");
 
-    // Pass 2: vertex -> triangle adjacency. cursor[v] starts where v's list begins and is advanced
-    // past each entry written, so it ends where v's list ends (where v + 1's begins).
-    for (std::uint64_t v = 0, at = 0; v < n_vertices; ++v) {
-        const std::uint64_t degree = cursor[v];
-        cursor[v] = at;
-        at += degree;
-    }
-    std::unique_ptr<std::uint32_t[]> star(new std::uint32_t[3 * n_triangles]);
-    detail::advise_huge_pages(star.get(), 3 * n_triangles * sizeof(std::uint32_t));
-    for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
-        std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
-        for (std::size_t t = c * triangle_chunk; t < end; ++t) {
-            const std::uint32_t* tri = &mesh.triangles[3 * t];
-            for (int i = 0; i < 3; ++i)
-                star[increment(cursor[tri[i]], concurrent)] = static_cast<std::uint32_t>(t);
-        }
-    });
-    auto star_begin = [&](std::size_t v) { return v == 0 ? std::uint64_t{0} : cursor[v - 1]; };
-
-    // Pass 3: edges and fans, per vertex.
+    // Pass 2: edges and fans, per chunk of vertices, each from its vertices' triangle lists. Where
+    // the triangles of each chunk of vertices lie in a few chunks of triangles (a mesh numbered
+    // layer by layer, as Marching Cubes numbers it), a chunk of vertices gathers its lists itself
+    // from those chunks of triangles, in a buffer that stays in cache. Otherwise the lists of the
+    // whole mesh are made first (a CSR array).
     const std::size_t n_vertex_chunks = (n_vertices + vertex_chunk - 1) / vertex_chunk;
     std::vector<TopologyPart> topology_parts(n_vertex_chunks);
-    for_each_chunk(n_vertex_chunks, threads, [&](std::size_t c) {
+    auto analyze_vertices = [&](std::size_t c, auto&& star_of) {
         TopologyPart part; // stored once, as in pass 1
         std::vector<StarEntry> entries;
         std::vector<std::uint32_t> fan;
         std::size_t end = std::min(n_vertices, (c + 1) * vertex_chunk);
         for (std::size_t v = c * vertex_chunk; v < end; ++v) {
-            std::size_t count = cursor[v] - star_begin(v);
+            const auto [star, count] = star_of(v);
             if (count == 0) continue;
             ++part.vertices;
             std::uint64_t before = part.topology_vertices;
-            analyze_vertex(mesh, static_cast<std::uint32_t>(v), &star[star_begin(v)], count, entries, fan,
-                           part);
+            analyze_vertex(mesh, static_cast<std::uint32_t>(v), star, count, entries, fan, part);
             if (part.topology_vertices != before && components.is_root(static_cast<std::uint32_t>(v)))
                 ++part.components;
         }
         topology_parts[c] = part;
-    });
+    };
+    // Chunks of triangles to visit per chunk of vertices (a CSR over the vertex chunks).
+    std::vector<std::size_t> visit_start(n_vertex_chunks + 1, 0);
+    std::size_t visits = 0;
+    for (const auto& [lowest, highest] : chunk_span) {
+        if (lowest > highest) continue; // no valid triangle
+        for (std::size_t w = lowest / vertex_chunk; w <= highest / vertex_chunk; ++w) ++visit_start[w + 1];
+        visits += highest / vertex_chunk - lowest / vertex_chunk + 1;
+    }
+    if (visits <= 4 * n_tri_chunks + n_vertex_chunks) {
+        for (std::size_t w = 0; w < n_vertex_chunks; ++w) visit_start[w + 1] += visit_start[w];
+        std::vector<std::uint32_t> visit(visits);
+        {
+            std::vector<std::size_t> fill(visit_start.begin(), visit_start.end() - 1);
+            for (std::size_t c = 0; c < n_tri_chunks; ++c) {
+                const auto [lowest, highest] = chunk_span[c];
+                if (lowest > highest) continue;
+                for (std::size_t w = lowest / vertex_chunk; w <= highest / vertex_chunk; ++w)
+                    visit[fill[w]++] = static_cast<std::uint32_t>(c);
+            }
+        }
+        for_each_chunk(n_vertex_chunks, threads, [&](std::size_t w) {
+            const std::size_t v0 = w * vertex_chunk, count = std::min(n_vertices, v0 + vertex_chunk) - v0;
+            // start[i] .. start[i + 1]: vertex v0 + i's triangles, in triangle order.
+            std::vector<std::uint32_t> start(count + 1, 0), lists;
+            auto sweep = [&](auto&& visit_corner) {
+                for (std::size_t k = visit_start[w]; k < visit_start[w + 1]; ++k) {
+                    const std::size_t c = visit[k], end = std::min(n_triangles, (c + 1) * triangle_chunk);
+                    for (std::size_t t = c * triangle_chunk; t < end; ++t)
+                        for (int i = 0; i < 3; ++i) {
+                            const std::size_t local = mesh.triangles[3 * t + std::size_t(i)] - v0;
+                            if (local < count) visit_corner(local, t);
+                        }
+                }
+            };
+            sweep([&](std::size_t local, std::size_t) { ++start[local + 1]; });
+            for (std::size_t i = 0; i < count; ++i) start[i + 1] += start[i];
+            lists.resize(start[count]);
+            std::vector<std::uint32_t> cursor(start.begin(), start.end() - 1);
+            sweep([&](std::size_t local, std::size_t t) {
+                lists[cursor[local]++] = static_cast<std::uint32_t>(t);
+            });
+            analyze_vertices(w, [&](std::size_t v) {
+                const std::size_t i = v - v0;
+                return std::pair<const std::uint32_t*, std::size_t>(lists.data() + start[i],
+                                                                    start[i + 1] - start[i]);
+            });
+        });
+    } else {
+        // cursor[v]: first v's degree, then where v's list begins; advanced past each entry written,
+        // it ends where v's list ends (where v + 1's begins).
+        MeshArray<std::uint64_t> cursor(n_vertices, 0);
+        for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
+            std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
+            for (std::size_t t = c * triangle_chunk; t < end; ++t)
+                for (int i = 0; i < 3; ++i)
+                    increment(cursor[mesh.triangles[3 * t + std::size_t(i)]], concurrent);
+        });
+        for (std::uint64_t v = 0, at = 0; v < n_vertices; ++v) {
+            const std::uint64_t degree = cursor[v];
+            cursor[v] = at;
+            at += degree;
+        }
+        std::unique_ptr<std::uint32_t[]> star(new std::uint32_t[3 * n_triangles]);
+        detail::advise_huge_pages(star.get(), 3 * n_triangles * sizeof(std::uint32_t));
+        for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
+            std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
+            for (std::size_t t = c * triangle_chunk; t < end; ++t) {
+                const std::uint32_t* tri = &mesh.triangles[3 * t];
+                for (int i = 0; i < 3; ++i)
+                    star[increment(cursor[tri[i]], concurrent)] = static_cast<std::uint32_t>(t);
+            }
+        });
+        for_each_chunk(n_vertex_chunks, threads, [&](std::size_t c) {
+            analyze_vertices(c, [&](std::size_t v) {
+                const std::uint64_t begin = v == 0 ? 0 : cursor[v - 1];
+                return std::pair<const std::uint32_t*, std::size_t>(star.get() + begin, cursor[v] - begin);
+            });
+        });
+    }
     TopologyPart topology;
     for (const TopologyPart& part : topology_parts) {
         topology.vertices += part.vertices;
@@ -578,9 +618,6 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         topology.inconsistent += part.inconsistent;
         topology.components += part.components;
     }
-    star.reset();
-    cursor = {};
-
     // Percentiles of B.
     if (n_triangles > 0) {
         const double percents[4] = {50.0, 90.0, 99.0, 99.9};
@@ -603,8 +640,8 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         report.mean_min_angle_deg = geometry.sum_min_angle / static_cast<double>(n_triangles);
         report.B_max = geometry.B_max;
         report.B_mean = geometry.finite_B > 0 ? geometry.sum_B / static_cast<double>(geometry.finite_B) : 0.0;
-        report.shortest_edge = geometry.shortest;
-        report.longest_edge = geometry.longest;
+        report.shortest_edge = std::sqrt(geometry.shortest_squared);
+        report.longest_edge = std::sqrt(geometry.longest_squared);
         report.min_altitude = geometry.min_altitude;
         report.worst_triangle = geometry.worst;
         const std::uint32_t* tri = &mesh.triangles[3 * static_cast<std::size_t>(geometry.worst)];

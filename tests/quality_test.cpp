@@ -567,6 +567,45 @@ TEST(Quality, ThreadCountIndependence) {
     }
 }
 
+// A mesh numbered layer by layer (as Marching Cubes numbers it) has its vertices' triangle lists
+// gathered per chunk of vertices; one numbered at random has them made for the whole mesh first.
+// Both must give the same report, damage included, for every thread count.
+TEST(Quality, TheSameReportWhateverTheVertexNumbering) {
+    Mesh ordered = torus(400, 300, 0.01); // 120000 vertices, 240000 triangles
+    std::swap(ordered.triangles[3 * 1000 + 1], ordered.triangles[3 * 1000 + 2]);
+    ordered.triangles[3 * 5000 + 1] = ordered.triangles[3 * 5000];
+    ordered.triangles.insert(ordered.triangles.end(), {0, 1, 777});
+    // Two more components: a tetrahedron's worth of triangles at the end, and an unreferenced vertex.
+    const auto n = static_cast<std::uint32_t>(ordered.vertex_count());
+    for (float x : {5.f, 0.f, 0.f, 6.f, 0.f, 0.f, 5.f, 1.f, 0.f, 5.f, 0.f, 1.f, 9.f, 9.f, 9.f})
+        ordered.positions.push_back(x);
+    ordered.triangles.insert(ordered.triangles.end(), {n, n + 2, n + 1, n, n + 1, n + 3, n, n + 3, n + 2});
+    // The same mesh with its vertices renumbered at random (positions moved with them).
+    const std::size_t nv = ordered.vertex_count();
+    std::vector<std::uint32_t> new_index(nv);
+    for (std::uint32_t v = 0; v < nv; ++v) new_index[v] = v;
+    std::uint64_t state = 12345;
+    for (std::size_t i = nv - 1; i > 0; --i) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        std::swap(new_index[i], new_index[(state >> 33) % (i + 1)]);
+    }
+    Mesh shuffled = ordered;
+    for (std::uint32_t v = 0; v < nv; ++v)
+        for (int k = 0; k < 3; ++k) shuffled.positions[3 * new_index[v] + k] = ordered.positions[3 * v + k];
+    for (std::uint32_t& v : shuffled.triangles) v = new_index[v];
+    const QualityReport one = measure_quality(ordered, 1);
+    EXPECT_EQ(one.components, 2u);
+    EXPECT_EQ(one.unreferenced_vertices, 1u);
+    EXPECT_EQ(one.non_manifold_edges, 1u);
+    EXPECT_EQ(one.boundary_edges, 8u); // 3 round the repeated index, 2 of the fin, 3 of the open tetrahedron
+    EXPECT_GT(one.inconsistently_oriented_edges, 0u);
+    const std::string expected = warpcubes::quality_to_json(one);
+    for (unsigned threads : {1u, 2u, 3u}) {
+        EXPECT_EQ(warpcubes::quality_to_json(measure_quality(ordered, threads)), expected) << threads;
+        EXPECT_EQ(warpcubes::quality_to_json(measure_quality(shuffled, threads)), expected) << threads;
+    }
+}
+
 TEST(Quality, InvalidInput) {
     Mesh mesh = tetrahedron();
     mesh.triangles[5] = 4;
