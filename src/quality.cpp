@@ -34,6 +34,8 @@ namespace {
 
 constexpr std::size_t triangle_chunk = 16384;
 constexpr std::size_t vertex_chunk = 16384;
+/// Chunks of vertices whose triangle lists are gathered together (pass 2).
+constexpr std::size_t window_chunks = 4;
 constexpr double infinity = std::numeric_limits<double>::infinity();
 constexpr double rad_to_deg = 180.0 / std::numbers::pi;
 
@@ -151,9 +153,10 @@ double smallest_angle(double y, double x) {
     int k = 0;
     for (int i = 0; i < 12; ++i) k += y > x * table.tan_between[i];
     const double c = table.tan_step[k];
-    const double u = (y - c * x) / (x + c * y), u2 = u * u;
+    const double u = (y - c * x) / (x + c * y), u2 = u * u, u4 = u2 * u2;
+    // 1 - u^2/3 + u^4/5 - ... - u^10/11, in three pairs (a shorter chain of dependent operations).
     const double series =
-        u * (1 - u2 * (1.0 / 3 - u2 * (1.0 / 5 - u2 * (1.0 / 7 - u2 * (1.0 / 9 - u2 * (1.0 / 11))))));
+        u * ((1 - u2 * (1.0 / 3)) + u4 * ((1.0 / 5 - u2 * (1.0 / 7)) + u4 * (1.0 / 9 - u2 * (1.0 / 11))));
     return k * step + series;
 }
 
@@ -371,11 +374,55 @@ void merge(GeometryPart& into, const GeometryPart& from) {
     if (into.bad_triangle < 0) into.bad_triangle = from.bad_triangle;
 }
 
+/// The usual vertex, told apart without sorting: no triangle around it repeats an index, and each
+/// neighbour w is reached once as "next" (v -> w) and once as "previous" (w -> v), so every edge at v
+/// has two uses, consistently oriented. Its triangles then form one or more closed fans: the
+/// triangle whose next is w is followed by the one whose previous is w, a permutation whose cycles
+/// are the fans. Counts v into `part` and returns true in that case; false (nothing counted) in any
+/// other, which analyze_vertex examines in full.
+bool closed_fan(const Mesh& mesh, std::uint32_t v, const std::uint32_t* star, std::size_t count,
+                TopologyPart& part) {
+    std::uint32_t next[16], previous[16];
+    for (std::size_t k = 0; k < count; ++k) {
+        const std::uint32_t* tri = &mesh.triangles[3 * std::size_t{star[k]}];
+        if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) return false;
+        const int corner = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
+        next[k] = tri[(corner + 1) % 3];
+        previous[k] = tri[(corner + 2) % 3];
+    }
+    // follow[i]: the one triangle whose previous is i's next.
+    std::uint32_t follow[16], reached = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+        std::uint32_t found = 0, matches = 0;
+        for (std::size_t j = 0; j < count; ++j) {
+            const bool same = previous[j] == next[i];
+            matches += same;
+            found = same ? static_cast<std::uint32_t>(j) : found;
+        }
+        if (matches != 1 || ((reached >> found) & 1u)) return false; // two triangles share a next
+        reached |= 1u << found;
+        follow[i] = found;
+    }
+    std::uint32_t fans = 0, seen = 0, edges = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+        edges += next[i] > v;
+        if ((seen >> i) & 1u) continue;
+        ++fans;
+        for (std::uint32_t j = static_cast<std::uint32_t>(i); !((seen >> j) & 1u); j = follow[j])
+            seen |= 1u << j;
+    }
+    ++part.topology_vertices;
+    part.edges += edges;
+    if (fans > 1) ++part.non_manifold_vertices;
+    return true;
+}
+
 /// Examines the triangles around vertex v (their indices are star[0..count)).
 void analyze_vertex(const Mesh& mesh, std::uint32_t v, const std::uint32_t* star, std::size_t count,
                     std::vector<StarEntry>& entries, std::vector<std::uint32_t>& fan, TopologyPart& part) {
     if (count > 0x7fffffffu)
         throw RuntimeError("measure_quality: a vertex with more than 2^31 - 1 triangles");
+    if (count <= 16 && closed_fan(mesh, v, star, count, part)) return;
     entries.clear();
     std::uint32_t local = 0;
     for (std::size_t k = 0; k < count; ++k) {
@@ -528,28 +575,31 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         }
         topology_parts[c] = part;
     };
-    // Chunks of triangles to visit per chunk of vertices (a CSR over the vertex chunks).
-    std::vector<std::size_t> visit_start(n_vertex_chunks + 1, 0);
+    // The vertices in windows of a few chunks (fewer chunks of triangles visited twice), and the
+    // chunks of triangles each window visits (a CSR over the windows).
+    constexpr std::size_t window = window_chunks * vertex_chunk;
+    const std::size_t n_windows = (n_vertices + window - 1) / window;
+    std::vector<std::size_t> visit_start(n_windows + 1, 0);
     std::size_t visits = 0;
     for (const auto& [lowest, highest] : chunk_span) {
         if (lowest > highest) continue; // no valid triangle
-        for (std::size_t w = lowest / vertex_chunk; w <= highest / vertex_chunk; ++w) ++visit_start[w + 1];
-        visits += highest / vertex_chunk - lowest / vertex_chunk + 1;
+        for (std::size_t w = lowest / window; w <= highest / window; ++w) ++visit_start[w + 1];
+        visits += highest / window - lowest / window + 1;
     }
-    if (visits <= 4 * n_tri_chunks + n_vertex_chunks) {
-        for (std::size_t w = 0; w < n_vertex_chunks; ++w) visit_start[w + 1] += visit_start[w];
+    if (visits <= 4 * n_tri_chunks + n_windows) {
+        for (std::size_t w = 0; w < n_windows; ++w) visit_start[w + 1] += visit_start[w];
         std::vector<std::uint32_t> visit(visits);
         {
             std::vector<std::size_t> fill(visit_start.begin(), visit_start.end() - 1);
             for (std::size_t c = 0; c < n_tri_chunks; ++c) {
                 const auto [lowest, highest] = chunk_span[c];
                 if (lowest > highest) continue;
-                for (std::size_t w = lowest / vertex_chunk; w <= highest / vertex_chunk; ++w)
+                for (std::size_t w = lowest / window; w <= highest / window; ++w)
                     visit[fill[w]++] = static_cast<std::uint32_t>(c);
             }
         }
-        for_each_chunk(n_vertex_chunks, threads, [&](std::size_t w) {
-            const std::size_t v0 = w * vertex_chunk, count = std::min(n_vertices, v0 + vertex_chunk) - v0;
+        for_each_chunk(n_windows, threads, [&](std::size_t w) {
+            const std::size_t v0 = w * window, count = std::min(n_vertices, v0 + window) - v0;
             // start[i] .. start[i + 1]: vertex v0 + i's triangles, in triangle order.
             std::vector<std::uint32_t> start(count + 1, 0), lists;
             auto sweep = [&](auto&& visit_corner) {
@@ -569,11 +619,13 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
             sweep([&](std::size_t local, std::size_t t) {
                 lists[cursor[local]++] = static_cast<std::uint32_t>(t);
             });
-            analyze_vertices(w, [&](std::size_t v) {
-                const std::size_t i = v - v0;
-                return std::pair<const std::uint32_t*, std::size_t>(lists.data() + start[i],
-                                                                    start[i + 1] - start[i]);
-            });
+            const std::size_t last_chunk = std::min(n_vertex_chunks, (w + 1) * window_chunks);
+            for (std::size_t c = w * window_chunks; c < last_chunk; ++c)
+                analyze_vertices(c, [&](std::size_t v) {
+                    const std::size_t i = v - v0;
+                    return std::pair<const std::uint32_t*, std::size_t>(lists.data() + start[i],
+                                                                        start[i + 1] - start[i]);
+                });
         });
     } else {
         // cursor[v]: first v's degree, then where v's list begins; advanced past each entry written,

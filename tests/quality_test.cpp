@@ -571,7 +571,7 @@ TEST(Quality, ThreadCountIndependence) {
 // gathered per chunk of vertices; one numbered at random has them made for the whole mesh first.
 // Both must give the same report, damage included, for every thread count.
 TEST(Quality, TheSameReportWhateverTheVertexNumbering) {
-    Mesh ordered = torus(400, 300, 0.01); // 120000 vertices, 240000 triangles
+    Mesh ordered = torus(800, 500, 0.01); // 400000 vertices, 800000 triangles
     std::swap(ordered.triangles[3 * 1000 + 1], ordered.triangles[3 * 1000 + 2]);
     ordered.triangles[3 * 5000 + 1] = ordered.triangles[3 * 5000];
     ordered.triangles.insert(ordered.triangles.end(), {0, 1, 777});
