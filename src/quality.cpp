@@ -1,12 +1,14 @@
 // Quality: triangle-shape statistics and topology checks of a Mesh.
 //
 // Passes (each parallel over fixed-size chunks, so results do not depend on the thread count):
-// 1. per triangle: geometry, B stored for the percentiles, vertex degrees counted, and a concurrent
-//    union-find over vertices for the components;
-// 2. a CSR vertex -> triangle adjacency (filled atomically when several threads run; the order inside
-//    a vertex's list varies but nothing computed from it depends on that order);
-// 3. per vertex v: the edges (v, w) with w > v, their uses and directions, and the fans around v,
-//    all from v's triangle list.
+// 1. per triangle: geometry, B stored for the percentiles, a concurrent union-find over vertices for
+//    the components, and the lowest and highest vertex index of each chunk of triangles;
+// 2. per vertex v: the edges (v, w) with w > v, their uses and directions, and the fans around v,
+//    all from v's triangle list. Where each window of vertices is reached by a few chunks of
+//    triangles (a mesh numbered layer by layer), the window gathers its vertices' lists from those
+//    chunks; otherwise a CSR vertex -> triangle adjacency of the whole mesh is made first (filled
+//    atomically when several threads run; the order inside a list varies, and nothing computed from
+//    it depends on that order).
 #include "warpcubes/quality.hpp"
 
 #include <algorithm>
