@@ -927,14 +927,19 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         if (op != Op::none) l.above = best_after;
         return l;
     };
-    // The stars of t's vertices, gathered once for every candidate: nothing changes the mesh until
-    // the chosen one is made. Whether each vertex is on the boundary, worked out when first asked.
+    // The stars of t's vertices, each gathered once for every candidate, when one first needs it
+    // (a flip that settles needs two of the three): nothing changes the mesh until the chosen one is
+    // made. Whether each vertex is on the boundary, worked out when first asked.
     const std::vector<std::uint32_t>* stars = s.stars;
-    for (int slot = 0; slot < 3; ++slot) m.star(tv[slot], s.stars[slot]);
+    bool gathered[3] = {false, false, false};
+    auto star_of = [&](int slot) -> const std::vector<std::uint32_t>& {
+        if (!gathered[slot]) m.star(tv[slot], s.stars[slot]), gathered[slot] = true;
+        return s.stars[slot];
+    };
     int boundary_known[3] = {-1, -1, -1};
     auto on_boundary = [&](int slot) {
         if (boundary_known[slot] < 0)
-            boundary_known[slot] = m.is_boundary_vertex(tv[slot], stars[slot], s.tmp);
+            boundary_known[slot] = m.is_boundary_vertex(tv[slot], star_of(slot), s.tmp);
         return boundary_known[slot] == 1;
     };
     // The worst badness around each vertex now, also worked out when first asked: it is the "before"
@@ -943,7 +948,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     double worst_known[3] = {-1, -1, -1};
     auto worst_around = [&](int slot) {
         if (worst_known[slot] < 0)
-            worst_known[slot] = m.star_badness(stars[slot], tv[slot], m.pos(tv[slot]), epsilon);
+            worst_known[slot] = m.star_badness(star_of(slot), tv[slot], m.pos(tv[slot]), epsilon);
         return worst_known[slot];
     };
     // Flips first, the longest edge's first (the usual cure of a triangle with a wide angle): the
@@ -957,6 +962,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     std::stable_sort(by_length, by_length + 3, [&](int a, int b) { return length2[a] > length2[b]; });
     for (int slot : by_length) {
         double before = 0, after = 0;
+        star_of((slot + 1) % 3), star_of((slot + 2) % 3); // what flip_candidate reads
         if (m.flip_candidate(t, slot, coplanar, epsilon, before, after, stars))
             consider(Op::flip, before, after, slot, {});
         if (settled()) break;
@@ -969,8 +975,8 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
         // cluster_star(k, 2) from the two stars (unchanged until a change is made).
         s.around.clear();
-        for (std::uint32_t u : stars[slot]) m.add_to_cluster_star(k, 0, u, s.around);
-        for (std::uint32_t u : stars[(slot + 1) % 3]) m.add_to_cluster_star(k, 1, u, s.around);
+        for (std::uint32_t u : star_of(slot)) m.add_to_cluster_star(k, 0, u, s.around);
+        for (std::uint32_t u : star_of((slot + 1) % 3)) m.add_to_cluster_star(k, 1, u, s.around);
         const double before = std::max(worst_around(slot), worst_around((slot + 1) % 3));
         const Vec3 targets[3] = {0.5 * (m.pos(k[0]) + m.pos(k[1])), m.pos(k[0]), m.pos(k[1])};
         bool star_in_tris = false; // the collapse check's copy of it
@@ -998,7 +1004,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     }
     for (int slot = 0; slot < 3 && !settled(); ++slot) {
         const std::uint32_t v = tv[slot];
-        const std::vector<std::uint32_t>& star = stars[slot];
+        const std::vector<std::uint32_t>& star = star_of(slot);
         const double before = worst_around(slot);
         Vec3 centroid;
         if (!tangential_centroid(m, v, star, on_boundary(slot), 1.0, centroid, s)) continue;
@@ -1052,7 +1058,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         const std::uint32_t v = tv[slot];
         if (on_boundary(slot)) continue;
-        const std::vector<std::uint32_t>& star = stars[slot];
+        const std::vector<std::uint32_t>& star = star_of(slot);
         const double before = worst_around(slot);
         s.tris = star; // for the fold tests
         for (double step : {0.1, 0.2, 0.3, 0.4}) {
@@ -1070,6 +1076,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     // Last resort: a flip between triangles up to 60 degrees apart.
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
         double before = 0, after = 0;
+        star_of((slot + 1) % 3), star_of((slot + 2) % 3);
         if (m.flip_candidate(t, slot, 0.5, epsilon, before, after, stars))
             consider(Op::flip, before, after, slot, {});
     }
