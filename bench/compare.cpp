@@ -4,7 +4,7 @@
 //   warpcubes_compare [--work DIR] [--repeats N] [--peers PATH/peers.py] [--python PY]
 //                     [--only VOLUME,...] [--tools TOOL,...]
 // VOLUME: gyroid512 blobs512 gyroid1024u8 ch2; TOOL: flying-edges marching-cubes skimage warpcubes
-// warpcubes-nowarp.
+// warpcubes-nowarp warpcubes-in-memory warpcubes-nowarp-in-memory.
 //
 // The volumes are generated (or read, for the real scan) once and saved as Fortran-ordered .npy
 // files in DIR. Every (tool, volume, threads) case then runs in its own child process, which loads
@@ -12,7 +12,10 @@
 // RSS from wait4(), so cases do not pollute each other. Timed: the filter alone (no file I/O):
 // warpcubes mesh_isosurface without quality measurement (Marching Cubes, warping, world
 // coordinates), VTK filter->Update(), scikit-image marching_cubes() (which also computes normals and
-// converts the volume to float32 when it is not).
+// converts the volume to float32 when it is not). warpcubes maps the .npy file, as its command line
+// does, and Marching Cubes gives the pages it has read back as it goes (so the file's pages are read
+// again in every timed run: about 0.2 s for 512 MiB); the "-in-memory" tools copy the volume into
+// memory first (not timed), as numpy's read does for the peers.
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -157,8 +160,18 @@ double peak_rss_mib() {
     return 0;
 }
 
-int run_child(const std::string& npy, double iso, bool warp, unsigned threads, int repeats) {
-    const Volume volume = read_npy(npy);
+/// A copy of `mapped` in memory the volume owns, every page touched (what numpy's read gives the
+/// peers), so that the timed runs read no file pages.
+Volume in_memory(const Volume& mapped) {
+    Volume copy(mapped.type(), mapped.dims());
+    std::memcpy(copy.mutable_data(), mapped.data(), mapped.byte_size());
+    copy.spacing = mapped.spacing;
+    copy.origin = mapped.origin;
+    return copy;
+}
+
+int run_child(const std::string& npy, double iso, bool warp, bool resident, unsigned threads, int repeats) {
+    const Volume volume = resident ? in_memory(read_npy(npy)) : read_npy(npy);
     PipelineOptions options;
     options.extract.iso = iso;
     options.extract.threads = threads;
@@ -278,9 +291,13 @@ Outcome run_case(const std::vector<std::string>& argv) {
 int main(int argc, char** argv) {
     std::vector<std::string> args(argv + 1, argv + argc);
     if (args.size() >= 6 && args[0] == "--child") {
-        // --child warpcubes|warpcubes-nowarp NPY ISO THREADS REPEATS
-        return run_child(args[2], std::atof(args[3].c_str()), args[1] == "warpcubes",
-                         static_cast<unsigned>(std::atoi(args[4].c_str())), std::atoi(args[5].c_str()));
+        // --child warpcubes|warpcubes-nowarp|warpcubes-in-memory|warpcubes-nowarp-in-memory NPY ISO
+        //         THREADS REPEATS
+        const std::string& tool = args[1];
+        const bool resident = tool.size() > 10 && tool.compare(tool.size() - 10, 10, "-in-memory") == 0;
+        return run_child(args[2], std::atof(args[3].c_str()), tool.rfind("warpcubes-nowarp", 0) != 0,
+                         resident, static_cast<unsigned>(std::atoi(args[4].c_str())),
+                         std::atoi(args[5].c_str()));
     }
     std::string work = "/tmp/warpcubes_bench";
     std::string peers = fs::path(__FILE__).parent_path() / "peers.py";
@@ -292,7 +309,8 @@ int main(int argc, char** argv) {
             std::printf("usage: warpcubes_compare [--work DIR] [--repeats N] [--peers PATH/peers.py] "
                         "[--python PY]\n                         [--only VOLUME,...] [--tools TOOL,...]\n"
                         "VOLUME: gyroid512 blobs512 gyroid1024u8 ch2\n"
-                        "TOOL: flying-edges marching-cubes skimage warpcubes warpcubes-nowarp\n");
+                        "TOOL: flying-edges marching-cubes skimage warpcubes warpcubes-nowarp\n"
+                        "      warpcubes-in-memory warpcubes-nowarp-in-memory\n");
             return 0;
         }
         if (i + 1 == args.size()) {
@@ -348,6 +366,9 @@ int main(int argc, char** argv) {
             {"skimage", "scikit-image marching_cubes (1 thread only)", false, {1}},
             {"warpcubes", "warpcubes (warp)", true, {1, 2}},
             {"warpcubes-nowarp", "warpcubes --no-warp", true, {1, 2}},
+            // The volume read into memory before the timed runs, as numpy reads it for the peers.
+            {"warpcubes-in-memory", "warpcubes (warp), volume in memory", true, {1, 2}},
+            {"warpcubes-nowarp-in-memory", "warpcubes --no-warp, volume in memory", true, {1, 2}},
         };
         std::map<std::pair<std::string, unsigned>, double> speed;
         for (const Tool& tool : tools) {
