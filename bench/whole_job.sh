@@ -6,7 +6,9 @@
 #   bench/whole_job.sh WARPCUBES_CLI [WORK_DIR] [THREADS] [RES]
 # The volume is a RES^3 (default 512) float gyroid of 8 periods, written once by numpy as an attached
 # raw NRRD whose data start at a multiple of 4 bytes (so that warpcubes can map it). With --quiet
-# and no --stats the CLI does not measure the mesh quality, so neither tool does.
+# and no --stats the CLI does not measure the mesh quality, so neither tool does; a last row runs
+# the command line as it runs by default, without --quiet (quality measured before and after the
+# warp and printed).
 set -eu
 cli=$1
 work=${2:-/tmp/warpcubes_bench}
@@ -62,7 +64,11 @@ wc=$(best_of "$cli" extract "$vol" --iso 0 -o "$work/wc.ply" --threads "$threads
 wc_faces=$(faces "$work/wc.ply")
 nw=$(best_of "$cli" extract "$vol" --iso 0 --no-warp -o "$work/nw.ply" --threads "$threads" --quiet)
 nw_faces=$(faces "$work/nw.ply")
-rm -f "$work/vtk.ply" "$work/wc.ply" "$work/nw.ply"
+# As it runs by default: the quality of the Marching Cubes mesh and of the warped one measured and
+# printed (the summary goes to stdout, which best_of discards).
+wq=$(best_of "$cli" extract "$vol" --iso 0 -o "$work/wq.ply" --threads "$threads")
+wq_faces=$(faces "$work/wq.ply")
+rm -f "$work/vtk.ply" "$work/wc.ply" "$work/nw.ply" "$work/wq.ply"
 
 echo "| whole job, $res³ float gyroid NRRD, $threads threads | wall s | peak RSS MiB | triangles | wall / VTK |"
 echo "|---|---|---|---|---|"
@@ -71,3 +77,4 @@ row() { awk -v n="$1" -v w="${2% *}" -v r="${2#* }" -v t="$3" -v v="${vtk% *}" \
 row "VTK: numpy read, vtkFlyingEdges3D, vtkPLYWriter binary" "$vtk" "$vtk_faces"
 row "warpcubes extract (warp on)" "$wc" "$wc_faces"
 row "warpcubes extract --no-warp" "$nw" "$nw_faces"
+row "warpcubes extract (warp on), quality measured and printed (no --quiet)" "$wq" "$wq_faces"
