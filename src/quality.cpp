@@ -230,9 +230,9 @@ std::size_t nearest_rank(std::size_t n, double percent) {
 }
 
 /// The values of the given 1-based ranks (ascending) among values[0, n), all >= 0 or +inf, into out;
-/// reorders values. Several threads: the values are counted by the top 16 bits of their pattern
-/// (which order non-negative doubles as their values), and only the buckets holding a rank are
-/// gathered and selected in. One thread, or a bucket too full to gather cheaply: successive
+/// reorders values. Above a million values: the values are counted by the top 16 bits of their
+/// pattern (which order non-negative doubles as their values), and only the buckets holding a rank
+/// are gathered and selected in. Fewer values, or a bucket too full to gather cheaply: successive
 /// selections on the growing upper part of the whole array.
 void select_ranks(double* values, std::size_t n, const std::size_t* ranks, int count, double* out,
                   unsigned threads) {
@@ -246,8 +246,8 @@ void select_ranks(double* values, std::size_t n, const std::size_t* ranks, int c
             out[i] = values[ranks[i] - 1];
         }
     };
-    const unsigned workers = std::min<unsigned>(threads, 64);
-    if (workers < 2 || n < (std::size_t{1} << 20) || count > 8) return serial();
+    const unsigned workers = std::clamp<unsigned>(threads, 1, 64);
+    if (n < (std::size_t{1} << 20) || count > 8) return serial();
     constexpr std::size_t buckets = std::size_t{1} << 16;
     auto bucket_of = [](double x) { return static_cast<std::size_t>(std::bit_cast<std::uint64_t>(x) >> 48); };
     std::vector<std::vector<std::size_t>> histograms(workers);

@@ -520,9 +520,9 @@ TEST(Quality, JitteredTorusAgainstLawOfCosines) {
     EXPECT_EQ(q.genus, 1);
 }
 
-// Above a million triangles several threads pick the percentiles from buckets of B's bit pattern;
-// one thread selects in the whole array. They must agree exactly, and with B by the law of cosines.
-// The plain torus repeats a few B values many times (a bucket too full to gather: the fallback).
+// Above a million triangles the percentiles are picked from buckets of B's bit pattern, counted per
+// thread. Every thread count must agree exactly, and with B by the law of cosines. The plain torus
+// repeats a few B values many times (a bucket too full to gather: the selection in the whole array).
 TEST(Quality, PercentilesOfALargeMeshAreTheSameForEveryThreadCount) {
     for (double jitter : {0.08, 0.0}) {
         const Mesh mesh = torus(1100, 500, jitter); // 1.1 M triangles
