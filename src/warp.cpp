@@ -395,14 +395,17 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
             i = j;
         }
     };
+    // Each worker takes the next slab of the parity when it is done with one (a sparse surface
+    // leaves some slabs with far more corners than others); the slabs of one parity are independent
+    // and the results are sums, so the mesh and the counts do not depend on who took which.
     for (std::size_t parity = 0; parity < 2; ++parity) {
         const std::size_t count = slabs > parity ? (slabs - parity + 1) / 2 : 0; // slabs of this parity
         const std::size_t chunks =
             apart[parity] ? std::min<std::size_t>(workers, count) : std::min<std::size_t>(1, count);
+        std::atomic<std::size_t> next{0};
         detail::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t c0, std::size_t c1) {
             for (std::size_t c = c0; c < c1; ++c)
-                for (std::size_t n = count * c / chunks; n < count * (c + 1) / chunks; ++n)
-                    run_slab(2 * n + parity, c);
+                for (std::size_t n; (n = next.fetch_add(1)) < count;) run_slab(2 * n + parity, c);
         });
     }
     CornerResult total;
