@@ -74,12 +74,13 @@ template <class T> inline T increment(T& counter, bool concurrent) {
     return std::atomic_ref<T>(counter).fetch_add(1, std::memory_order_relaxed);
 }
 
-/// Union-find over vertex indices, safe for concurrent unite() calls when built `concurrent` (plain
+/// Union-find over vertex indices, safe for concurrent unite() calls when built for several threads (plain
 /// loads and stores otherwise). A root is only ever linked under a smaller root and paths are only
 /// shortened, so parent[x] <= x always holds.
 class UnionFind {
 public:
-    UnionFind(std::size_t n, bool concurrent, unsigned threads) : parent_(n), concurrent_(concurrent) {
+    /// Concurrent when built for several threads (which also fill it).
+    UnionFind(std::size_t n, unsigned threads) : parent_(n), concurrent_(threads > 1) {
         detail::parallel_ranges(n, threads, [&](std::size_t, std::size_t begin, std::size_t end) {
             for (std::size_t i = begin; i < end; ++i) parent_[i] = static_cast<std::uint32_t>(i);
         });
@@ -515,11 +516,10 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
     report.triangles = n_triangles;
 
     // Pass 1: geometry, components, and the range of vertex indices each chunk of triangles uses.
-    const bool concurrent = threads > 1;
     // B per triangle, for the percentiles; left uninitialized (every entry is written below).
     std::unique_ptr<double[]> B(new double[n_triangles]);
     detail::advise_huge_pages(B.get(), n_triangles * sizeof(double));
-    UnionFind components(n_vertices, concurrent, threads);
+    UnionFind components(n_vertices, threads);
     const std::size_t n_tri_chunks = (n_triangles + triangle_chunk - 1) / triangle_chunk;
     std::vector<GeometryPart> geometry_parts(n_tri_chunks);
     std::vector<std::array<std::uint32_t, 2>> chunk_span(n_tri_chunks); // lowest, highest index
@@ -633,6 +633,7 @@ QualityReport measure_quality(const Mesh& mesh, unsigned threads) {
         // cursor[v]: first v's degree, then where v's list begins; advanced past each entry written,
         // it ends where v's list ends (where v + 1's begins).
         MeshArray<std::uint64_t> cursor(n_vertices, 0);
+        const bool concurrent = threads > 1;
         for_each_chunk(n_tri_chunks, threads, [&](std::size_t c) {
             std::size_t end = std::min(n_triangles, (c + 1) * triangle_chunk);
             for (std::size_t t = c * triangle_chunk; t < end; ++t)

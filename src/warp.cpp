@@ -933,11 +933,17 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     // The stars of t's vertices, each gathered once for every candidate, when one first needs it
     // (a flip that settles needs two of the three): nothing changes the mesh until the chosen one is
     // made. Whether each vertex is on the boundary, worked out when first asked.
-    const std::vector<std::uint32_t>* stars = s.stars;
     bool gathered[3] = {false, false, false};
     auto star_of = [&](int slot) -> const std::vector<std::uint32_t>& {
         if (!gathered[slot]) m.star(tv[slot], s.stars[slot]), gathered[slot] = true;
         return s.stars[slot];
+    };
+    // Considers flipping the edge at `slot`, with the two stars flip_candidate reads.
+    auto try_flip = [&](int slot, double min_normal_cos) {
+        star_of((slot + 1) % 3), star_of((slot + 2) % 3);
+        double before = 0, after = 0;
+        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars))
+            consider(Op::flip, before, after, slot, {});
     };
     int boundary_known[3] = {-1, -1, -1};
     auto on_boundary = [&](int slot) {
@@ -964,10 +970,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     }
     std::stable_sort(by_length, by_length + 3, [&](int a, int b) { return length2[a] > length2[b]; });
     for (int slot : by_length) {
-        double before = 0, after = 0;
-        star_of((slot + 1) % 3), star_of((slot + 2) % 3); // what flip_candidate reads
-        if (m.flip_candidate(t, slot, coplanar, epsilon, before, after, stars))
-            consider(Op::flip, before, after, slot, {});
+        try_flip(slot, coplanar);
         if (settled()) break;
     }
     bool chosen_checked = false; // the last collapse check was of the change chosen
@@ -1077,12 +1080,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         }
     }
     // Last resort: a flip between triangles up to 60 degrees apart.
-    for (int slot = 0; slot < 3 && op == Op::none; ++slot) {
-        double before = 0, after = 0;
-        star_of((slot + 1) % 3), star_of((slot + 2) % 3);
-        if (m.flip_candidate(t, slot, 0.5, epsilon, before, after, stars))
-            consider(Op::flip, before, after, slot, {});
-    }
+    for (int slot = 0; slot < 3 && op == Op::none; ++slot) try_flip(slot, 0.5);
     switch (op) {
     case Op::none:
         return false;

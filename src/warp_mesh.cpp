@@ -369,12 +369,7 @@ bool boundary_ends(std::vector<std::uint32_t>& scratch) {
 bool WarpMesh::is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const {
     // Each neighbour x of an interior vertex is reached once as "next" and once as "previous".
     scratch.clear();
-    for_each_incident(v, [&](std::uint32_t t) {
-        const auto tv = tri(t);
-        const int s = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
-        scratch.push_back(tv[(s + 1) % 3] << 1);
-        scratch.push_back(tv[(s + 2) % 3] << 1 | 1);
-    });
+    for_each_incident(v, [&](std::uint32_t t) { add_link_ends(v, t, scratch); });
     return boundary_ends(scratch);
 }
 

@@ -247,12 +247,14 @@ public:
     void link_ends(std::uint32_t v, const std::vector<std::uint32_t>& star,
                    std::vector<std::uint32_t>& ends) const {
         ends.clear();
-        for (std::uint32_t t : star) {
-            const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
-            const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
-            ends.push_back(tv[(i + 1) % 3] << 1);
-            ends.push_back(tv[(i + 2) % 3] << 1 | 1);
-        }
+        for (std::uint32_t t : star) add_link_ends(v, t, ends);
+    }
+    /// Triangle t's two entries of link_ends (t names v).
+    void add_link_ends(std::uint32_t v, std::uint32_t t, std::vector<std::uint32_t>& ends) const {
+        const std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
+        const int i = tv[0] == v ? 0 : tv[1] == v ? 1 : 2;
+        ends.push_back(tv[(i + 1) % 3] << 1);
+        ends.push_back(tv[(i + 2) % 3] << 1 | 1);
     }
     /// The live triangle holding the directed edge a->b, or no_vertex.
     std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
