@@ -420,6 +420,41 @@ private:
     std::uint64_t mask_ = 0;
 };
 
+/// Whether merging two vertices a and b leaves a closed 2-manifold with its Euler characteristic,
+/// shown from their link alone: `link` holds, for each triangle around exactly one of them, the edge
+/// opposite it (bit i of `around_b` set when entry i is around b); c and d are the third vertices of
+/// the triangles a->b and b->a, the only two that hold both. The entries around a must then run from
+/// c to d and those around b from d back to c, each as one simple path, together using every entry,
+/// and the two paths meet only at c and d: then both fans were closed disks, every edge at a or b is
+/// used twice, and the merged link is one simple cycle of at least three vertices. Every test of the
+/// general check passes then (docs/warping.md, "The two-vertex check"); false only means not shown.
+bool closed_pair_link(const std::array<std::uint32_t, 2>* link, std::size_t n, std::uint64_t around_b,
+                      std::uint32_t c, std::uint32_t d) {
+    if (n < 3 || n > 64 || c == d) return false;
+    std::uint32_t inner[2][64]; // the vertices each path passes, less its ends
+    int inner_count[2] = {0, 0};
+    std::uint64_t used = 0;
+    for (unsigned side = 0; side < 2; ++side) {
+        const std::uint32_t to = side ? c : d;
+        std::uint32_t at = side ? d : c;
+        do {
+            // The first entry of this side leaving `at`: a path that comes back to a vertex would
+            // take the same entry again.
+            std::size_t i = 0;
+            while (i < n && !(((around_b >> i) & 1) == side && link[i][0] == at)) ++i;
+            if (i == n || ((used >> i) & 1)) return false;
+            used |= std::uint64_t{1} << i;
+            at = link[i][1];
+            if (at != to) inner[side][inner_count[side]++] = at;
+        } while (at != to);
+    }
+    if (used != (n == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1)) return false;
+    for (int i = 0; i < inner_count[0]; ++i)
+        for (int j = 0; j < inner_count[1]; ++j)
+            if (inner[0][i] == inner[1][j]) return false;
+    return true;
+}
+
 } // namespace
 
 WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int count, const Vec3& wanted,
@@ -427,7 +462,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     const Vec3 target = to_float_grid(wanted);
     const ClusterMembers in_k(k, count);
     if (!star_gathered) cluster_star(k, count, s.tris);
-    // Edges touching the cluster, as (min, max) pairs with a use count, and the link of the result.
+    // The link of the result, and (for the general test) the edges touching the cluster as
+    // (min, max) pairs.
     s.verts.clear();
     s.link.clear();
     std::vector<std::uint64_t>& edges = s.edges;
@@ -437,6 +473,20 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // Per star triangle, for the fold checks below and apply_collapse: its vertices, how many are
     // in the cluster, and the slot of its one cluster vertex (-1 unless exactly one is).
     s.roles.resize(s.tris.size());
+    // A pair of vertices (the usual collapse) first tries closed_pair_link, which needs only the
+    // link, the side of each entry and the third vertices of the triangles holding the pair's edge
+    // in each direction; its edges are listed only if the general test must decide.
+    auto add_edges = [&](const std::array<std::uint32_t, 3>& tv, const bool* member) {
+        for (int i = 0; i < 3; ++i) {
+            const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
+            if (member[i] || member[(i + 1) % 3])
+                edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+        }
+    };
+    const bool pair = count == 2;
+    std::uint64_t around_b = 0;
+    std::uint32_t third[2] = {no_vertex, no_vertex};
+    int pair_triangles = 0;
     for (std::size_t n = 0; n < s.tris.size(); ++n) {
         const auto tv = tri(s.tris[n]);
         int inside = 0, slot = 0;
@@ -447,80 +497,107 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         }
         s.roles[n] = {tv, inside, inside == 1 ? slot : -1};
         whole &= inside == 3;
-        for (int i = 0; i < 3; ++i) {
-            const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
-            if (member[i] || member[(i + 1) % 3])
-                edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
+        if (!pair) {
+            add_edges(tv, member);
+        } else if (inside == 2) {
+            const int o = !member[0] ? 0 : !member[1] ? 1 : 2; // the third vertex's slot
+            ++pair_triangles;
+            if (tv[(o + 1) % 3] != tv[(o + 2) % 3]) third[tv[(o + 1) % 3] == k[0] ? 0 : 1] = tv[o];
         }
         if (inside == 1) {
+            if (pair && tv[slot] == k[1] && s.link.size() < 64) around_b |= std::uint64_t{1} << s.link.size();
             ++remaining;
             s.link.push_back({tv[(slot + 1) % 3], tv[(slot + 2) % 3]});
         }
     }
     if (remaining == 0) return whole ? CollapseCheck::bubble : CollapseCheck::topology;
-    // Each edge's uses: an edge used once is on the border, one used more than twice is not manifold.
-    bool was_boundary = false, manifold = true;
-    std::size_t unique_edges = 0;
-    s.tmp.clear(); // boundary vertices of the cluster
-    auto count_uses = [&](std::uint64_t edge, std::size_t uses) {
-        ++unique_edges;
-        if (uses == 1) {
-            was_boundary = true;
-            const std::uint32_t a = std::uint32_t(edge >> 32), b = std::uint32_t(edge);
-            if (in_k(a)) s.tmp.push_back(a);
-            if (in_k(b)) s.tmp.push_back(b);
-        }
-        manifold &= uses <= 2;
-    };
-    if (edges.size() <= EdgeTable::slots / 2) {
-        s.edge_table.count(edges.data(), edges.size(), count_uses);
-    } else {
-        std::sort(edges.begin(), edges.end());
-        for (std::size_t i = 0; i < edges.size();) {
-            std::size_t j = i;
-            while (j < edges.size() && edges[j] == edges[i]) ++j;
-            count_uses(edges[i], j - i);
-            i = j;
-        }
-    }
-    if (!manifold) return CollapseCheck::topology;
-    // The link of the merged vertex: a simple cycle (interior) or a simple path (boundary).
     auto& link = s.link;
-    std::sort(link.begin(), link.end());
-    for (std::size_t i = 0; i + 1 < link.size(); ++i)
-        if (link[i][0] == link[i + 1][0]) return CollapseCheck::topology;
-    s.verts.clear();
-    for (const auto& e : link) s.verts.push_back(e[1]);
-    std::sort(s.verts.begin(), s.verts.end());
-    for (std::size_t i = 0; i + 1 < s.verts.size(); ++i)
-        if (s.verts[i] == s.verts[i + 1]) return CollapseCheck::topology;
-    std::uint32_t start = link[0][0];
-    bool path = false;
-    for (const auto& e : link) {
-        if (!std::binary_search(s.verts.begin(), s.verts.end(), e[0])) {
-            start = e[0];
-            path = true;
-            break;
+    bool was_boundary = false, path = false;
+    // The general test: edge uses, the merged link as one simple cycle or path, and the Euler
+    // characteristic.
+    auto general_topology = [&]() -> CollapseCheck {
+        // Each edge's uses: an edge used once is on the border, one used more than twice is not
+        // manifold.
+        bool manifold = true;
+        std::size_t unique_edges = 0;
+        s.tmp.clear(); // boundary vertices of the cluster
+        auto count_uses = [&](std::uint64_t edge, std::size_t uses) {
+            ++unique_edges;
+            if (uses == 1) {
+                was_boundary = true;
+                const std::uint32_t a = std::uint32_t(edge >> 32), b = std::uint32_t(edge);
+                if (in_k(a)) s.tmp.push_back(a);
+                if (in_k(b)) s.tmp.push_back(b);
+            }
+            manifold &= uses <= 2;
+        };
+        if (edges.size() <= EdgeTable::slots / 2) {
+            s.edge_table.count(edges.data(), edges.size(), count_uses);
+        } else {
+            std::sort(edges.begin(), edges.end());
+            for (std::size_t i = 0; i < edges.size();) {
+                std::size_t j = i;
+                while (j < edges.size() && edges[j] == edges[i]) ++j;
+                count_uses(edges[i], j - i);
+                i = j;
+            }
         }
+        if (!manifold) return CollapseCheck::topology;
+        // The link of the merged vertex: a simple cycle (interior) or a simple path (boundary).
+        std::sort(link.begin(), link.end());
+        for (std::size_t i = 0; i + 1 < link.size(); ++i)
+            if (link[i][0] == link[i + 1][0]) return CollapseCheck::topology;
+        s.verts.clear();
+        for (const auto& e : link) s.verts.push_back(e[1]);
+        std::sort(s.verts.begin(), s.verts.end());
+        for (std::size_t i = 0; i + 1 < s.verts.size(); ++i)
+            if (s.verts[i] == s.verts[i + 1]) return CollapseCheck::topology;
+        std::uint32_t start = link[0][0];
+        for (const auto& e : link) {
+            if (!std::binary_search(s.verts.begin(), s.verts.end(), e[0])) {
+                start = e[0];
+                path = true;
+                break;
+            }
+        }
+        if (path != was_boundary) return CollapseCheck::topology;
+        if (!path && link.size() < 3) return CollapseCheck::topology;
+        std::size_t walked = 0;
+        std::uint32_t at = start;
+        while (walked <= link.size()) {
+            auto it = std::lower_bound(link.begin(), link.end(), std::array<std::uint32_t, 2>{at, 0});
+            if (it == link.end() || (*it)[0] != at) break;
+            at = (*it)[1];
+            ++walked;
+            if (at == start) break;
+        }
+        if (walked != link.size()) return CollapseCheck::topology;
+        // Link vertices: those of the cycle, plus the path's last vertex.
+        const std::size_t link_vertices = link.size() + (path ? 1 : 0);
+        using ll = long long;
+        const ll delta_chi =
+            (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
+        if (delta_chi != 0) return CollapseCheck::topology;
+        return CollapseCheck::ok;
+    };
+    if (pair && s.pair_shortcut && pair_triangles == 2 && third[0] != no_vertex && third[1] != no_vertex &&
+        closed_pair_link(link.data(), link.size(), around_b, third[0], third[1])) {
+        ++s.pair_shortcuts;
+        // The fold test below reads the link from its least first vertex, as the general test
+        // leaves it sorted.
+        std::size_t least = 0;
+        for (std::size_t i = 1; i < link.size(); ++i)
+            if (link[i][0] < link[least][0]) least = i;
+        std::swap(link[0], link[least]);
+    } else {
+        if (pair) {
+            for (const auto& r : s.roles) {
+                const bool member[3] = {in_k(r.tri[0]), in_k(r.tri[1]), in_k(r.tri[2])};
+                add_edges(r.tri, member);
+            }
+        }
+        if (const CollapseCheck c = general_topology(); c != CollapseCheck::ok) return c;
     }
-    if (path != was_boundary) return CollapseCheck::topology;
-    if (!path && link.size() < 3) return CollapseCheck::topology;
-    std::size_t walked = 0;
-    std::uint32_t at = start;
-    while (walked <= link.size()) {
-        auto it = std::lower_bound(link.begin(), link.end(), std::array<std::uint32_t, 2>{at, 0});
-        if (it == link.end() || (*it)[0] != at) break;
-        at = (*it)[1];
-        ++walked;
-        if (at == start) break;
-    }
-    if (walked != link.size()) return CollapseCheck::topology;
-    // Link vertices: those of the cycle, plus the path's last vertex.
-    const std::size_t link_vertices = link.size() + (path ? 1 : 0);
-    using ll = long long;
-    const ll delta_chi =
-        (1 - ll(count)) - (ll(link_vertices) - ll(unique_edges)) + (ll(remaining) - ll(s.tris.size()));
-    if (delta_chi != 0) return CollapseCheck::topology;
     for (const auto& e : link)
         if (too_long(target, pos(e[0])) || too_long(target, pos(e[1]))) return CollapseCheck::fold;
     // A boundary cluster stays on the volume's border: on every face that all its boundary vertices

@@ -606,6 +606,115 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
     EXPECT_GT(collapses, 50u);
 }
 
+// check_collapse decides most collapses of two vertices from their link alone (closed_pair_link);
+// the general test must agree with it on every edge of meshes full of what makes a collapse wrong:
+// vertices of valence three, neighbours shared beyond the edge's two triangles (noise, and meshes
+// after many collapses), tetrahedra and other small closed pieces, and the volume's border.
+TEST(WarpMesh, ThePairShortcutDecidesAsTheGeneralTest) {
+    struct Input {
+        const char* name;
+        Volume volume;
+    };
+    std::vector<Input> inputs;
+    for (std::uint64_t seed = 1; seed <= 2; ++seed)
+        inputs.push_back({"noise", white_noise(seed, {10, 10, 10})});
+    inputs.push_back({"gyroid", make_field("gyroid", 14)});
+    inputs.push_back({"blobs", gaussian_blobs(4, {20, 20, 20}, 6)});
+    std::uint64_t shortcuts = 0, general_ok = 0, general_refused = 0;
+    for (const Input& input : inputs) {
+        ExtractOptions o;
+        o.iso = 0.0;
+        Mesh mesh = marching_cubes(input.volume, o);
+        detail::WarpMesh m(mesh, input.volume.dims(), 1);
+        detail::WarpScratch with, without;
+        without.pair_shortcut = false;
+        std::mt19937 rng(11);
+        for (int round = 0; round < 3; ++round) {
+            for (std::uint32_t t = 0; t < m.triangle_count(); ++t) {
+                for (int slot = 0; slot < 3 && m.alive(t); ++slot) {
+                    const auto tv = m.tri(t);
+                    const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
+                    const detail::Vec3 a = m.pos(k[0]), b = m.pos(k[1]);
+                    const detail::Vec3 targets[2] = {
+                        {0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])}, a};
+                    for (const detail::Vec3& target : targets) {
+                        const std::uint64_t before = with.pair_shortcuts;
+                        const auto fast = m.check_collapse(k, 2, target, with);
+                        const auto general = m.check_collapse(k, 2, target, without);
+                        ASSERT_EQ(int(fast), int(general))
+                            << input.name << " round " << round << " edge " << k[0] << "-" << k[1];
+                        if (with.pair_shortcuts == before) continue;
+                        auto sorted = with.link;
+                        std::sort(sorted.begin(), sorted.end());
+                        ASSERT_EQ(sorted, without.link) << input.name << " edge " << k[0] << "-" << k[1];
+                        ASSERT_EQ(with.link[0], without.link[0]);
+                    }
+                    const auto general = m.check_collapse(k, 2, targets[0], without);
+                    if (general == detail::WarpMesh::CollapseCheck::topology) ++general_refused;
+                    // Collapse some edges as the checks allow, so later rounds meet lower valences
+                    // and more shared neighbours.
+                    if (general == detail::WarpMesh::CollapseCheck::ok) {
+                        ++general_ok;
+                        if (rng() % 4 == 0) m.apply_collapse(k, 2, targets[0], without);
+                    }
+                }
+            }
+        }
+        shortcuts += with.pair_shortcuts;
+    }
+    // Both ways were taken, many times over.
+    EXPECT_GT(shortcuts, 5000u);
+    EXPECT_GT(general_ok, 5000u);
+    EXPECT_GT(general_refused, 5000u);
+
+    // A vertex no collapse above meets: two octahedra sharing one vertex, a. Every edge is used
+    // twice, and the path around a from one of the edge's triangles to the other closes up, but
+    // a's other cone is left over: merging a with a neighbour must be refused, and not by the
+    // shortcut.
+    Mesh pinched;
+    auto octahedron = [&](double cx, std::uint32_t shared, bool share_minus_x) {
+        std::uint32_t id[6]; // +x, -x, +y, -y, +z, -z
+        for (int n = 0; n < 6; ++n) {
+            if (n == 1 && share_minus_x) {
+                id[n] = shared;
+                continue;
+            }
+            const int axis = n / 2;
+            double p[3] = {cx, 2, 2};
+            p[axis] += n % 2 ? -1 : 1;
+            id[n] = static_cast<std::uint32_t>(pinched.vertex_count());
+            for (double c : p) pinched.positions.push_back(static_cast<float>(c));
+            pinched.vertex_grid_edge.push_back(no_grid_edge);
+        }
+        for (int sx = 0; sx < 2; ++sx)
+            for (int sy = 0; sy < 2; ++sy)
+                for (int sz = 0; sz < 2; ++sz) {
+                    const std::uint32_t x = id[sx], y = id[2 + sy], z = id[4 + sz];
+                    const bool outward = (sx + sy + sz) % 2 == 0;
+                    for (std::uint32_t v : {x, outward ? y : z, outward ? z : y})
+                        pinched.triangles.push_back(v);
+                }
+        return id[0];
+    };
+    const std::uint32_t a = octahedron(2, 0, false);
+    octahedron(4, a, true);
+    const std::uint32_t b = 2; // the first octahedron's +y vertex
+    detail::WarpMesh m(pinched, {8, 8, 8}, 1);
+    detail::WarpScratch with, without;
+    without.pair_shortcut = false;
+    const std::uint32_t k[2] = {a, b};
+    const detail::Vec3 mid{0.5 * (m.pos(a)[0] + m.pos(b)[0]), 0.5 * (m.pos(a)[1] + m.pos(b)[1]),
+                           0.5 * (m.pos(a)[2] + m.pos(b)[2])};
+    EXPECT_EQ(int(m.check_collapse(k, 2, mid, without)), int(detail::WarpMesh::CollapseCheck::topology));
+    EXPECT_EQ(int(m.check_collapse(k, 2, mid, with)), int(detail::WarpMesh::CollapseCheck::topology));
+    EXPECT_EQ(with.pair_shortcuts, 0u);
+    // An edge of the second octahedron away from a is an ordinary collapse, and takes the shortcut.
+    const std::uint32_t far[2] = {7, 9}; // its +y and +z vertices
+    EXPECT_EQ(int(m.check_collapse(far, 2, m.pos(9), with)),
+              int(m.check_collapse(far, 2, m.pos(9), without)));
+    EXPECT_EQ(with.pair_shortcuts, 1u);
+}
+
 // Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
 // noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
