@@ -420,38 +420,42 @@ private:
     std::uint64_t mask_ = 0;
 };
 
-/// Whether merging two vertices a and b leaves a closed 2-manifold with its Euler characteristic,
-/// shown from their link alone: `link` holds, for each triangle around exactly one of them, the edge
-/// opposite it (bit i of `around_b` set when entry i is around b); c and d are the third vertices of
-/// the triangles a->b and b->a, the only two that hold both. The entries around a must then run from
-/// c to d and those around b from d back to c, each as one simple path, together using every entry,
-/// and the two paths meet only at c and d: then both fans were closed disks, every edge at a or b is
-/// used twice, and the merged link is one simple cycle of at least three vertices. Every test of the
-/// general check passes then (docs/warping.md, "The two-vertex check"); false only means not shown.
-bool closed_pair_link(const std::array<std::uint32_t, 2>* link, std::size_t n, std::uint64_t around_b,
-                      std::uint32_t c, std::uint32_t d) {
-    if (n < 3 || n > 64 || c == d) return false;
-    std::uint32_t inner[2][64]; // the vertices each path passes, less its ends
-    int inner_count[2] = {0, 0};
+/// One stretch of a merged link: the entries around cluster member `side`, from `from` to `to`.
+struct LinkRun {
+    std::uint8_t side;
+    std::uint32_t from, to;
+};
+
+/// Whether the link of a small cluster (entry i the edge opposite a triangle around member side[i]
+/// alone) is exactly `runs`, one after another around one simple cycle: each run follows its member's
+/// entries from `from` to `to` (at least one), together the runs use every entry once, and they pass
+/// no vertex twice. The caller names the runs from the triangles holding two members (and, for three,
+/// the one holding all three); then every member's fan was a closed disk, every edge at the cluster is
+/// used twice, the Euler characteristic does not change, and every test of the general check passes
+/// (docs/warping.md, "Clusters of two and three vertices"). False only means not shown.
+bool link_is_runs(const std::array<std::uint32_t, 2>* link, const std::uint8_t* side, std::size_t n,
+                  const LinkRun* runs, int run_count) {
+    if (n < 3 || n > 64) return false;
+    std::uint32_t passed[64]; // the vertex each entry leads to, in the cycle's order
+    std::size_t passed_count = 0;
     std::uint64_t used = 0;
-    for (unsigned side = 0; side < 2; ++side) {
-        const std::uint32_t to = side ? c : d;
-        std::uint32_t at = side ? d : c;
+    for (int r = 0; r < run_count; ++r) {
+        std::uint32_t at = runs[r].from;
         do {
-            // The first entry of this side leaving `at`: a path that comes back to a vertex would
-            // take the same entry again.
+            // The first entry of this side leaving `at`: a run that came back to a vertex would take
+            // the same entry again.
             std::size_t i = 0;
-            while (i < n && !(((around_b >> i) & 1) == side && link[i][0] == at)) ++i;
+            while (i < n && !(side[i] == runs[r].side && link[i][0] == at)) ++i;
             if (i == n || ((used >> i) & 1)) return false;
             used |= std::uint64_t{1} << i;
             at = link[i][1];
-            if (at != to) inner[side][inner_count[side]++] = at;
-        } while (at != to);
+            passed[passed_count++] = at;
+        } while (at != runs[r].to);
     }
     if (used != (n == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1)) return false;
-    for (int i = 0; i < inner_count[0]; ++i)
-        for (int j = 0; j < inner_count[1]; ++j)
-            if (inner[0][i] == inner[1][j]) return false;
+    for (std::size_t i = 0; i < passed_count; ++i)
+        for (std::size_t j = i + 1; j < passed_count; ++j)
+            if (passed[i] == passed[j]) return false;
     return true;
 }
 
@@ -473,9 +477,9 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // Per star triangle, for the fold checks below and apply_collapse: its vertices, how many are
     // in the cluster, and the slot of its one cluster vertex (-1 unless exactly one is).
     s.roles.resize(s.tris.size());
-    // A pair of vertices (the usual collapse) first tries closed_pair_link, which needs only the
-    // link, the side of each entry and the third vertices of the triangles holding the pair's edge
-    // in each direction; its edges are listed only if the general test must decide.
+    // A cluster of two or three vertices (most collapses) first tries link_is_runs, which needs only
+    // the link, the member each entry is around, and the triangles holding two or three members; its
+    // edges are listed only if the general test must decide.
     auto add_edges = [&](const std::array<std::uint32_t, 3>& tv, const bool* member) {
         for (int i = 0; i < 3; ++i) {
             const std::uint32_t a = tv[i], b = tv[(i + 1) % 3];
@@ -483,10 +487,14 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
                 edges.push_back(std::uint64_t(std::min(a, b)) << 32 | std::max(a, b));
         }
     };
-    const bool pair = count == 2;
-    std::uint64_t around_b = 0;
-    std::uint32_t third[2] = {no_vertex, no_vertex};
-    int pair_triangles = 0;
+    const bool small = (count == 2 || count == 3) && s.link_shortcut;
+    std::uint8_t side[64];
+    struct Shared { // a triangle holding two members: its directed edge between them, and its third vertex
+        std::uint32_t from, to, third;
+    };
+    Shared shared[4];
+    int shared_count = 0, whole_count = 0;
+    std::array<std::uint32_t, 3> whole_tri{};
     for (std::size_t n = 0; n < s.tris.size(); ++n) {
         const auto tv = tri(s.tris[n]);
         int inside = 0, slot = 0;
@@ -497,15 +505,21 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         }
         s.roles[n] = {tv, inside, inside == 1 ? slot : -1};
         whole &= inside == 3;
-        if (!pair) {
+        if (!small) {
             add_edges(tv, member);
         } else if (inside == 2) {
             const int o = !member[0] ? 0 : !member[1] ? 1 : 2; // the third vertex's slot
-            ++pair_triangles;
-            if (tv[(o + 1) % 3] != tv[(o + 2) % 3]) third[tv[(o + 1) % 3] == k[0] ? 0 : 1] = tv[o];
+            if (shared_count < 4) shared[shared_count] = {tv[(o + 1) % 3], tv[(o + 2) % 3], tv[o]};
+            ++shared_count;
+        } else if (inside == 3) {
+            whole_tri = tv;
+            ++whole_count;
         }
         if (inside == 1) {
-            if (pair && tv[slot] == k[1] && s.link.size() < 64) around_b |= std::uint64_t{1} << s.link.size();
+            if (small && s.link.size() < 64)
+                side[s.link.size()] = static_cast<std::uint8_t>(tv[slot] == k[0]   ? 0
+                                                                : tv[slot] == k[1] ? 1
+                                                                                   : 2);
             ++remaining;
             s.link.push_back({tv[(slot + 1) % 3], tv[(slot + 2) % 3]});
         }
@@ -580,9 +594,35 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         if (delta_chi != 0) return CollapseCheck::topology;
         return CollapseCheck::ok;
     };
-    if (pair && s.pair_shortcut && pair_triangles == 2 && third[0] != no_vertex && third[1] != no_vertex &&
-        closed_pair_link(link.data(), link.size(), around_b, third[0], third[1])) {
-        ++s.pair_shortcuts;
+    // The runs of the merged link, from the shared triangles: for a pair a, b, the triangles a->b
+    // (third vertex c) and b->a (third d) make the runs c..d around a and d..c around b; for three
+    // members p0 p1 p2 holding a triangle, the triangles across its edges p1->p0, p2->p1 and p0->p2
+    // (third vertices d01, d12, d20) make the runs d20..d01 around p0, d01..d12 around p1 and
+    // d12..d20 around p2.
+    auto member_index = [&](std::uint32_t v) { return std::uint8_t(v == k[0] ? 0 : v == k[1] ? 1 : 2); };
+    auto third_across = [&](std::uint32_t from, std::uint32_t to) {
+        for (int i = 0; i < shared_count; ++i)
+            if (shared[i].from == from && shared[i].to == to) return shared[i].third;
+        return no_vertex;
+    };
+    LinkRun runs[3];
+    int run_count = 0;
+    if (small && count == 2 && shared_count == 2 && whole_count == 0) {
+        const std::uint32_t c = third_across(k[0], k[1]), d = third_across(k[1], k[0]);
+        if (c != no_vertex && d != no_vertex) runs[0] = {0, c, d}, runs[1] = {1, d, c}, run_count = 2;
+    } else if (small && count == 3 && shared_count == 3 && whole_count == 1) {
+        const auto& p = whole_tri;
+        const std::uint32_t d01 = third_across(p[1], p[0]), d12 = third_across(p[2], p[1]),
+                            d20 = third_across(p[0], p[2]);
+        if (d01 != no_vertex && d12 != no_vertex && d20 != no_vertex) {
+            runs[0] = {member_index(p[0]), d20, d01};
+            runs[1] = {member_index(p[1]), d01, d12};
+            runs[2] = {member_index(p[2]), d12, d20};
+            run_count = 3;
+        }
+    }
+    if (run_count > 0 && link_is_runs(link.data(), side, link.size(), runs, run_count)) {
+        ++s.link_shortcuts;
         // The fold test below reads the link from its least first vertex, as the general test
         // leaves it sorted.
         std::size_t least = 0;
@@ -590,7 +630,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             if (link[i][0] < link[least][0]) least = i;
         std::swap(link[0], link[least]);
     } else {
-        if (pair) {
+        if (small) {
             for (const auto& r : s.roles) {
                 const bool member[3] = {in_k(r.tri[0]), in_k(r.tri[1]), in_k(r.tri[2])};
                 add_edges(r.tri, member);

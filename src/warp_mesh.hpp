@@ -149,10 +149,11 @@ struct alignas(64) WarpScratch {
     std::vector<Triangulation> triangulations;
     EdgeTable edge_table;
     TriangleRoom* room = nullptr;
-    /// Whether check_collapse may decide a pair's topology from its link alone (closed_pair_link),
-    /// and how often it did; the tests turn it off to compare with the general test.
-    bool pair_shortcut = true;
-    std::uint64_t pair_shortcuts = 0;
+    /// Whether check_collapse may decide the topology of a cluster of two or three vertices from its
+    /// link alone (link_is_runs), and how often it did; the tests turn it off to compare with the
+    /// general test.
+    bool link_shortcut = true;
+    std::uint64_t link_shortcuts = 0;
 };
 
 /// A caller's use for a worst badness: none once it is at least `at_least` or above `above`,

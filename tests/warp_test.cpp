@@ -606,11 +606,40 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
     EXPECT_GT(collapses, 50u);
 }
 
-// check_collapse decides most collapses of two vertices from their link alone (closed_pair_link);
-// the general test must agree with it on every edge of meshes full of what makes a collapse wrong:
-// vertices of valence three, neighbours shared beyond the edge's two triangles (noise, and meshes
-// after many collapses), tetrahedra and other small closed pieces, and the volume's border.
-TEST(WarpMesh, ThePairShortcutDecidesAsTheGeneralTest) {
+// check_collapse decides most collapses of two or three vertices from their link alone
+// (link_is_runs); the general test must agree with it on every edge and triangle of meshes full of
+// what makes a collapse wrong: vertices of valence three, neighbours shared beyond the cluster's
+// triangles (noise, and meshes after many collapses), tetrahedra and other small closed pieces, and
+// the volume's border.
+TEST(WarpMesh, TheLinkShortcutDecidesAsTheGeneralTest) {
+    using Check = detail::WarpMesh::CollapseCheck;
+    detail::WarpScratch with, without;
+    without.link_shortcut = false;
+    std::uint64_t shortcuts[4] = {}, general_ok = 0, general_refused[4] = {};
+    // Both checks of cluster k (2 or 3 vertices) at `target`; returns the general one's verdict.
+    auto compare = [&](const detail::WarpMesh& m, const std::uint32_t* k, int count,
+                       const detail::Vec3& target, const char* what) {
+        const std::uint64_t before = with.link_shortcuts;
+        const Check fast = m.check_collapse(k, count, target, with);
+        const Check general = m.check_collapse(k, count, target, without);
+        EXPECT_EQ(int(fast), int(general)) << what << ": cluster " << k[0] << " " << k[1] << " of " << count;
+        if (general == Check::topology) ++general_refused[count];
+        if (with.link_shortcuts != before) {
+            ++shortcuts[count];
+            // The same link, with the same first entry (which the fold test starts from).
+            auto sorted = with.link;
+            std::sort(sorted.begin(), sorted.end());
+            EXPECT_EQ(sorted, without.link) << what;
+            EXPECT_EQ(with.link[0], without.link[0]) << what;
+        }
+        return general;
+    };
+    auto mean = [](std::initializer_list<detail::Vec3> points) {
+        detail::Vec3 sum{0, 0, 0};
+        for (const auto& p : points)
+            for (int a = 0; a < 3; ++a) sum[a] += p[a] / double(points.size());
+        return sum;
+    };
     struct Input {
         const char* name;
         Volume volume;
@@ -620,57 +649,43 @@ TEST(WarpMesh, ThePairShortcutDecidesAsTheGeneralTest) {
         inputs.push_back({"noise", white_noise(seed, {10, 10, 10})});
     inputs.push_back({"gyroid", make_field("gyroid", 14)});
     inputs.push_back({"blobs", gaussian_blobs(4, {20, 20, 20}, 6)});
-    std::uint64_t shortcuts = 0, general_ok = 0, general_refused = 0;
     for (const Input& input : inputs) {
         ExtractOptions o;
         o.iso = 0.0;
         Mesh mesh = marching_cubes(input.volume, o);
         detail::WarpMesh m(mesh, input.volume.dims(), 1);
-        detail::WarpScratch with, without;
-        without.pair_shortcut = false;
         std::mt19937 rng(11);
-        for (int round = 0; round < 3; ++round) {
+        for (int round = 0; round < 3 && !HasFailure(); ++round) {
             for (std::uint32_t t = 0; t < m.triangle_count(); ++t) {
+                if (!m.alive(t)) continue;
+                const auto tv = m.tri(t);
+                const std::uint32_t k3[3] = {tv[0], tv[1], tv[2]};
+                compare(m, k3, 3, mean({m.pos(tv[0]), m.pos(tv[1]), m.pos(tv[2])}), input.name);
                 for (int slot = 0; slot < 3 && m.alive(t); ++slot) {
-                    const auto tv = m.tri(t);
                     const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
-                    const detail::Vec3 a = m.pos(k[0]), b = m.pos(k[1]);
-                    const detail::Vec3 targets[2] = {
-                        {0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])}, a};
-                    for (const detail::Vec3& target : targets) {
-                        const std::uint64_t before = with.pair_shortcuts;
-                        const auto fast = m.check_collapse(k, 2, target, with);
-                        const auto general = m.check_collapse(k, 2, target, without);
-                        ASSERT_EQ(int(fast), int(general))
-                            << input.name << " round " << round << " edge " << k[0] << "-" << k[1];
-                        if (with.pair_shortcuts == before) continue;
-                        auto sorted = with.link;
-                        std::sort(sorted.begin(), sorted.end());
-                        ASSERT_EQ(sorted, without.link) << input.name << " edge " << k[0] << "-" << k[1];
-                        ASSERT_EQ(with.link[0], without.link[0]);
-                    }
-                    const auto general = m.check_collapse(k, 2, targets[0], without);
-                    if (general == detail::WarpMesh::CollapseCheck::topology) ++general_refused;
+                    const detail::Vec3 mid = mean({m.pos(k[0]), m.pos(k[1])});
+                    compare(m, k, 2, m.pos(k[0]), input.name);
                     // Collapse some edges as the checks allow, so later rounds meet lower valences
                     // and more shared neighbours.
-                    if (general == detail::WarpMesh::CollapseCheck::ok) {
+                    if (compare(m, k, 2, mid, input.name) == Check::ok) {
                         ++general_ok;
-                        if (rng() % 4 == 0) m.apply_collapse(k, 2, targets[0], without);
+                        if (rng() % 4 == 0) m.apply_collapse(k, 2, mid, without);
                     }
                 }
             }
         }
-        shortcuts += with.pair_shortcuts;
     }
-    // Both ways were taken, many times over.
-    EXPECT_GT(shortcuts, 5000u);
+    // Both ways were taken, many times over, for pairs and for triangles.
+    EXPECT_GT(shortcuts[2], 5000u);
+    EXPECT_GT(shortcuts[3], 1000u);
     EXPECT_GT(general_ok, 5000u);
-    EXPECT_GT(general_refused, 5000u);
+    EXPECT_GT(general_refused[2], 5000u);
+    EXPECT_GT(general_refused[3], 1000u);
 
     // A vertex no collapse above meets: two octahedra sharing one vertex, a. Every edge is used
-    // twice, and the path around a from one of the edge's triangles to the other closes up, but
-    // a's other cone is left over: merging a with a neighbour must be refused, and not by the
-    // shortcut.
+    // twice, and the runs around a between the cluster's triangles close up, but a's other cone is
+    // left over: merging a with a neighbour, or with the two others of a triangle, must be refused,
+    // and not by the shortcut.
     Mesh pinched;
     auto octahedron = [&](double cx, std::uint32_t shared, bool share_minus_x) {
         std::uint32_t id[6]; // +x, -x, +y, -y, +z, -z
@@ -696,23 +711,21 @@ TEST(WarpMesh, ThePairShortcutDecidesAsTheGeneralTest) {
                 }
         return id[0];
     };
-    const std::uint32_t a = octahedron(2, 0, false);
-    octahedron(4, a, true);
-    const std::uint32_t b = 2; // the first octahedron's +y vertex
+    const std::uint32_t a = octahedron(2, 0, false); // vertices 0-5
+    octahedron(4, a, true);                          // vertices 6-10 and a
     detail::WarpMesh m(pinched, {8, 8, 8}, 1);
-    detail::WarpScratch with, without;
-    without.pair_shortcut = false;
-    const std::uint32_t k[2] = {a, b};
-    const detail::Vec3 mid{0.5 * (m.pos(a)[0] + m.pos(b)[0]), 0.5 * (m.pos(a)[1] + m.pos(b)[1]),
-                           0.5 * (m.pos(a)[2] + m.pos(b)[2])};
-    EXPECT_EQ(int(m.check_collapse(k, 2, mid, without)), int(detail::WarpMesh::CollapseCheck::topology));
-    EXPECT_EQ(int(m.check_collapse(k, 2, mid, with)), int(detail::WarpMesh::CollapseCheck::topology));
-    EXPECT_EQ(with.pair_shortcuts, 0u);
-    // An edge of the second octahedron away from a is an ordinary collapse, and takes the shortcut.
-    const std::uint32_t far[2] = {7, 9}; // its +y and +z vertices
-    EXPECT_EQ(int(m.check_collapse(far, 2, m.pos(9), with)),
-              int(m.check_collapse(far, 2, m.pos(9), without)));
-    EXPECT_EQ(with.pair_shortcuts, 1u);
+    const std::uint32_t at_a2[2] = {a, 2}, at_a3[3] = {a, 2, 4}; // with the first one's +y and +z
+    const std::uint64_t before = with.link_shortcuts;
+    EXPECT_EQ(int(compare(m, at_a2, 2, mean({m.pos(a), m.pos(2)}), "pinched")), int(Check::topology));
+    EXPECT_EQ(int(compare(m, at_a3, 3, mean({m.pos(a), m.pos(2), m.pos(4)}), "pinched")),
+              int(Check::topology));
+    EXPECT_EQ(with.link_shortcuts, before);
+    // An edge and a triangle of the second octahedron away from a are ordinary collapses, and take
+    // the shortcut.
+    const std::uint32_t far2[2] = {7, 9}, far3[3] = {6, 7, 9}; // its +y and +z, and its +x
+    compare(m, far2, 2, m.pos(9), "far pair");
+    compare(m, far3, 3, mean({m.pos(6), m.pos(7), m.pos(9)}), "far triangle");
+    EXPECT_EQ(with.link_shortcuts, before + 2);
 }
 
 // Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
