@@ -88,6 +88,26 @@ bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b,
     return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
 }
 
+/// An axis-aligned bounding box.
+struct Box {
+    Vec3 lo, hi;
+    void add(const Box& b) {
+        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], b.lo[a]), hi[a] = std::max(hi[a], b.hi[a]);
+    }
+    bool meets(const Box& b) const {
+        return lo[0] <= b.hi[0] && b.lo[0] <= hi[0] && lo[1] <= b.hi[1] && b.lo[1] <= hi[1] &&
+               lo[2] <= b.hi[2] && b.lo[2] <= hi[2];
+    }
+};
+
+Box box_of(const Vec3* p) {
+    Box b{p[0], p[0]};
+    for (int i = 1; i < 3; ++i)
+        for (int a = 0; a < 3; ++a)
+            b.lo[a] = std::min(b.lo[a], p[i][a]), b.hi[a] = std::max(b.hi[a], p[i][a]);
+    return b;
+}
+
 // Whether two triangles meet anywhere but in the vertices they share (by id).
 bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, const std::uint32_t* ib) {
     int shared = 0, sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
@@ -781,6 +801,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
 bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3],
                                   std::size_t count, const std::uint32_t* removed, std::size_t removed_count,
                                   WarpScratch& s) const {
+    if (count == 0) return false;
     // The neighbourhood: live triangles around every vertex of the new triangles.
     std::vector<std::uint32_t>& near = s.near;
     near.clear();
@@ -788,12 +809,22 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
         for (std::uint32_t v : tris[i]) for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
     std::sort(near.begin(), near.end());
     near.erase(std::unique(near.begin(), near.end()), near.end());
+    // Two triangles whose bounding boxes are apart on an axis do not meet (the boxes are exact: the
+    // corners' own coordinates), so only pairs whose boxes meet are tested.
+    Box boxes[64], all = box_of(pts[0]);
+    const std::size_t boxed = std::min<std::size_t>(count, 64);
+    for (std::size_t i = 0; i < boxed; ++i) boxes[i] = box_of(pts[i]), all.add(boxes[i]);
+    for (std::size_t i = boxed; i < count; ++i) all.add(box_of(pts[i]));
     for (std::uint32_t t : near) {
         if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
         const auto tv = tri(t);
         const Vec3 q[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+        const Box around = box_of(q);
+        if (!around.meets(all)) continue;
         for (std::size_t i = 0; i < count; ++i)
-            if (triangles_cross(pts[i], tris[i].data(), q, tv.data())) return true;
+            if ((i >= boxed || around.meets(boxes[i])) &&
+                triangles_cross(pts[i], tris[i].data(), q, tv.data()))
+                return true;
     }
     for (std::size_t i = 0; i < count; ++i)
         for (std::size_t j = i + 1; j < count; ++j)
