@@ -802,11 +802,18 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
                                   std::size_t count, const std::uint32_t* removed, std::size_t removed_count,
                                   WarpScratch& s) const {
     if (count == 0) return false;
-    // The neighbourhood: live triangles around every vertex of the new triangles.
+    // The neighbourhood: live triangles around every vertex of the new triangles (each vertex once:
+    // a fan's centre is in all of them).
     std::vector<std::uint32_t>& near = s.near;
     near.clear();
+    std::uint32_t corners[3 * 64];
+    std::size_t corner_count = 0;
     for (std::size_t i = 0; i < count; ++i)
-        for (std::uint32_t v : tris[i]) for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
+        for (std::uint32_t v : tris[i]) {
+            if (std::find(corners, corners + corner_count, v) != corners + corner_count) continue;
+            if (corner_count < 3 * 64) corners[corner_count++] = v;
+            for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
+        }
     std::sort(near.begin(), near.end());
     near.erase(std::unique(near.begin(), near.end()), near.end());
     // Two triangles whose bounding boxes are apart on an axis do not meet (the boxes are exact: the
