@@ -508,7 +508,8 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         }
     };
     const bool small = (count == 2 || count == 3) && s.link_shortcut;
-    std::uint8_t side[64];
+    auto member_index = [&](std::uint32_t v) { return std::uint8_t(v == k[0] ? 0 : v == k[1] ? 1 : 2); };
+    std::uint8_t side[64]; // the member each link entry is around
     struct Shared { // a triangle holding two members: its directed edge between them, and its third vertex
         std::uint32_t from, to, third;
     };
@@ -536,10 +537,7 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             ++whole_count;
         }
         if (inside == 1) {
-            if (small && s.link.size() < 64)
-                side[s.link.size()] = static_cast<std::uint8_t>(tv[slot] == k[0]   ? 0
-                                                                : tv[slot] == k[1] ? 1
-                                                                                   : 2);
+            if (small && s.link.size() < 64) side[s.link.size()] = member_index(tv[slot]);
             ++remaining;
             s.link.push_back({tv[(slot + 1) % 3], tv[(slot + 2) % 3]});
         }
@@ -619,7 +617,6 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     // members p0 p1 p2 holding a triangle, the triangles across its edges p1->p0, p2->p1 and p0->p2
     // (third vertices d01, d12, d20) make the runs d20..d01 around p0, d01..d12 around p1 and
     // d12..d20 around p2.
-    auto member_index = [&](std::uint32_t v) { return std::uint8_t(v == k[0] ? 0 : v == k[1] ? 1 : 2); };
     auto third_across = [&](std::uint32_t from, std::uint32_t to) {
         for (int i = 0; i < shared_count; ++i)
             if (shared[i].from == from && shared[i].to == to) return shared[i].third;
