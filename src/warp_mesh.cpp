@@ -792,6 +792,24 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
             if (tv[i] == moved) p[i] = to;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
     }
+    // A border vertex whose fan's two ends p and n are joined by an edge of another triangle is a
+    // corner of a gap in the surface on the volume face (p, moved, n). That gap must not close up:
+    // with the vertex on the line p-n, its border edges would lie along the other triangle's edge.
+    if (skip == no_vertex && !closed) {
+        std::uint32_t p = no_vertex, n = no_vertex;
+        for (std::size_t i = 0; i < count; ++i) {
+            bool reached = false, left = false; // link[i][0] is some entry's second; link[i][1] some first
+            for (std::size_t j = 0; j < count; ++j) {
+                reached |= link[j][1] == link[i][0];
+                left |= link[j][0] == link[i][1];
+            }
+            if (!reached) p = link[i][0];
+            if (!left) n = link[i][1];
+        }
+        if (p != no_vertex && n != no_vertex && p != n && adjacent(p, n) &&
+            turned(normal_of(pos(p), pos(moved), pos(n)), normal_of(pos(p), to, pos(n)), pos(p), to, pos(n)))
+            return true;
+    }
     return false;
 }
 

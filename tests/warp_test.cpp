@@ -728,6 +728,28 @@ TEST(WarpMesh, TheLinkShortcutDecidesAsTheGeneralTest) {
     EXPECT_EQ(with.link_shortcuts, before + 2);
 }
 
+// Finding 8 (docs/warping.md): on the volume's border, the two border edges of a vertex and an edge
+// of another triangle can enclose a gap in the surface. Moving the vertex onto that edge's line
+// closes the gap: no triangle turns, but the border edges then lie along the other edge, and the
+// triangles meet there. The fold test must refuse that move, and still allow one that keeps the gap.
+TEST(WarpMesh, ABorderVertexMayNotCloseAGapOnTheVolumeFace) {
+    Mesh mesh;
+    // p, n and v on the face y = 0; x and w inside.
+    const float points[5][3] = {{1, 0, 1}, {3, 0, 1}, {2, 0, 1.5f}, {2, 1, 1.4f}, {2, 1, 0.5f}};
+    const std::uint32_t p = 0, n = 1, v = 2, x = 3, w = 4;
+    for (const auto& q : points) {
+        for (float c : q) mesh.positions.push_back(c);
+        mesh.vertex_grid_edge.push_back(no_grid_edge);
+    }
+    // v's fan (v, p, x), (n, v, x); the other triangle (p, n, w) holds the edge p -> n.
+    for (std::uint32_t c : {v, p, x, n, v, x, p, n, w}) mesh.triangles.push_back(c);
+    detail::WarpMesh m(mesh, {4, 4, 4}, 1);
+    detail::WarpScratch s;
+    EXPECT_TRUE(m.folds(v, {2, 0, 1}, detail::no_vertex, s)) << "onto the line p-n";
+    EXPECT_TRUE(m.folds(v, {2, 0, 0.8}, detail::no_vertex, s)) << "past it";
+    EXPECT_FALSE(m.folds(v, {2, 0, 1.3}, detail::no_vertex, s)) << "the gap kept";
+}
+
 // Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
 // noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
