@@ -102,9 +102,8 @@ struct Box {
 
 Box box_of(const Vec3* p) {
     Box b{p[0], p[0]};
-    for (int i = 1; i < 3; ++i)
-        for (int a = 0; a < 3; ++a)
-            b.lo[a] = std::min(b.lo[a], p[i][a]), b.hi[a] = std::max(b.hi[a], p[i][a]);
+    b.add({p[1], p[1]});
+    b.add({p[2], p[2]});
     return b;
 }
 
@@ -488,7 +487,6 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     if (!star_gathered) cluster_star(k, count, s.tris);
     // The link of the result, and (for the general test) the edges touching the cluster as
     // (min, max) pairs.
-    s.verts.clear();
     s.link.clear();
     std::vector<std::uint64_t>& edges = s.edges;
     edges.clear();
@@ -688,10 +686,10 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             return CollapseCheck::fold;
     } else {
         // A fan too bent to judge by projection: test the new triangles against their neighbours.
-        std::array<std::uint32_t, 3> made[64];
-        Vec3 pts[64][3];
+        std::array<std::uint32_t, 3> made[max_fan_triangles];
+        Vec3 pts[max_fan_triangles][3];
         const std::uint32_t keep = *std::min_element(k, k + count);
-        if (link.size() > 64) return CollapseCheck::fold;
+        if (link.size() > max_fan_triangles) return CollapseCheck::fold;
         for (std::size_t i = 0; i < link.size(); ++i) {
             made[i] = {keep, link[i][0], link[i][1]};
             pts[i][0] = target;
@@ -754,14 +752,14 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
     if (!star_gathered) star(moved, scratch);
     // The moved vertex's fan (less `skip`) stays embedded: closed when every neighbour is reached
     // once as "next" and once as "previous".
-    std::array<std::uint32_t, 2> link[64];
+    std::array<std::uint32_t, 2> link[max_fan_triangles];
     std::size_t count = 0;
     Vec3 fan_normal{0, 0, 0};
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
         const auto tv = tri(t);
         const int i = tv[0] == moved ? 0 : tv[1] == moved ? 1 : 2;
-        if (count == 64) return true;
+        if (count == max_fan_triangles) return true;
         link[count++] = {tv[(i + 1) % 3], tv[(i + 2) % 3]};
         if (too_long(to, pos(tv[(i + 1) % 3])) || too_long(to, pos(tv[(i + 2) % 3]))) return true;
         fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
@@ -771,9 +769,9 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         if (!fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
     } else {
         // A fan too bent to judge by projection: test the moved triangles against their neighbours.
-        std::array<std::uint32_t, 3> made[64];
-        Vec3 pts[64][3];
-        if (scratch.size() > 64) return true;
+        std::array<std::uint32_t, 3> made[max_fan_triangles];
+        Vec3 pts[max_fan_triangles][3];
+        if (scratch.size() > max_fan_triangles) return true;
         std::size_t n = 0;
         for (std::uint32_t t : scratch) {
             if (t == skip) continue;
@@ -817,26 +815,25 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
                                   std::size_t count, const std::uint32_t* removed, std::size_t removed_count,
                                   WarpScratch& s) const {
     if (count == 0) return false;
+    if (count > max_fan_triangles) return true; // more than any caller makes: refused
     // The neighbourhood: live triangles around every vertex of the new triangles (each vertex once:
     // a fan's centre is in all of them).
     std::vector<std::uint32_t>& near = s.near;
     near.clear();
-    std::uint32_t corners[3 * 64];
+    std::uint32_t corners[3 * max_fan_triangles];
     std::size_t corner_count = 0;
     for (std::size_t i = 0; i < count; ++i)
         for (std::uint32_t v : tris[i]) {
             if (std::find(corners, corners + corner_count, v) != corners + corner_count) continue;
-            if (corner_count < 3 * 64) corners[corner_count++] = v;
+            corners[corner_count++] = v;
             for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
         }
     std::sort(near.begin(), near.end());
     near.erase(std::unique(near.begin(), near.end()), near.end());
     // Two triangles whose bounding boxes are apart on an axis do not meet (the boxes are exact: the
     // corners' own coordinates), so only pairs whose boxes meet are tested.
-    Box boxes[64], all = box_of(pts[0]);
-    const std::size_t boxed = std::min<std::size_t>(count, 64);
-    for (std::size_t i = 0; i < boxed; ++i) boxes[i] = box_of(pts[i]), all.add(boxes[i]);
-    for (std::size_t i = boxed; i < count; ++i) all.add(box_of(pts[i]));
+    Box boxes[max_fan_triangles], all = box_of(pts[0]);
+    for (std::size_t i = 0; i < count; ++i) boxes[i] = box_of(pts[i]), all.add(boxes[i]);
     for (std::uint32_t t : near) {
         if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
         const auto tv = tri(t);
@@ -844,9 +841,7 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
         const Box around = box_of(q);
         if (!around.meets(all)) continue;
         for (std::size_t i = 0; i < count; ++i)
-            if ((i >= boxed || around.meets(boxes[i])) &&
-                triangles_cross(pts[i], tris[i].data(), q, tv.data()))
-                return true;
+            if (around.meets(boxes[i]) && triangles_cross(pts[i], tris[i].data(), q, tv.data())) return true;
     }
     for (std::size_t i = 0; i < count; ++i)
         for (std::size_t j = i + 1; j < count; ++j)

@@ -121,6 +121,10 @@ private:
 /// triangulation of it: Catalan(7) = 429 at most).
 inline constexpr int removal_link_max = 9;
 
+/// The most triangles a fan may have in the checks that hold it in fixed arrays (a collapse's new
+/// triangles, a moved vertex's fan, the triangles crosses_neighbours tests); a larger one is refused.
+inline constexpr std::size_t max_fan_triangles = 64;
+
 /// Per-thread scratch space for the checks below, and the room new triangles go to (cache-line
 /// aligned, so that two threads' scratch never share a line).
 struct alignas(64) WarpScratch {
