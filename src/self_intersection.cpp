@@ -47,8 +47,8 @@ struct Plane {
     int side(const Point3& x) const {
         const double w[3] = {x[0] - origin[0], x[1] - origin[1], x[2] - origin[2]};
         const double d = n[0] * w[0] + n[1] * w[1] + n[2] * w[2];
-        const double bound =
-            1e-14 * (magnitude[0] * std::abs(w[0]) + magnitude[1] * std::abs(w[1]) + magnitude[2] * std::abs(w[2]));
+        const double bound = 1e-14 * (magnitude[0] * std::abs(w[0]) + magnitude[1] * std::abs(w[1]) +
+                                      magnitude[2] * std::abs(w[2]));
         return d > bound ? 1 : d < -bound ? -1 : 0;
     }
 };
@@ -103,9 +103,11 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
     // Boxes, their mean size and the whole mesh's box; triangles with no area get an empty box.
     std::vector<TriangleBox> boxes(n);
     struct Part {
-        std::array<double, 3> lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+        std::array<double, 3> lo{std::numeric_limits<double>::infinity(),
+                                 std::numeric_limits<double>::infinity(),
                                  std::numeric_limits<double>::infinity()};
-        std::array<double, 3> hi{-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+        std::array<double, 3> hi{-std::numeric_limits<double>::infinity(),
+                                 -std::numeric_limits<double>::infinity(),
                                  -std::numeric_limits<double>::infinity()};
         double extent = 0;
         std::size_t counted = 0;
@@ -122,7 +124,8 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
             }
             double size = 0;
             for (int a = 0; a < 3; ++a) {
-                const double lo = std::min({p[0][a], p[1][a], p[2][a]}), hi = std::max({p[0][a], p[1][a], p[2][a]});
+                const double lo = std::min({p[0][a], p[1][a], p[2][a]}),
+                             hi = std::max({p[0][a], p[1][a], p[2][a]});
                 b.lo[a] = float(lo), b.hi[a] = float(hi);
                 part.lo[a] = std::min(part.lo[a], lo), part.hi[a] = std::max(part.hi[a], hi);
                 size = std::max(size, hi - lo);
@@ -134,7 +137,8 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
     });
     Part all;
     for (const Part& p : parts) {
-        for (int a = 0; a < 3; ++a) all.lo[a] = std::min(all.lo[a], p.lo[a]), all.hi[a] = std::max(all.hi[a], p.hi[a]);
+        for (int a = 0; a < 3; ++a)
+            all.lo[a] = std::min(all.lo[a], p.lo[a]), all.hi[a] = std::max(all.hi[a], p.hi[a]);
         all.extent += p.extent;
         all.counted += p.counted;
     }
@@ -216,14 +220,16 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
                 for (int k = 0; k < 3; ++k) {
                     lo[k].resize(m), hi[k].resize(m), cell_lo[k].resize(m);
                     for (std::size_t a = 0; a < m; ++a)
-                        lo[k][a] = held[a].box.lo[k], hi[k][a] = held[a].box.hi[k], cell_lo[k][a] = held[a].cell[k];
+                        lo[k][a] = held[a].box.lo[k], hi[k][a] = held[a].box.hi[k],
+                        cell_lo[k][a] = held[a].cell[k];
                 }
                 overlapping.resize(m);
                 for (std::size_t a = 0; a < m; ++a) {
                     std::size_t count = 0;
                     for (std::size_t b = a + 1; b < m; ++b) {
-                        const bool meets = (lo[0][a] <= hi[0][b]) & (lo[0][b] <= hi[0][a]) & (lo[1][a] <= hi[1][b]) &
-                                           (lo[1][b] <= hi[1][a]) & (lo[2][a] <= hi[2][b]) & (lo[2][b] <= hi[2][a]) &
+                        const bool meets = (lo[0][a] <= hi[0][b]) & (lo[0][b] <= hi[0][a]) &
+                                           (lo[1][a] <= hi[1][b]) & (lo[1][b] <= hi[1][a]) &
+                                           (lo[2][a] <= hi[2][b]) & (lo[2][b] <= hi[2][a]) &
                                            (std::max(cell_lo[0][a], cell_lo[0][b]) == cx) &
                                            (std::max(cell_lo[1][a], cell_lo[1][b]) == cy) &
                                            (std::max(cell_lo[2][a], cell_lo[2][b]) == z);

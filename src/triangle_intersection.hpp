@@ -49,12 +49,13 @@ inline int orientation_sign_2d(const Point3& a, const Point3& b, const Point3& c
 }
 
 /// Whether segment pq meets triangle abc, all four in one plane, projected across `axis`.
-inline bool coplanar_segment_meets_triangle(const Point3& p, const Point3& q, const Point3& a, const Point3& b,
-                                            const Point3& c, int axis) {
+inline bool coplanar_segment_meets_triangle(const Point3& p, const Point3& q, const Point3& a,
+                                            const Point3& b, const Point3& c, int axis) {
     const int turn = orientation_sign_2d(a, b, c, axis);
     if (turn == 0) return false; // degenerate in projection: not judged
     auto inside = [&](const Point3& x) {
-        return orientation_sign_2d(a, b, x, axis) * turn >= 0 && orientation_sign_2d(b, c, x, axis) * turn >= 0 &&
+        return orientation_sign_2d(a, b, x, axis) * turn >= 0 &&
+               orientation_sign_2d(b, c, x, axis) * turn >= 0 &&
                orientation_sign_2d(c, a, x, axis) * turn >= 0;
     };
     if (inside(p) || inside(q)) return true;
@@ -91,7 +92,8 @@ inline bool segment_meets_triangle(const Point3& p, const Point3& q, const Point
         const int axis = projection_axis(a, b, c);
         return axis >= 0 && coplanar_segment_meets_triangle(p, q, a, b, c, axis);
     }
-    const int s1 = orientation_sign(p, q, a, b), s2 = orientation_sign(p, q, b, c), s3 = orientation_sign(p, q, c, a);
+    const int s1 = orientation_sign(p, q, a, b), s2 = orientation_sign(p, q, b, c),
+              s3 = orientation_sign(p, q, c, a);
     return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
 }
 
@@ -99,8 +101,8 @@ inline bool segment_meets_triangle(const Point3& p, const Point3& q, const Point
 /// share by id: through each other, touching, or, across a shared edge, folded onto each other.
 /// `fold_cos`: two triangles on one edge also count as meeting when their normals' cosine is at
 /// most this (-1: only when they lie in one plane on one side of the edge).
-inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Point3* pb, const std::uint32_t* ib,
-                           double fold_cos = -1.0) {
+inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Point3* pb,
+                           const std::uint32_t* ib, double fold_cos = -1.0) {
     int shared = 0, sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
     for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 3; ++j)
@@ -116,8 +118,10 @@ inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Poin
             const Point3 e2{pa[2][0] - pa[0][0], pa[2][1] - pa[0][1], pa[2][2] - pa[0][2]};
             const Point3 f1{pb[1][0] - pb[0][0], pb[1][1] - pb[0][1], pb[1][2] - pb[0][2]};
             const Point3 f2{pb[2][0] - pb[0][0], pb[2][1] - pb[0][1], pb[2][2] - pb[0][2]};
-            const Point3 na{e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-            const Point3 nb{f1[1] * f2[2] - f1[2] * f2[1], f1[2] * f2[0] - f1[0] * f2[2], f1[0] * f2[1] - f1[1] * f2[0]};
+            const Point3 na{e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                            e1[0] * e2[1] - e1[1] * e2[0]};
+            const Point3 nb{f1[1] * f2[2] - f1[2] * f2[1], f1[2] * f2[0] - f1[0] * f2[2],
+                            f1[0] * f2[1] - f1[1] * f2[0]};
             const double dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
             const double la = std::sqrt(na[0] * na[0] + na[1] * na[1] + na[2] * na[2]);
             const double lb = std::sqrt(nb[0] * nb[0] + nb[1] * nb[1] + nb[2] * nb[2]);
@@ -126,7 +130,8 @@ inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Poin
         if (orientation_sign(pa[0], pa[1], pa[2], pb[d]) != 0) return false;
         const int axis = projection_axis(pa[0], pa[1], pa[2]);
         if (axis < 0) return false;
-        const int side_c = orientation_sign_2d(u, w, pa[c], axis), side_d = orientation_sign_2d(u, w, pb[d], axis);
+        const int side_c = orientation_sign_2d(u, w, pa[c], axis),
+                  side_d = orientation_sign_2d(u, w, pb[d], axis);
         return side_c * side_d > 0 || side_d == 0;
     }
     // Every side of one that does not end at a shared vertex, against the other. (With one vertex

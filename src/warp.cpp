@@ -21,6 +21,7 @@
 #include "parallel.hpp"
 #include "warp_mesh.hpp"
 #include "warpcubes/pipeline.hpp"
+#include "warpcubes/self_intersection.hpp"
 
 namespace warpcubes {
 
@@ -69,10 +70,12 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
     j += ", \"repair_flips\": " + u(st.repair_flips) + ", \"repair_collapses\": " + u(st.repair_collapses);
     j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"repair_removals\": " + u(st.repair_removals) +
          ", \"max_displacement\": " + num(st.max_displacement);
+    j += ", \"guard_refusals\": " + u(st.guard_refusals) + ", \"rounds\": " + u(st.rounds);
+    if (st.intersections_checked) j += ", \"crossing_pairs\": " + u(st.crossing_pairs);
     j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
          ", \"altitudes\": " + num(st.altitudes_s) +
          ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
-         "}}";
+         (st.intersections_checked ? ", \"intersection_check\": " + num(st.check_s) : std::string()) + "}}";
     return j;
 }
 
@@ -138,9 +141,10 @@ Vec3 cluster_target(const WarpMesh& m, const std::uint32_t* k, int n, const bool
 
 struct alignas(64) CornerResult { // one per thread, on its own cache line
     std::array<std::uint64_t, static_cast<int>(ClusterKind::count)> clusters{};
-    std::uint64_t refused = 0, pushed = 0, bubbles = 0;
+    std::uint64_t refused = 0, pushed = 0, bubbles = 0, guard_refusals = 0;
     long long bubble_euler = 0;
     void add(const CornerResult& o) {
+        guard_refusals += o.guard_refusals;
         for (std::size_t i = 0; i < clusters.size(); ++i) clusters[i] += o.clusters[i];
         refused += o.refused;
         pushed += o.pushed;
@@ -186,6 +190,7 @@ void collapse_corner(WarpMesh& m, CornerVerts verts, const Vec3& corner, double 
             if (std::abs(p[axis] - corner[axis]) >= epsilon) continue;
             // Along the edge, away from the corner (the edge's other end tells which way).
             p[axis] = corner[axis] + (double(lower) == corner[axis] ? epsilon : -epsilon);
+            if (!m.move_clear_in_space(v, p, s)) continue;
             m.set_pos(v, p);
             ++out.pushed;
         }
@@ -410,6 +415,7 @@ CornerResult short_edge_pass(WarpMesh& m, double epsilon, const std::array<std::
     }
     CornerResult total;
     for (const CornerResult& r : results) total.add(r);
+    for (const WarpScratch& w : scratch) total.guard_refusals += w.guard_refusals;
     return total;
 }
 
@@ -942,7 +948,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     auto try_flip = [&](int slot, double min_normal_cos) {
         star_of((slot + 1) % 3), star_of((slot + 2) % 3);
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars))
+        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars, &s))
             consider(Op::flip, before, after, slot, {});
     };
     int boundary_known[3] = {-1, -1, -1};
@@ -1230,6 +1236,22 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     };
 
     progress(0);
+    if (!options.guarded.empty() || options.guard_everywhere) {
+        std::vector<std::uint64_t> keys;
+        for (const GridBox& b : options.guarded) {
+            const Vec3 lo{b.lo[0], b.lo[1], b.lo[2]}, hi{b.hi[0], b.hi[1], b.hi[2]};
+            std::uint64_t c0[3], c1[3];
+            for (int a = 0; a < 3; ++a)
+                c0[a] = WarpMesh::guard_cell_coordinate(lo[a]),
+                c1[a] = WarpMesh::guard_cell_coordinate(hi[a]);
+            for (std::uint64_t z = c0[2]; z <= c1[2]; ++z)
+                for (std::uint64_t y = c0[1]; y <= c1[1]; ++y)
+                    for (std::uint64_t x = c0[0]; x <= c1[0]; ++x) keys.push_back(z << 42 | y << 21 | x);
+        }
+        std::sort(keys.begin(), keys.end());
+        keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+        m.guard(std::move(keys), options.guard_everywhere, options.threads);
+    }
     double t0 = seconds_now();
     const CornerResult corners = short_edge_pass(m, options.epsilon, grid_dims, options.threads);
     st.clusters = corners.clusters;
@@ -1265,9 +1287,34 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     if (options.repair) repair_pass(m, options.epsilon, options.threads, scratch, st);
     st.repair_s = seconds_now() - t1;
     progress(1);
+    st.guard_refusals = 0;
+    for (const WarpScratch& w : scratch) st.guard_refusals += w.guard_refusals;
+    st.guard_refusals += corners.guard_refusals;
 
     st.max_displacement = m.max_displacement(options.threads);
     m.write(mesh, options.threads);
+    if (options.check_intersections) {
+        t0 = seconds_now();
+        const SelfIntersections found = find_self_intersections(mesh, options.threads);
+        st.intersections_checked = true;
+        st.crossing_pairs = found.pairs;
+        st.crossings.clear();
+        for (const TrianglePair& pair : found.listed) {
+            GridBox b;
+            b.lo = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                    std::numeric_limits<double>::infinity()};
+            b.hi = {-b.lo[0], -b.lo[1], -b.lo[2]};
+            for (std::uint32_t t : {pair.first, pair.second})
+                for (int c = 0; c < 3; ++c)
+                    for (int a = 0; a < 3; ++a) {
+                        const double x =
+                            mesh.positions[3 * std::size_t(mesh.triangles[3 * std::size_t(t) + c]) + a];
+                        b.lo[a] = std::min(b.lo[a], x), b.hi[a] = std::max(b.hi[a], x);
+                    }
+            st.crossings.push_back(b);
+        }
+        st.check_s = seconds_now() - t0;
+    }
 }
 
 } // namespace warpcubes

@@ -1,6 +1,7 @@
 #include "warp_mesh.hpp"
 #include "page_release.hpp"
 #include "parallel.hpp"
+#include "triangle_intersection.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -681,11 +682,12 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
         s.normals[i] = normal_of(p[0], p[1], p[2]);
         fan_normal = fan_normal + s.normals[i];
     }
-    if (faces_along(s.tris, no_vertex, *this, fan_normal, s.normals.data())) {
-        if (!fan_embedded(target, link.data(), link.size(), *this, fan_normal, !path))
-            return CollapseCheck::fold;
-    } else {
-        // A fan too bent to judge by projection: test the new triangles against their neighbours.
+    const bool flat = faces_along(s.tris, no_vertex, *this, fan_normal, s.normals.data());
+    if (flat && !fan_embedded(target, link.data(), link.size(), *this, fan_normal, !path))
+        return CollapseCheck::fold;
+    if (!flat || guarded()) {
+        // The merged vertex's new fan, for the tests in the mesh (a fan too bent to judge by
+        // projection: the new triangles against their neighbours) and in space.
         std::array<std::uint32_t, 3> made[max_fan_triangles];
         Vec3 pts[max_fan_triangles][3];
         const std::uint32_t keep = *std::min_element(k, k + count);
@@ -696,7 +698,9 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             pts[i][1] = pos(link[i][0]);
             pts[i][2] = pos(link[i][1]);
         }
-        if (crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
+        if (!flat && crosses_neighbours(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
+            return CollapseCheck::fold;
+        if (!clear_in_space(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
             return CollapseCheck::fold;
     }
     for (std::size_t n = 0; n < s.tris.size(); ++n) {
@@ -746,7 +750,7 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
 }
 
 bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s,
-                     bool star_gathered, std::optional<bool> on_boundary) const {
+                     bool star_gathered, std::optional<bool> on_boundary, bool space_test) const {
     std::vector<std::uint32_t>& scratch = s.tris;
     const Vec3 to = to_float_grid(wanted);
     if (!star_gathered) star(moved, scratch);
@@ -765,10 +769,11 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         fan_normal = fan_normal + normal_of(pos(tv[0]), pos(tv[1]), pos(tv[2]));
     }
     const bool closed = skip == no_vertex && !(on_boundary ? *on_boundary : is_boundary_vertex(moved, s.tmp));
-    if (faces_along(scratch, skip, *this, fan_normal)) {
-        if (!fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
-    } else {
-        // A fan too bent to judge by projection: test the moved triangles against their neighbours.
+    const bool flat = faces_along(scratch, skip, *this, fan_normal);
+    if (flat && !fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
+    if (!flat || (space_test && guarded())) {
+        // The moved triangles, for the tests in the mesh (a fan too bent to judge by projection:
+        // against their neighbours) and in space.
         std::array<std::uint32_t, 3> made[max_fan_triangles];
         Vec3 pts[max_fan_triangles][3];
         if (scratch.size() > max_fan_triangles) return true;
@@ -779,7 +784,8 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
             for (int i = 0; i < 3; ++i) pts[n][i] = made[n][i] == moved ? to : pos(made[n][i]);
             ++n;
         }
-        if (crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
+        if (!flat && crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
+        if (space_test && !clear_in_space(made, pts, n, scratch.data(), scratch.size(), s)) return true;
     }
     for (std::uint32_t t : scratch) {
         if (t == skip) continue;
@@ -886,6 +892,7 @@ void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<s
         } while (r != x && found < held);
         for (; taken < wanted; ++taken) add_entry(x, need[taken], room);
     }
+    if (guarded()) index_triangle(m1), index_triangle(m2);
 }
 
 std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& triangles,
@@ -928,7 +935,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (o == v || too_long(foot, pos(o))) return false;
     // v's star serves both the test that o is not a neighbour yet and the fold test.
     star(v, s.tris);
-    if (edge_among(s.tris, v, o) || folds(v, foot, t, s, true)) return false;
+    if (edge_among(s.tris, v, o) || folds(v, foot, t, s, true, std::nullopt, false)) return false;
     // A border vertex stays on the volume faces it is on.
     if (is_boundary_vertex(v, s.tris, s.tmp)) {
         const unsigned faces = border_axes(pos(v));
@@ -940,6 +947,25 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (turned(before, normal_of(pos(b), foot, pos(o)), pos(b), foot, pos(o)) ||
         turned(before, normal_of(foot, pos(a), pos(o)), foot, pos(a), pos(o)))
         return false;
+    if (guarded()) {
+        // In space: v's triangles moved and the two halves of the triangle across, together.
+        std::array<std::uint32_t, 3> made[max_fan_triangles];
+        Vec3 pts[max_fan_triangles][3];
+        std::uint32_t removed[max_fan_triangles + 1];
+        if (s.tris.size() + 2 > max_fan_triangles) return false;
+        std::size_t n = 0, r = 0;
+        for (std::uint32_t u : s.tris) {
+            removed[r++] = u;
+            if (u == t) continue;
+            made[n] = tri(u);
+            for (int i = 0; i < 3; ++i) pts[n][i] = made[n][i] == v ? foot : pos(made[n][i]);
+            ++n;
+        }
+        removed[r++] = across;
+        made[n] = {b, v, o}, pts[n][0] = pos(b), pts[n][1] = foot, pts[n][2] = pos(o), ++n;
+        made[n] = {v, a, o}, pts[n][0] = foot, pts[n][1] = pos(a), pts[n][2] = pos(o), ++n;
+        if (!clear_in_space(made, pts, n, removed, r, s)) return false;
+    }
     set_pos(v, foot);
     leave_grid_edge(v);
     replace_pair(t, across, {b, v, o}, {v, a, o}, s);
@@ -947,7 +973,8 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 }
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
-                              double& before, double& after, const std::vector<std::uint32_t>* stars) const {
+                              double& before, double& after, const std::vector<std::uint32_t>* stars,
+                              WarpScratch* space) const {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     std::uint32_t across = no_vertex;
@@ -977,6 +1004,12 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
                       triangle_badness(pos(b), pos(a), pos(o), epsilon));
     after = std::max(triangle_badness(pos(v), pos(a), pos(o), epsilon),
                      triangle_badness(pos(v), pos(o), pos(b), epsilon));
+    if (space && guarded()) {
+        const std::array<std::uint32_t, 3> made[2] = {{v, a, o}, {v, o, b}};
+        const Vec3 pts[2][3] = {{pos(v), pos(a), pos(o)}, {pos(v), pos(o), pos(b)}};
+        const std::uint32_t removed[2] = {t, across};
+        if (!clear_in_space(made, pts, 2, removed, 2, *space)) return false;
+    }
     return true;
 }
 
@@ -1112,7 +1145,9 @@ double WarpMesh::plan_removal(std::uint32_t v, double epsilon, Removal& plan, Wa
             pts[t][0] = p[q[0]], pts[t][1] = p[q[1]], pts[t][2] = p[q[2]];
         }
         if (!crosses_neighbours(plan.tris.data(), pts, std::size_t(plan.count), plan.fan.data(),
-                                std::size_t(n), s))
+                                std::size_t(n), s) &&
+            clear_in_space(plan.tris.data(), pts, std::size_t(plan.count), plan.fan.data(), std::size_t(n),
+                           s))
             return found[c].worst;
     }
     plan.count = 0;
@@ -1130,6 +1165,7 @@ bool WarpMesh::apply_removal(const Removal& plan, WarpScratch& s) {
         std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
         for (int c = 0; c < 3; ++c) tv[c] = plan.tris[i][std::size_t(c)];
         for (std::uint32_t x : plan.tris[i]) add_entry(x, t, room);
+        if (guarded()) index_triangle(t);
     }
     return true;
 }
@@ -1183,6 +1219,157 @@ double WarpMesh::star_badness(const std::vector<std::uint32_t>& tris, std::uint3
         if (limit.reached(worst)) break;
     }
     return worst;
+}
+
+// ---- The guard in space ----
+
+template <class F> void WarpMesh::for_each_guarded_cell(const Vec3& lo, const Vec3& hi, F&& f) const {
+    std::uint64_t c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) c0[a] = guard_cell_coordinate(lo[a]), c1[a] = guard_cell_coordinate(hi[a]);
+    for (std::uint64_t z = c0[2]; z <= c1[2]; ++z)
+        for (std::uint64_t y = c0[1]; y <= c1[1]; ++y)
+            for (std::uint64_t x = c0[0]; x <= c1[0]; ++x) {
+                const std::ptrdiff_t slot = guard_slot(z << 42 | y << 21 | x);
+                if (slot >= 0) f(std::size_t(slot));
+            }
+}
+
+void WarpMesh::index_triangle(std::uint32_t t) {
+    const auto tv = tri(t);
+    const Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+    const Box b = box_of(p);
+    for_each_guarded_cell(b.lo, b.hi, [&](std::size_t slot) { guard_lists_[slot].push_back(t); });
+}
+
+void WarpMesh::index_star(std::uint32_t v) {
+    for_each_incident(v, [&](std::uint32_t t) { index_triangle(t); });
+}
+
+void WarpMesh::guard(std::vector<std::uint64_t> keys, bool everywhere, unsigned threads) {
+    const std::size_t n = triangle_count();
+    if (everywhere) {
+        // Every cell a live triangle reaches.
+        const unsigned workers = resolve_threads(threads);
+        std::vector<std::vector<std::uint64_t>> parts(workers);
+        parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+            std::vector<std::uint64_t> mine;
+            for (auto t = std::uint32_t(begin); t < end; ++t) {
+                if (!alive(t)) continue;
+                const auto tv = tri(t);
+                const Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+                const Box b = box_of(p);
+                std::uint64_t c0[3], c1[3];
+                for (int a = 0; a < 3; ++a)
+                    c0[a] = guard_cell_coordinate(b.lo[a]), c1[a] = guard_cell_coordinate(b.hi[a]);
+                for (std::uint64_t z = c0[2]; z <= c1[2]; ++z)
+                    for (std::uint64_t y = c0[1]; y <= c1[1]; ++y)
+                        for (std::uint64_t x = c0[0]; x <= c1[0]; ++x) mine.push_back(z << 42 | y << 21 | x);
+            }
+            std::sort(mine.begin(), mine.end());
+            mine.erase(std::unique(mine.begin(), mine.end()), mine.end());
+            parts[w] = std::move(mine);
+        });
+        for (auto& part : parts) keys.insert(keys.end(), part.begin(), part.end());
+        std::sort(keys.begin(), keys.end());
+        keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    }
+    guard_keys_ = std::move(keys);
+    guard_lists_.assign(guard_keys_.size(), {});
+    if (guard_keys_.empty()) return;
+    for (auto t = std::uint32_t(0); t < n; ++t)
+        if (alive(t)) index_triangle(t);
+}
+
+bool WarpMesh::clear_in_space(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3],
+                              std::size_t count, const std::uint32_t* removed, std::size_t removed_count,
+                              WarpScratch& s) const {
+    if (guard_keys_.empty() || count == 0) return true;
+    if (count > max_fan_triangles) return false;
+    // The positions as they will be stored.
+    Vec3 p[max_fan_triangles][3];
+    Box boxes[max_fan_triangles];
+    for (std::size_t i = 0; i < count; ++i) {
+        for (int c = 0; c < 3; ++c) p[i][c] = to_float_grid(pts[i][c]);
+        boxes[i] = box_of(p[i]);
+    }
+    std::vector<std::uint32_t>& near = s.near;
+    near.clear();
+    for (std::size_t i = 0; i < count; ++i)
+        for_each_guarded_cell(boxes[i].lo, boxes[i].hi, [&](std::size_t slot) {
+            near.insert(near.end(), guard_lists_[slot].begin(), guard_lists_[slot].end());
+        });
+    if (near.empty()) {
+        // No guarded cell, or none with a triangle: the new ones are still tested against each other
+        // when some cell is guarded.
+        bool any = false;
+        for (std::size_t i = 0; i < count && !any; ++i)
+            for_each_guarded_cell(boxes[i].lo, boxes[i].hi, [&](std::size_t) { any = true; });
+        if (!any) return true;
+    }
+    std::sort(near.begin(), near.end());
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    // Whether the triangle (ids a, positions pa) meets the one with ids b at positions q; a vertex
+    // at the very position of one of a's counts as that one (Marching Cubes puts several vertices on
+    // a corner whose sample is exactly at iso, and the changes that merge them must not be refused
+    // for touching there).
+    // Triangles with no area are not judged, as find_self_intersections does not test them (at
+    // such corners Marching Cubes makes them, and the corner pass merges them away).
+    auto meets = [](const Vec3* pa, const std::uint32_t* a, const Vec3* q, const std::uint32_t* b) {
+        if (projection_axis(pa[0], pa[1], pa[2]) < 0 || projection_axis(q[0], q[1], q[2]) < 0) return false;
+        std::uint32_t ids[3] = {b[0], b[1], b[2]};
+        for (int c = 0; c < 3; ++c)
+            for (int d = 0; d < 3; ++d)
+                if (q[c] == pa[d]) ids[c] = a[d];
+        return triangles_meet(pa, a, q, ids);
+    };
+    for (std::uint32_t t : near) {
+        if (!alive(t) || std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
+        const auto tv = tri(t);
+        const Vec3 q[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+        const Box around = box_of(q);
+        for (std::size_t i = 0; i < count; ++i) {
+            if (!around.meets(boxes[i]) || !meets(p[i], tris[i].data(), q, tv.data())) continue;
+            // Refused, unless a triangle the change replaces met t already: a change may not make a
+            // crossing, but need not mend one it finds (the check after the warp counts those).
+            bool inherited = false;
+            for (std::size_t r = 0; r < removed_count && !inherited; ++r) {
+                if (!alive(removed[r])) continue;
+                const auto rv = tri(removed[r]);
+                const Vec3 pr[3] = {pos(rv[0]), pos(rv[1]), pos(rv[2])};
+                inherited = box_of(pr).meets(around) && meets(pr, rv.data(), q, tv.data());
+            }
+            if (inherited) continue;
+            ++s.guard_refusals;
+            return false;
+        }
+    }
+    for (std::size_t i = 0; i < count; ++i)
+        for (std::size_t j = i + 1; j < count; ++j)
+            if (boxes[i].meets(boxes[j]) && meets(p[i], tris[i].data(), p[j], tris[j].data())) {
+                ++s.guard_refusals;
+                return false;
+            }
+    return true;
+}
+
+bool WarpMesh::move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const {
+    if (guard_keys_.empty()) return true;
+    std::array<std::uint32_t, 3> made[max_fan_triangles];
+    Vec3 pts[max_fan_triangles][3];
+    std::uint32_t removed[max_fan_triangles];
+    std::size_t n = 0;
+    bool fits = true;
+    for_each_incident(v, [&](std::uint32_t t) {
+        if (n == max_fan_triangles) {
+            fits = false;
+            return;
+        }
+        removed[n] = t;
+        made[n] = tri(t);
+        for (int i = 0; i < 3; ++i) pts[n][i] = made[n][i] == v ? to : pos(made[n][i]);
+        ++n;
+    });
+    return fits && clear_in_space(made, pts, n, removed, n, s);
 }
 
 double WarpMesh::max_displacement(unsigned threads) const {

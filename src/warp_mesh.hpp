@@ -3,6 +3,7 @@
 // later are chained from a per-vertex head into one pool, and merged vertices form rings.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -158,6 +159,8 @@ struct alignas(64) WarpScratch {
     /// general test.
     bool link_shortcut = true;
     std::uint64_t link_shortcuts = 0;
+    /// Changes the guard in space refused (WarpMesh::clear_in_space).
+    std::uint64_t guard_refusals = 0;
 };
 
 /// A caller's use for a worst badness: none once it is at least `at_least` or above `above`,
@@ -196,6 +199,7 @@ public:
     void set_pos(std::uint32_t v, const Vec3& p) {
         float* q = pos_.data() + 3 * std::size_t(v);
         q[0] = static_cast<float>(p[0]), q[1] = static_cast<float>(p[1]), q[2] = static_cast<float>(p[2]);
+        if (!guard_keys_.empty()) index_star(v);
     }
     std::array<std::uint32_t, 3> tri(std::uint32_t t) const {
         const std::uint32_t* p = tri_.data() + 3 * std::size_t(t);
@@ -303,8 +307,10 @@ public:
     /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
     /// `stars`: null, or star() of t's three vertices, in t's order, gathered with the mesh as it is.
+    /// `space`: scratch for the guard in space (clear_in_space), which is skipped without it.
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
-                        double& after, const std::vector<std::uint32_t>* stars = nullptr) const;
+                        double& after, const std::vector<std::uint32_t>* stars = nullptr,
+                        WarpScratch* space = nullptr) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
     /// Removing vertex v and filling the polygon of its link with triangles, as planned by
     /// plan_removal: the triangles around v, and the new ones (vertex ids).
@@ -338,8 +344,37 @@ public:
     /// Whether moving `moved` to `to` folds or degenerates one of its triangles (other than `skip`).
     /// `star_gathered`: s.tris holds star(moved) already; `on_boundary`: whether `moved` is a boundary
     /// vertex, when the caller knows.
+    /// `space_test`: also clear_in_space for the moved triangles (a caller testing them together
+    /// with others turns it off).
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s,
-               bool star_gathered = false, std::optional<bool> on_boundary = std::nullopt) const;
+               bool star_gathered = false, std::optional<bool> on_boundary = std::nullopt,
+               bool space_test = true) const;
+
+    /// Guards the cells (guard_cell_key) `keys` (sorted, each once): from now on every change whose
+    /// new triangles reach one is also tested against the live triangles there (clear_in_space),
+    /// wherever they are in the mesh. `everywhere`: every cell that a triangle reaches instead.
+    void guard(std::vector<std::uint64_t> keys, bool everywhere, unsigned threads);
+    bool guarded() const { return !guard_keys_.empty(); }
+    /// The side of a guard cell, grid units.
+    static constexpr double guard_cell = 2.0;
+    /// The key of the guard cell holding p.
+    static std::uint64_t guard_cell_key(const Vec3& p) {
+        std::uint64_t key = 0;
+        for (int a = 2; a >= 0; --a) key = key << 21 | guard_cell_coordinate(p[a]);
+        return key;
+    }
+    static std::uint64_t guard_cell_coordinate(double x) {
+        const double c = std::floor(x / guard_cell) + 1;
+        return static_cast<std::uint64_t>(std::clamp(c, 0.0, double((1 << 21) - 1)));
+    }
+    /// Whether the `count` new triangles (ids, positions) keep clear of each other and of every
+    /// live triangle listed in the guarded cells their boxes reach, other than the `removed` ones
+    /// they replace (detail::triangles_meet). True when no cell they reach is guarded. Counts a
+    /// refusal in s.guard_refusals.
+    bool clear_in_space(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
+                        const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
+    /// clear_in_space for moving v to `to` (its star as it is now).
+    bool move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const;
 
     /// The largest distance of a vertex from where it started.
     double max_displacement(unsigned threads) const;
@@ -373,6 +408,17 @@ private:
         std::uint32_t* tv = tri_.data() + 3 * std::size_t(t);
         tv[0] = tv[1] = tv[2] = no_vertex;
     }
+    /// Lists triangle t (alive) in the guarded cells its box reaches.
+    void index_triangle(std::uint32_t t);
+    /// index_triangle for every live triangle around v.
+    void index_star(std::uint32_t v);
+    /// The guarded cells' index in guard_keys_, or -1.
+    std::ptrdiff_t guard_slot(std::uint64_t key) const {
+        const auto it = std::lower_bound(guard_keys_.begin(), guard_keys_.end(), key);
+        return it != guard_keys_.end() && *it == key ? it - guard_keys_.begin() : -1;
+    }
+    /// Calls f(slot) for each guarded cell that the box lo..hi reaches.
+    template <class F> void for_each_guarded_cell(const Vec3& lo, const Vec3& hi, F&& f) const;
     bool too_long(const Vec3& a, const Vec3& b) const { return dot(a - b, a - b) > edge_cap2_; }
     template <class F> void for_each_incident(std::uint32_t v, F&& f) const;
     /// The first live triangle t around v, in star order, for which f(t, its vertex ids) is true
@@ -412,6 +458,10 @@ private:
     MeshArray<std::uint32_t> csr_start_, csr_tri_;
     MeshArray<std::uint32_t> extra_head_, pool_next_, pool_tri_;
     MeshArray<std::uint32_t> ring_next_;
+    // The guard in space: the guarded cells' keys, sorted, and per cell the triangles listed there
+    // (dead ones and ones that have moved away stay listed: the tests skip them).
+    std::vector<std::uint64_t> guard_keys_;
+    std::vector<std::vector<std::uint32_t>> guard_lists_;
     double edge_cap_ = std::numeric_limits<double>::infinity();
     double edge_cap2_ = std::numeric_limits<double>::infinity();
 };

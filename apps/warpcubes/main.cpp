@@ -49,6 +49,9 @@ extract options:
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
+  --check-intersections    look for triangles of the warped mesh that meet; where there are
+                           some, warp again, every change there tested in space (slower:
+                           about 1.3x the warp's time on a dense surface, more where it reruns)
   --epsilon E              shortest edge kept by warping, grid units (default 0.4)
   --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
@@ -115,6 +118,7 @@ struct ExtractArgs {
     bool quality_attribute = false;
     std::optional<double> iso;
     Topology topology = Topology::classic;
+    bool check_intersections = false;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -148,6 +152,8 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
                 bad_option("--topology: expected classic or mc33, got '" + t + "'");
         } else if (arg == "--no-warp")
             a.warp = false;
+        else if (arg == "--check-intersections")
+            a.check_intersections = true;
         else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
             if (!(a.epsilon > 0 && a.epsilon < 0.5))
@@ -318,6 +324,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.measure = !a.quiet || !a.stats.empty() || !a.report.empty();
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
+    options.warp_options.check_intersections = a.check_intersections;
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     double range_s = -1; // the scan for the default iso, when there is one
@@ -398,6 +405,13 @@ int run_extract(const std::vector<std::string>& args) {
                       << " final collapses; repair " << w.repair_flips << " flips, " << w.repair_collapses
                       << " collapses, " << w.repair_moves << " moves, " << w.repair_removals
                       << " vertices removed\n";
+            if (w.intersections_checked)
+                std::cout << "self-intersections: " << w.crossing_pairs << " pairs of triangles meet"
+                          << (w.rounds > 1 ? " after " + std::to_string(w.rounds) +
+                                                 " warps (guarded where the first left " + "crossings; " +
+                                                 std::to_string(w.guard_refusals) + " changes refused)"
+                                           : std::string())
+                          << "\n";
             std::cout << "warped, grid units:\n";
         } else {
             std::cout << "quality in grid units:\n";

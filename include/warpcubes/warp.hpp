@@ -6,11 +6,17 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "warpcubes/mesh.hpp"
 #include "warpcubes/progress.hpp"
 
 namespace warpcubes {
+
+/// An axis-aligned box in grid units.
+struct GridBox {
+    std::array<double, 3> lo{0, 0, 0}, hi{0, 0, 0};
+};
 
 struct WarpOptions {
     /// Shortest acceptable edge, grid units.
@@ -24,6 +30,17 @@ struct WarpOptions {
     unsigned threads = 0;
     /// Optional: reports the stage "warp" at pass boundaries.
     ProgressCallback progress;
+    /// Look for pairs of triangles that meet in the warped mesh (find_self_intersections), into
+    /// WarpStats::crossing_pairs and WarpStats::crossings.
+    bool check_intersections = false;
+    /// Boxes where every change the warp makes is also tested against the triangles near it in
+    /// space, whatever the mesh joins them to: there no change makes two triangles meet. (Elsewhere
+    /// the checks look at the mesh around a change only: a sheet of the surface passing close by
+    /// but not joined to it there goes unseen.) mesh_isosurface fills them in from the crossings a
+    /// first warp left, and warps again.
+    std::vector<GridBox> guarded;
+    /// The guard in space everywhere (slower).
+    bool guard_everywhere = false;
 };
 
 /// Kinds of short-edge clusters at one grid corner (paper section 2.1), by the shape of the
@@ -67,6 +84,16 @@ struct WarpStats {
     double short_edges_s = 0, altitudes_s = 0, final_short_edges_s = 0, repair_s = 0;
     /// Largest distance any vertex moved from where Marching Cubes put it, grid units.
     double max_displacement = 0;
+    /// Changes that the guard in space refused (WarpOptions::guarded).
+    std::uint64_t guard_refusals = 0;
+    /// Whether the warped mesh was checked for triangles that meet, the pairs found, and the box of
+    /// each of the first of them (at most 1000), grid units.
+    bool intersections_checked = false;
+    std::uint64_t crossing_pairs = 0;
+    std::vector<GridBox> crossings;
+    double check_s = 0;
+    /// Warps run: 1, plus the ones mesh_isosurface ran again, guarded where crossings were found.
+    unsigned rounds = 1;
 };
 
 /// Warps an index-space Marching Cubes mesh (positions in grid units, Mesh::vertex_grid_edge

@@ -9,6 +9,7 @@
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdio>
@@ -22,7 +23,9 @@
 #include "test_volumes.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/pipeline.hpp"
 #include "warpcubes/read_volume.hpp"
+#include "warpcubes/self_intersection.hpp"
 #include "warpcubes/warp.hpp"
 
 using namespace warpcubes;
@@ -84,7 +87,7 @@ struct Finding {
 };
 
 // Does the whole enumeration only when `does_self_intersect` says there is something to find.
-Finding find_self_intersections(const Mesh& m) {
+Finding cgal_self_intersections(const Mesh& m) {
     Finding r;
     std::vector<Point> points;
     points.reserve(m.vertex_count());
@@ -140,7 +143,7 @@ std::string summary(const Finding& f) {
 // Success when no two triangles of `m` intersect other than in their shared edge or vertex;
 // otherwise how many pairs do, and where the first few are.
 ::testing::AssertionResult free_of_self_intersections(const Mesh& m) {
-    const Finding f = find_self_intersections(m);
+    const Finding f = cgal_self_intersections(m);
     if (f.checked && f.pairs == 0) return ::testing::AssertionSuccess();
     return ::testing::AssertionFailure()
            << summary(f) << " among " << m.triangle_count() << " triangles" << f.where;
@@ -172,7 +175,7 @@ void check_warped(const Volume& v, double iso, const std::string& what,
         const ::testing::AssertionResult ok = free_of_self_intersections(w);
         if (ok) continue;
         ADD_FAILURE() << what << " " << topology_name(t) << ", warped: " << ok.message()
-                      << "\n  plain Marching Cubes: " << summary(find_self_intersections(mc)) << " among "
+                      << "\n  plain Marching Cubes: " << summary(cgal_self_intersections(mc)) << " among "
                       << mc.triangle_count() << " triangles";
     }
 }
@@ -330,4 +333,92 @@ TEST_F(SelfIntersection, WarpedRealScans) {
         any = true;
     }
     if (!any) GTEST_SKIP() << "no real scan package installed";
+}
+
+namespace {
+
+// White noise blurred by three passes of a 7-point average (each sample and its six neighbours,
+// clamped at the border): rough, with sheets of the surface about a voxel apart.
+Volume blurred_noise(std::uint64_t seed, std::size_t n) {
+    Volume v = white_noise(seed, {n, n, n});
+    std::vector<float> next(v.sample_count());
+    for (int pass = 0; pass < 3; ++pass) {
+        for (std::size_t z = 0; z < n; ++z)
+            for (std::size_t y = 0; y < n; ++y)
+                for (std::size_t x = 0; x < n; ++x) {
+                    auto at = [&](std::size_t i, std::size_t j, std::size_t k) { return v.value(i, j, k); };
+                    double sum = at(x, y, z);
+                    sum += at(x ? x - 1 : x, y, z) + at(x + 1 < n ? x + 1 : x, y, z);
+                    sum += at(x, y ? y - 1 : y, z) + at(x, y + 1 < n ? y + 1 : y, z);
+                    sum += at(x, y, z ? z - 1 : z) + at(x, y, z + 1 < n ? z + 1 : z);
+                    next[(z * n + y) * n + x] = float(sum / 7);
+                }
+        std::copy(next.begin(), next.end(), static_cast<float*>(v.mutable_data()));
+    }
+    return v;
+}
+
+} // namespace
+
+// The library's own check (warpcubes::find_self_intersections, used by the warp) against CGAL's
+// exact one: it errs only towards reporting, and on these meshes finds exactly CGAL's pairs.
+TEST_F(SelfIntersection, OwnCheckFindsWhatCgalFinds) {
+    int with_pairs = 0;
+    for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+        const Volume v = blurred_noise(seed, 28);
+        for (Topology t : both_topologies) {
+            Mesh m = extract(v, 0.0, t);
+            WarpOptions w;
+            w.check_intersections = false;
+            warp_mesh(m, v.dims(), w);
+            const Finding cgal = cgal_self_intersections(m);
+            ASSERT_TRUE(cgal.checked);
+            const SelfIntersections own = find_self_intersections(m, 0);
+            EXPECT_EQ(own.pairs, cgal.pairs - cgal.degenerate)
+                << "blurred noise seed " << seed << " " << topology_name(t) << cgal.where;
+            with_pairs += cgal.pairs > 0;
+        }
+    }
+    // The inputs must hold crossings for this to test anything.
+    EXPECT_GT(with_pairs, 0);
+    Mesh cross;
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, -1, 1, 1, 1, 1, 3, 0};
+    cross.triangles = {0, 1, 2, 3, 4, 5};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
+    // Touching at a point of an edge, and lying in one plane overlapping, also count.
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 0, 0, 1, 1, 1, 1, -1, 1};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, 0, 3, 1, 0, 2, 3, 0};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
+    // Apart, and sharing an edge without folding.
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, 1, 3, 1, 1, 2, 3, 1};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 0u);
+    cross.triangles = {0, 1, 2, 1, 0, 5};
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 0, 0, 0, 0, 0, 0, 1, -2, 0.5f};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 0u);
+    // Folded flat onto each other across the shared edge.
+    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0};
+    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
+}
+
+// The command line's --check-intersections: the warp runs again guarded in space where it left
+// crossings, and the meshes of rough inputs come out free of them, still within the bound.
+TEST_F(SelfIntersection, GuardedWarpLeavesNoCrossingsOnRoughInputs) {
+    int rerun = 0;
+    for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+        const Volume v = blurred_noise(seed, 28);
+        for (Topology t : both_topologies) {
+            PipelineOptions o;
+            o.extract.topology = t;
+            o.warp_options.check_intersections = true;
+            const PipelineResult r = mesh_isosurface(v, o);
+            const std::string what = "blurred noise seed " + std::to_string(seed) + " " + topology_name(t);
+            EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
+            EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;
+            EXPECT_LE(r.quality.B_max, 1.5) << what;
+            rerun += r.warp.rounds > 1;
+        }
+    }
+    // Some of them must have needed the guard for this to test it.
+    EXPECT_GT(rerun, 0);
 }
