@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -12,10 +13,6 @@ namespace warpcubes {
 namespace {
 
 using detail::Point3;
-
-struct TriangleBox {
-    std::array<float, 3> lo, hi;
-};
 
 /// Cell coordinates of a position along one axis.
 struct CellGrid {
@@ -57,8 +54,6 @@ struct Plane {
 struct Held {
     std::uint32_t t;
     std::uint32_t id[3];
-    std::uint32_t cell[3];
-    TriangleBox box;
     Point3 p[3];
     Plane plane;
 };
@@ -90,7 +85,7 @@ void keep_first(std::vector<TrianglePair>& pairs, std::size_t keep) {
 
 SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, std::size_t keep) {
     SelfIntersections result;
-    const std::size_t n = mesh.triangle_count();
+    const std::size_t n = mesh.triangle_count(), nv = mesh.vertex_count();
     if (n < 2) return result;
     const unsigned workers = detail::resolve_threads(threads);
     const float* pos = mesh.positions.data();
@@ -100,156 +95,200 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
         return {p[0], p[1], p[2]};
     };
 
-    // Boxes, their mean size and the whole mesh's box; triangles with no area get an empty box.
-    std::vector<TriangleBox> boxes(n);
-    struct Part {
-        std::array<double, 3> lo{std::numeric_limits<double>::infinity(),
-                                 std::numeric_limits<double>::infinity(),
-                                 std::numeric_limits<double>::infinity()};
-        std::array<double, 3> hi{-std::numeric_limits<double>::infinity(),
-                                 -std::numeric_limits<double>::infinity(),
-                                 -std::numeric_limits<double>::infinity()};
-        double extent = 0;
-        std::size_t counted = 0;
-    };
-    std::vector<Part> parts(workers);
-    detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-        Part part;
-        for (std::size_t t = begin; t < end; ++t) {
-            const Point3 p[3] = {point(tri[3 * t]), point(tri[3 * t + 1]), point(tri[3 * t + 2])};
-            TriangleBox& b = boxes[t];
-            if (detail::projection_axis(p[0], p[1], p[2]) < 0) {
-                b.lo = {1, 1, 1}, b.hi = {0, 0, 0}; // never meets
-                continue;
-            }
-            double size = 0;
-            for (int a = 0; a < 3; ++a) {
-                const double lo = std::min({p[0][a], p[1][a], p[2][a]}),
-                             hi = std::max({p[0][a], p[1][a], p[2][a]});
-                b.lo[a] = float(lo), b.hi[a] = float(hi);
-                part.lo[a] = std::min(part.lo[a], lo), part.hi[a] = std::max(part.hi[a], hi);
-                size = std::max(size, hi - lo);
-            }
-            part.extent += size;
-            ++part.counted;
-        }
-        parts[w] = part;
+    // The grid: the vertices' box, and cells twice the mean triangle size (from a sample of them).
+    std::vector<std::array<float, 6>> part_box(workers);
+    detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::array<float, 6> b{
+            std::numeric_limits<float>::infinity(),  std::numeric_limits<float>::infinity(),
+            std::numeric_limits<float>::infinity(),  -std::numeric_limits<float>::infinity(),
+            -std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+        for (std::size_t v = begin; v < end; ++v)
+            for (int a = 0; a < 3; ++a)
+                b[a] = std::min(b[a], pos[3 * v + a]), b[3 + a] = std::max(b[3 + a], pos[3 * v + a]);
+        part_box[w] = b;
     });
-    Part all;
-    for (const Part& p : parts) {
-        for (int a = 0; a < 3; ++a)
-            all.lo[a] = std::min(all.lo[a], p.lo[a]), all.hi[a] = std::max(all.hi[a], p.hi[a]);
-        all.extent += p.extent;
-        all.counted += p.counted;
+    std::array<double, 3> lo{}, hi{};
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::numeric_limits<double>::infinity(), hi[a] = -std::numeric_limits<double>::infinity();
+        for (const auto& b : part_box)
+            lo[a] = std::min(lo[a], double(b[a])), hi[a] = std::max(hi[a], double(b[3 + a]));
+        if (!(lo[a] <= hi[a])) return result; // no finite vertex
     }
-    if (all.counted < 2) return result;
+    double extent = 0;
+    std::size_t sampled = 0;
+    for (std::size_t t = 0; t < n; t += std::max<std::size_t>(1, n / 4096)) {
+        double e = 0;
+        for (int a = 0; a < 3; ++a) {
+            const float x = pos[3 * std::size_t(tri[3 * t]) + a],
+                        y = pos[3 * std::size_t(tri[3 * t + 1]) + a],
+                        z = pos[3 * std::size_t(tri[3 * t + 2]) + a];
+            e = std::max(e, double(std::max({x, y, z})) - double(std::min({x, y, z})));
+        }
+        if (std::isfinite(e)) extent += e, ++sampled;
+    }
+    double cell = sampled && extent > 0 ? 2 * extent / double(sampled) : 1.0;
+    // At most 2^16 cells along an axis, whatever the triangles' sizes.
+    for (int a = 0; a < 3; ++a) cell = std::max(cell, (hi[a] - lo[a]) / double(1 << 16));
     CellGrid grid;
-    const double mean = all.extent / double(all.counted);
-    double cell = mean > 0 ? 2 * mean : 1.0;
-    // At most about 2^20 cells along an axis, whatever the triangles' sizes.
-    for (int a = 0; a < 3; ++a) cell = std::max(cell, (all.hi[a] - all.lo[a]) / double(1 << 20));
-    grid.origin = all.lo;
+    grid.origin = lo;
     grid.inverse = 1 / cell;
     for (int a = 0; a < 3; ++a)
-        grid.count[a] = static_cast<std::uint32_t>(std::floor((all.hi[a] - all.lo[a]) * grid.inverse)) + 1;
-    auto empty = [&](std::size_t t) { return boxes[t].lo[0] > boxes[t].hi[0]; };
+        grid.count[a] = static_cast<std::uint32_t>(std::floor((hi[a] - lo[a]) * grid.inverse)) + 1;
+    auto z_cells = [&](std::size_t t, std::uint32_t& z0, std::uint32_t& z1) {
+        const float a = pos[3 * std::size_t(tri[3 * t]) + 2], b = pos[3 * std::size_t(tri[3 * t + 1]) + 2],
+                    c = pos[3 * std::size_t(tri[3 * t + 2]) + 2];
+        z0 = grid.cell(std::min({a, b, c}), 2), z1 = grid.cell(std::max({a, b, c}), 2);
+    };
 
-    // Each triangle listed in every z layer of cells its box reaches (a counting sort by layer).
+    // Each triangle listed in every z layer of cells its box reaches: counted per worker, then
+    // placed, each worker's triangles after the ones before it (so in id order per layer).
     const std::size_t layers = grid.count[2];
+    std::vector<std::vector<std::uint32_t>> counts(workers, std::vector<std::uint32_t>(layers + 1, 0));
+    detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::vector<std::uint32_t>& c = counts[w];
+        for (std::size_t t = begin; t < end; ++t) {
+            std::uint32_t z0, z1;
+            z_cells(t, z0, z1);
+            for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
+        }
+    });
     std::vector<std::size_t> start(layers + 1, 0);
-    for (std::size_t t = 0; t < n; ++t) {
-        if (empty(t)) continue;
-        const std::uint32_t z0 = grid.cell(boxes[t].lo[2], 2), z1 = grid.cell(boxes[t].hi[2], 2);
-        for (std::uint32_t z = z0; z <= z1; ++z) ++start[z + 1];
+    for (std::size_t z = 0; z < layers; ++z) {
+        std::size_t sum = start[z];
+        for (auto& c : counts) {
+            const std::size_t k = c[z];
+            c[z] = std::uint32_t(0);
+            sum += k;
+        }
+        start[z + 1] = sum;
     }
-    for (std::size_t z = 0; z < layers; ++z) start[z + 1] += start[z];
     std::vector<std::uint32_t> by_layer(start[layers]);
     {
-        std::vector<std::size_t> next(start.begin(), start.end() - 1);
-        for (std::size_t t = 0; t < n; ++t) {
-            if (empty(t)) continue;
-            const std::uint32_t z0 = grid.cell(boxes[t].lo[2], 2), z1 = grid.cell(boxes[t].hi[2], 2);
-            for (std::uint32_t z = z0; z <= z1; ++z) by_layer[next[z]++] = static_cast<std::uint32_t>(t);
+        // Where each worker's entries of a layer begin.
+        std::vector<std::vector<std::size_t>> next(workers, std::vector<std::size_t>(layers));
+        std::vector<std::vector<std::uint32_t>> again(workers, std::vector<std::uint32_t>(layers, 0));
+        detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+            std::vector<std::uint32_t>& c = again[w];
+            for (std::size_t t = begin; t < end; ++t) {
+                std::uint32_t z0, z1;
+                z_cells(t, z0, z1);
+                for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
+            }
+        });
+        for (std::size_t z = 0; z < layers; ++z) {
+            std::size_t at = start[z];
+            for (unsigned w = 0; w < workers; ++w) next[w][z] = at, at += again[w][z];
         }
+        detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+            std::vector<std::size_t>& at = next[w];
+            for (std::size_t t = begin; t < end; ++t) {
+                std::uint32_t z0, z1;
+                z_cells(t, z0, z1);
+                for (std::uint32_t z = z0; z <= z1; ++z) by_layer[at[z]++] = static_cast<std::uint32_t>(t);
+            }
+        });
     }
+    counts = {};
 
-    // Per layer: every triangle's entries in the cells (x, y) of the layer its box reaches, sorted by
-    // cell; each pair of one cell whose boxes meet is tested in the cell holding the low corner of
-    // their boxes' overlap only, so once in all.
+    // Per layer: each triangle's entries in the cells (x, y) of the layer its box reaches, sorted
+    // by cell (a counting sort); each pair of one cell whose boxes meet is tested in the cell
+    // holding the low corner of their boxes' overlap only, so once in all.
     struct Found {
         std::uint64_t pairs = 0;
         std::vector<TrianglePair> listed;
     };
     std::vector<Found> found(workers);
-    detail::parallel_ranges(layers, workers, [&](std::size_t w, std::size_t z_begin, std::size_t z_end) {
-        Found mine;
-        std::vector<std::uint64_t> entries;
-        std::vector<Held> held;
-        std::vector<float> lo[3], hi[3];
-        std::vector<std::uint32_t> cell_lo[3], overlapping;
-        for (std::size_t z = z_begin; z < z_end; ++z) {
-            entries.clear();
-            for (std::size_t i = start[z]; i < start[z + 1]; ++i) {
-                const std::uint32_t t = by_layer[i];
-                const TriangleBox& b = boxes[t];
-                const std::uint32_t x0 = grid.cell(b.lo[0], 0), x1 = grid.cell(b.hi[0], 0);
-                const std::uint32_t y0 = grid.cell(b.lo[1], 1), y1 = grid.cell(b.hi[1], 1);
-                for (std::uint32_t y = y0; y <= y1; ++y)
-                    for (std::uint32_t x = x0; x <= x1; ++x)
-                        entries.push_back((std::uint64_t{y} * grid.count[0] + x) << 32 | t);
-            }
-            std::sort(entries.begin(), entries.end());
-            for (std::size_t i = 0; i < entries.size();) {
-                std::size_t j = i;
-                const std::uint64_t key = entries[i] >> 32;
-                while (j < entries.size() && entries[j] >> 32 == key) ++j;
-                const auto cx = std::uint32_t(key % grid.count[0]), cy = std::uint32_t(key / grid.count[0]);
-                held.resize(j - i);
-                for (std::size_t a = i; a < j; ++a) {
-                    const auto t = std::uint32_t(entries[a]);
-                    Held& h = held[a - i];
+    const std::size_t row_cells = std::size_t(grid.count[0]) * grid.count[1];
+    std::atomic<std::size_t> next_layer{0};
+    detail::parallel_for(workers, workers, [&](std::size_t w0, std::size_t w1) {
+        for (std::size_t w = w0; w < w1; ++w) {
+            Found mine;
+            std::vector<Held> held;
+            std::vector<std::uint32_t> cell_of, owner, order, first(row_cells + 1, 0), used;
+            std::vector<float> blo[3], bhi[3];
+            std::vector<std::uint32_t> clo[3], overlapping;
+            for (std::size_t z; (z = next_layer.fetch_add(1)) < layers;) {
+                const std::size_t m = start[z + 1] - start[z];
+                if (m < 2) continue;
+                held.resize(m);
+                for (int k = 0; k < 3; ++k) blo[k].resize(m), bhi[k].resize(m), clo[k].resize(m);
+                // The layer's triangles, and their entries per cell.
+                cell_of.clear();
+                owner.clear();
+                for (std::size_t i = 0; i < m; ++i) {
+                    const std::uint32_t t = by_layer[start[z] + i];
+                    Held& h = held[i];
                     h.t = t;
-                    h.box = boxes[t];
-                    for (int k = 0; k < 3; ++k) h.cell[k] = grid.cell(h.box.lo[k], k);
                     const std::uint32_t* ids = tri + 3 * std::size_t(t);
                     for (int k = 0; k < 3; ++k) h.id[k] = ids[k], h.p[k] = point(ids[k]);
                     h.plane = Plane(h.p);
-                }
-                // The boxes side by side, so that the overlap test runs without branches.
-                const std::size_t m = held.size();
-                for (int k = 0; k < 3; ++k) {
-                    lo[k].resize(m), hi[k].resize(m), cell_lo[k].resize(m);
-                    for (std::size_t a = 0; a < m; ++a)
-                        lo[k][a] = held[a].box.lo[k], hi[k][a] = held[a].box.hi[k],
-                        cell_lo[k][a] = held[a].cell[k];
-                }
-                overlapping.resize(m);
-                for (std::size_t a = 0; a < m; ++a) {
-                    std::size_t count = 0;
-                    for (std::size_t b = a + 1; b < m; ++b) {
-                        const bool meets = (lo[0][a] <= hi[0][b]) & (lo[0][b] <= hi[0][a]) &
-                                           (lo[1][a] <= hi[1][b]) & (lo[1][b] <= hi[1][a]) &
-                                           (lo[2][a] <= hi[2][b]) & (lo[2][b] <= hi[2][a]) &
-                                           (std::max(cell_lo[0][a], cell_lo[0][b]) == cx) &
-                                           (std::max(cell_lo[1][a], cell_lo[1][b]) == cy) &
-                                           (std::max(cell_lo[2][a], cell_lo[2][b]) == z);
-                        overlapping[count] = std::uint32_t(b);
-                        count += meets;
+                    const bool flat = !(h.plane.n[0] != 0 || h.plane.n[1] != 0 || h.plane.n[2] != 0);
+                    for (int k = 0; k < 3; ++k) {
+                        const float l = float(std::min({h.p[0][k], h.p[1][k], h.p[2][k]}));
+                        const float u = float(std::max({h.p[0][k], h.p[1][k], h.p[2][k]}));
+                        // A triangle with no area is not tested: its box meets nothing.
+                        blo[k][i] = flat ? 1.0f : l, bhi[k][i] = flat ? 0.0f : u;
+                        clo[k][i] = grid.cell(l, k);
                     }
-                    const Held& ha = held[a];
-                    for (std::size_t c = 0; c < count; ++c) {
-                        const Held& hb = held[overlapping[c]];
-                        if (apart(ha, hb) || apart(hb, ha)) continue;
-                        if (!detail::triangles_meet(ha.p, ha.id, hb.p, hb.id)) continue;
-                        ++mine.pairs;
-                        mine.listed.push_back({std::min(ha.t, hb.t), std::max(ha.t, hb.t)});
-                        if (mine.listed.size() >= 2 * keep + 64) keep_first(mine.listed, keep);
-                    }
+                    if (flat) continue;
+                    const std::uint32_t x1 = grid.cell(bhi[0][i], 0), y1 = grid.cell(bhi[1][i], 1);
+                    for (std::uint32_t y = clo[1][i]; y <= y1; ++y)
+                        for (std::uint32_t x = clo[0][i]; x <= x1; ++x) {
+                            cell_of.push_back(y * grid.count[0] + x);
+                            owner.push_back(std::uint32_t(i));
+                        }
                 }
-                i = j;
+                // Counting sort of the entries by cell, touching only the cells used.
+                used.clear();
+                for (std::uint32_t c : cell_of) {
+                    if (first[c + 1]++ == 0) used.push_back(c);
+                }
+                std::sort(used.begin(), used.end());
+                std::size_t sum = 0;
+                for (std::uint32_t c : used) {
+                    const std::size_t k = first[c + 1];
+                    first[c + 1] = 0;
+                    first[c] = std::uint32_t(sum); // start of cell c
+                    sum += k;
+                }
+                order.resize(cell_of.size());
+                // first[c] now walks through cell c's entries.
+                for (std::size_t e = 0; e < cell_of.size(); ++e) order[first[cell_of[e]]++] = owner[e];
+                std::size_t begin = 0;
+                for (std::uint32_t c : used) {
+                    const std::size_t end = first[c];
+                    first[c] = 0;
+                    const std::uint32_t cx = c % grid.count[0], cy = c / grid.count[0];
+                    for (std::size_t a = begin; a < end; ++a) {
+                        const std::uint32_t ia = order[a];
+                        std::size_t count = 0;
+                        overlapping.resize(end - begin);
+                        for (std::size_t b = a + 1; b < end; ++b) {
+                            const std::uint32_t ib = order[b];
+                            const bool meets = (blo[0][ia] <= bhi[0][ib]) & (blo[0][ib] <= bhi[0][ia]) &
+                                               (blo[1][ia] <= bhi[1][ib]) & (blo[1][ib] <= bhi[1][ia]) &
+                                               (blo[2][ia] <= bhi[2][ib]) & (blo[2][ib] <= bhi[2][ia]) &
+                                               (std::max(clo[0][ia], clo[0][ib]) == cx) &
+                                               (std::max(clo[1][ia], clo[1][ib]) == cy) &
+                                               (std::max(clo[2][ia], clo[2][ib]) == z);
+                            overlapping[count] = ib;
+                            count += meets;
+                        }
+                        const Held& ha = held[ia];
+                        for (std::size_t k = 0; k < count; ++k) {
+                            const Held& hb = held[overlapping[k]];
+                            if (apart(ha, hb) || apart(hb, ha)) continue;
+                            if (!detail::triangles_meet(ha.p, ha.id, hb.p, hb.id)) continue;
+                            ++mine.pairs;
+                            mine.listed.push_back({std::min(ha.t, hb.t), std::max(ha.t, hb.t)});
+                            if (mine.listed.size() >= 2 * keep + 64) keep_first(mine.listed, keep);
+                        }
+                    }
+                    begin = end;
+                }
             }
+            found[w] = std::move(mine);
         }
-        found[w] = std::move(mine);
     });
     for (Found& f : found) {
         result.pairs += f.pairs;
