@@ -652,6 +652,17 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.raw("</tr><tr>");
         h.element("td", "largest vertex displacement (voxel)");
         h.number_cell("warp.max_displacement", json_double9(w.max_displacement), show(w.max_displacement));
+        if (w.intersections_checked) {
+            h.raw("</tr><tr>");
+            h.element("td", "pairs of triangles that meet (checked)");
+            h.number_cell("warp.crossing_pairs", u64(w.crossing_pairs), u64(w.crossing_pairs));
+            h.raw("</tr><tr>");
+            h.element("td", "warps run (guarded after the first)");
+            h.number_cell("warp.rounds", u64(w.rounds), u64(w.rounds));
+            h.raw("</tr><tr>");
+            h.element("td", "changes refused by the guard in space");
+            h.number_cell("warp.guard_refusals", u64(w.guard_refusals), u64(w.guard_refusals));
+        }
         h.raw("</tr></tbody></table></div></section>\n");
     }
 

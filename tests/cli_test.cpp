@@ -274,3 +274,32 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
 }
+
+// `quality --intersections` counts triangles that meet in any mesh file; `extract
+// --check-intersections` reports the warped mesh's count (and JSON carries it).
+TEST(Cli, IntersectionsAreCountedOnRequest) {
+    const fs::path crossing = scratch("crossing.obj");
+    {
+        std::ofstream f(crossing);
+        f << "v 0 0 0\nv 2 0 0\nv 1 2 0\nv 1 1 -1\nv 1 1 1\nv 1 3 0\nf 1 2 3\nf 4 5 6\n";
+    }
+    const CliRun q = run("quality " + crossing.string() + " --intersections");
+    ASSERT_EQ(q.status, 0) << q.err;
+    EXPECT_NE(q.out.find("self-intersections: 1 pairs of triangles meet (triangles 0 and 1)"),
+              std::string::npos)
+        << q.out;
+    const CliRun j = run("quality " + crossing.string() + " --intersections --json");
+    ASSERT_EQ(j.status, 0) << j.err;
+    EXPECT_NE(j.out.find("\"self_intersecting_pairs\": 1"), std::string::npos) << j.out;
+    const CliRun plain = run("quality " + crossing.string());
+    EXPECT_EQ(plain.out.find("self-intersections"), std::string::npos) << plain.out;
+
+    const fs::path mesh = scratch("tangle.ply"), stats = scratch("tangle.json");
+    const CliRun r = run("extract --field tangle:48 --check-intersections -o " + mesh.string() + " --stats " +
+                         stats.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("self-intersections: 0 pairs of triangles meet"), std::string::npos) << r.out;
+    EXPECT_NE(read_text(stats).find("\"crossing_pairs\": 0"), std::string::npos);
+    const CliRun again = run("quality " + mesh.string() + " --intersections");
+    EXPECT_NE(again.out.find("self-intersections: 0 pairs"), std::string::npos) << again.out;
+}

@@ -25,6 +25,7 @@
 #include "warpcubes/read_mesh.hpp"
 #include "warpcubes/read_volume.hpp"
 #include "warpcubes/report.hpp"
+#include "warpcubes/self_intersection.hpp"
 #include "warpcubes/write_mesh.hpp"
 
 using namespace warpcubes;
@@ -38,7 +39,9 @@ usage:
   warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk
                                                    .tif[f] .npy .vdb, a DICOM folder or .dcm file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
-  warpcubes quality MESH [--json]                  measure a mesh file (.ply .obj .stl .off .glb .vtp)
+  warpcubes quality MESH [--json] [--intersections]
+                                                   measure a mesh file (.ply .obj .stl .off .glb .vtp);
+                                                   --intersections also counts triangles that meet
   warpcubes fields                                 list the built-in fields
   warpcubes --help | --version
 
@@ -50,8 +53,8 @@ extract options:
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
   --check-intersections    look for triangles of the warped mesh that meet; where there are
-                           some, warp again, every change there tested in space (slower:
-                           about 1.3x the warp's time on a dense surface, more where it reruns)
+                           some, warp again, every change there tested in space (the check
+                           takes about as long as the warp; a rerun as long as the whole job)
   --epsilon E              shortest edge kept by warping, grid units (default 0.4)
   --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
@@ -439,10 +442,12 @@ int run_extract(const std::vector<std::string>& args) {
 
 int run_quality(const std::vector<std::string>& args) {
     std::string path;
-    bool json = false;
+    bool json = false, intersections = false;
     for (const std::string& arg : args) {
         if (arg == "--json")
             json = true;
+        else if (arg == "--intersections")
+            intersections = true;
         else if (!arg.empty() && arg[0] == '-')
             bad_option("unknown option '" + arg + "' (see warpcubes --help)");
         else if (path.empty())
@@ -453,11 +458,26 @@ int run_quality(const std::vector<std::string>& args) {
     if (path.empty()) bad_option("quality: missing MESH");
     const Mesh mesh = read_mesh(path);
     const QualityReport report = measure_quality(mesh);
-    if (json)
-        std::cout << quality_to_json(report) << "\n";
-    else {
+    SelfIntersections crossings;
+    if (intersections) crossings = find_self_intersections(mesh, 0, 5);
+    if (json) {
+        std::string j = quality_to_json(report);
+        if (intersections && !j.empty() && j[0] == '{')
+            j.insert(1, "\"self_intersecting_pairs\": " + std::to_string(crossings.pairs) + ", ");
+        std::cout << j << "\n";
+    } else {
         std::cout << path << ":\n";
         print_quality_summary(std::cout, report);
+        if (intersections) {
+            std::cout << "self-intersections: " << crossings.pairs << " pairs of triangles meet";
+            for (std::size_t i = 0; i < crossings.listed.size(); ++i)
+                std::cout << (i ? ", " : " (triangles ") << crossings.listed[i].first << " and "
+                          << crossings.listed[i].second;
+            std::cout << (crossings.listed.empty()                    ? ""
+                          : crossings.pairs > crossings.listed.size() ? ", ...)"
+                                                                      : ")")
+                      << "\n";
+        }
     }
     return 0;
 }
