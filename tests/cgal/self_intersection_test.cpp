@@ -416,7 +416,18 @@ TEST_F(SelfIntersection, GuardedWarpLeavesNoCrossingsOnRoughInputs) {
             EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
             EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;
             EXPECT_LE(r.quality.B_max, 1.5) << what;
-            rerun += r.warp.rounds > 1;
+            if (r.warp.rounds > 1 && rerun++ < 2) {
+                // The guarded warp's mesh does not depend on the thread count either.
+                for (unsigned threads : {1u, 3u}) {
+                    PipelineOptions one = o;
+                    one.extract.threads = threads;
+                    one.warp_options.threads = threads;
+                    const PipelineResult same = mesh_isosurface(v, one);
+                    EXPECT_TRUE(same.mesh.positions == r.mesh.positions &&
+                                same.mesh.triangles == r.mesh.triangles)
+                        << what << ", " << threads << " threads";
+                }
+            }
         }
     }
     // Some of them must have needed the guard for this to test it.
