@@ -21,7 +21,8 @@ struct CellGrid {
     std::array<std::uint32_t, 3> count{1, 1, 1};
     std::uint32_t cell(double x, int axis) const {
         const double c = std::floor((x - origin[axis]) * inverse);
-        return static_cast<std::uint32_t>(std::clamp(c, 0.0, double(count[axis] - 1)));
+        if (!(c > 0)) return 0; // NaN too
+        return c >= double(count[axis] - 1) ? count[axis] - 1 : static_cast<std::uint32_t>(c);
     }
 };
 

@@ -381,24 +381,7 @@ TEST_F(SelfIntersection, OwnCheckFindsWhatCgalFinds) {
     }
     // The inputs must hold crossings for this to test anything.
     EXPECT_GT(with_pairs, 0);
-    Mesh cross;
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, -1, 1, 1, 1, 1, 3, 0};
-    cross.triangles = {0, 1, 2, 3, 4, 5};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
-    // Touching at a point of an edge, and lying in one plane overlapping, also count.
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 0, 0, 1, 1, 1, 1, -1, 1};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, 0, 3, 1, 0, 2, 3, 0};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
-    // Apart, and sharing an edge without folding.
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 1, 1, 1, 3, 1, 1, 2, 3, 1};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 0u);
-    cross.triangles = {0, 1, 2, 1, 0, 5};
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 0, 0, 0, 0, 0, 0, 1, -2, 0.5f};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 0u);
-    // Folded flat onto each other across the shared edge.
-    cross.positions = {0, 0, 0, 2, 0, 0, 1, 2, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0};
-    EXPECT_EQ(find_self_intersections(cross).pairs, 1u);
+    // The hand-made cases are in tests/self_intersection_test.cpp.
 }
 
 // The command line's --check-intersections: the warp runs again guarded in space where it left
