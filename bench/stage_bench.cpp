@@ -1,5 +1,7 @@
 // Per-stage times of the pipeline on built-in fields, side by side: Marching Cubes against the
-// warping phase (and its passes), for each thread count. Prints a Markdown table.
+// warping phase (and its passes) and the self-intersection check of the warped mesh
+// (find_self_intersections, what --check-intersections adds), for each thread count. Prints a
+// Markdown table.
 //   warpcubes_stage_bench [RES [REPEATS]]      (default 256, best of 3)
 #include <algorithm>
 #include <cstdio>
@@ -10,6 +12,7 @@
 #include "warpcubes/fields.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
+#include "warpcubes/self_intersection.hpp"
 #include "warpcubes/warp.hpp"
 
 using namespace warpcubes;
@@ -19,11 +22,13 @@ int main(int argc, char** argv) {
     const int repeats = argc > 2 ? std::atoi(argv[2]) : 3;
     std::printf(
         "| field | threads | triangles MC | MC s | warp s | warp / MC | passes: corners, altitudes, final, "
-        "repair s | triangles warped | max B |\n|---|---|---|---|---|---|---|---|---|\n");
+        "repair s | triangles warped | max B | check s | check / warp | pairs |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const char* name : {"gyroid", "blobs"}) {
         const Volume volume = make_field(name, res);
         for (unsigned threads : {1u, 2u}) {
-            double best_mc = 1e300, best_warp = 1e300;
+            double best_mc = 1e300, best_warp = 1e300, best_check = 1e300;
+            std::uint64_t pairs = 0;
             Mesh plain, warped;
             WarpStats best_stats;
             for (int r = 0; r < repeats; ++r) {
@@ -42,13 +47,17 @@ int main(int argc, char** argv) {
                 const double t3 = seconds_now();
                 best_mc = std::min(best_mc, t1 - t0);
                 if (t3 - t2 < best_warp) best_warp = t3 - t2, best_stats = stats;
+                pairs = find_self_intersections(warped, threads).pairs;
+                best_check = std::min(best_check, seconds_now() - t3);
             }
             const QualityReport q = measure_quality(warped, threads);
-            std::printf(
-                "| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.9g |\n", name,
-                res, threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
-                best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
-                best_stats.repair_s, warped.triangle_count(), q.B_max);
+            std::printf("| %s %zu^3 | %u | %zu | %.3f | %.3f | %.2f | %.3f, %.3f, %.3f, %.3f | %zu | %.9g | "
+                        "%.3f | %.2f | "
+                        "%llu |\n",
+                        name, res, threads, plain.triangle_count(), best_mc, best_warp, best_warp / best_mc,
+                        best_stats.short_edges_s, best_stats.altitudes_s, best_stats.final_short_edges_s,
+                        best_stats.repair_s, warped.triangle_count(), q.B_max, best_check,
+                        best_check / best_warp, static_cast<unsigned long long>(pairs));
         }
     }
 }
