@@ -416,3 +416,23 @@ TEST_F(SelfIntersection, GuardedWarpLeavesNoCrossingsOnRoughInputs) {
     // Some of them must have needed the guard for this to test it.
     EXPECT_GT(rerun, 0);
 }
+
+// A real MRI where the warp alone leaves crossings: Colin27 (mricron-data) at the skin, iso 50 (4
+// pairs on 2026-12-21). With the check and the guarded second warp, none is left.
+TEST_F(SelfIntersection, CheckedWarpOfTheColin27SkinHasNoCrossings) {
+    const char* const ch2 = "/usr/share/mricron/templates/ch2.nii.gz";
+    if (std::FILE* f = std::fopen(ch2, "rb"))
+        std::fclose(f);
+    else
+        GTEST_SKIP() << "mricron-data not installed";
+    const Volume v = read_volume(ch2);
+    PipelineOptions o;
+    o.extract.iso = 50;
+    o.warp_options.check_intersections = true;
+    const PipelineResult r = mesh_isosurface(v, o);
+    std::printf("Colin27 iso 50: %u warps, %llu changes refused by the guard\n", r.warp.rounds,
+                static_cast<unsigned long long>(r.warp.guard_refusals));
+    EXPECT_EQ(r.warp.crossing_pairs, 0u);
+    EXPECT_LE(r.quality.B_max, 1.5);
+    EXPECT_TRUE(free_of_self_intersections(r.mesh));
+}
