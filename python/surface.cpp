@@ -107,7 +107,12 @@ Surface extract_surface(const Volume& volume, const SurfaceOptions& options) {
         warp.epsilon = options.epsilon;
         warp.eta = options.eta;
         warp.threads = options.threads;
-        warp_mesh(mesh, volume.dims(), warp);
+        warp.check_intersections = options.check_intersections;
+        WarpStats stats;
+        warp_mesh_until_clear(mesh, volume.dims(), warp, &stats,
+                              [&] { return marching_cubes(volume, extract); });
+        surface.crossing_pairs = stats.crossing_pairs;
+        surface.rounds = stats.rounds;
     }
     if (mesh.vertex_count() > std::size_t(std::numeric_limits<std::int32_t>::max()))
         throw RuntimeError("the mesh has more vertices than int32 faces can index");

@@ -23,6 +23,9 @@ struct SurfaceOptions {
     bool allow_degenerate = false;
     Topology topology = Topology::classic;
     unsigned threads = 0;
+    /// Look for triangles of the warped mesh that meet, and warp again guarded where there are some
+    /// (warp_mesh_until_clear).
+    bool check_intersections = false;
 };
 
 /// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.
@@ -33,6 +36,9 @@ struct Surface {
     MeshArray<float> values;
     /// True when Marching Cubes found no crossing at all.
     bool no_crossing = false;
+    /// With check_intersections: the pairs of triangles that still meet, and the warps run.
+    std::uint64_t crossing_pairs = 0;
+    unsigned rounds = 1;
 };
 
 /// Marching Cubes (then warping, when asked) on `volume`. Positions are index * spacing. Faces are wound

@@ -15,6 +15,7 @@
 #include "warpcubes/error.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/read_volume.hpp"
+#include "warpcubes/self_intersection.hpp"
 
 namespace py = pybind11;
 using namespace warpcubes;
@@ -66,7 +67,8 @@ double choose_level(const std::optional<double>& level, const std::array<double,
 py::tuple marching_cubes_py(const py::object& volume, std::optional<double> level, const py::object& spacing,
                             bool warp, double epsilon, double eta, const std::string& gradient_direction,
                             int step_size, bool allow_degenerate, const std::string& method,
-                            const py::object& mask, const std::string& topology, int threads) {
+                            const py::object& mask, const std::string& topology, int threads,
+                            bool check_intersections) {
     if (!mask.is_none()) throw py::value_error("mask: not supported by warpcubes (pass mask=None)");
     if (method != "lewiner" && method != "lorensen")
         throw py::value_error("method: expected 'lewiner' or 'lorensen', got '" + method + "'");
@@ -104,6 +106,7 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     options.allow_degenerate = allow_degenerate;
     options.topology = topology == "mc33" ? Topology::mc33 : Topology::classic;
     options.threads = static_cast<unsigned>(threads);
+    options.check_intersections = check_intersections;
 
     std::array<double, 2> range;
     {
@@ -163,6 +166,22 @@ Mesh mesh_from_arrays(const py::object& verts, const py::object& faces) {
         mesh.triangles[static_cast<std::size_t>(i)] = static_cast<std::uint32_t>(index);
     }
     return mesh;
+}
+
+py::array_t<std::int64_t> self_intersections_py(const py::object& verts, const py::object& faces,
+                                                int threads) {
+    if (threads < 0 || threads > 1024) throw py::value_error("threads: expected 0 (all) to 1024");
+    const Mesh mesh = mesh_from_arrays(verts, faces);
+    SelfIntersections found;
+    {
+        py::gil_scoped_release release;
+        found = find_self_intersections(mesh, static_cast<unsigned>(threads), std::size_t(-1));
+    }
+    py::array_t<std::int64_t> out({static_cast<py::ssize_t>(found.listed.size()), py::ssize_t{2}});
+    auto o = out.mutable_unchecked<2>();
+    for (std::size_t i = 0; i < found.listed.size(); ++i)
+        o(py::ssize_t(i), 0) = found.listed[i].first, o(py::ssize_t(i), 1) = found.listed[i].second;
+    return out;
 }
 
 py::dict quality_py(const py::object& verts, const py::object& faces, int threads) {
@@ -256,6 +275,7 @@ PYBIND11_MODULE(warpcubes, m) {
           py::arg("epsilon") = 0.4, py::arg("eta") = 0.35, py::arg("gradient_direction") = "descent",
           py::arg("step_size") = 1, py::arg("allow_degenerate") = false, py::arg("method") = "lewiner",
           py::arg("mask") = py::none(), py::arg("topology") = "classic", py::arg("threads") = 0,
+          py::arg("check_intersections") = false,
           R"doc(Isosurface of a 3-d array, as skimage.measure.marching_cubes returns it.
 
 Returns (verts, faces, normals, values): verts (V, 3) float32, array index order times spacing;
@@ -265,8 +285,15 @@ the trilinear interpolant of the volume at each vertex. Inside is value >= level
 level=None takes the midpoint of the data range. warp=True (the default) runs the warping phase
 (epsilon, eta in grid units) so every triangle has B <= 1.5 in index space; warp=False gives plain
 Marching Cubes. topology is 'classic' or 'mc33'; method is accepted for compatibility and does not
-change the result; mask is not supported. threads=0 uses every hardware thread. The GIL is released
+change the result; mask is not supported. threads=0 uses every hardware thread.
+check_intersections=True looks for triangles of the warped mesh that meet and, where there are
+some, warps again with every change there tested in space (the check takes about as long as the
+warp; see warpcubes.self_intersections). The GIL is released
 while meshing. Raises ValueError for bad input.)doc");
+    m.def("self_intersections", &self_intersections_py, py::arg("verts"), py::arg("faces"), py::kw_only(),
+          py::arg("threads") = 0,
+          "Pairs of triangles of a mesh that meet other than in shared vertices (the library's "
+          "find_self_intersections): an (N, 2) int64 array of face indices, first < second, in order.");
     m.def("quality", &quality_py, py::arg("verts"), py::arg("faces"), py::kw_only(), py::arg("threads") = 0,
           "Triangle shape and topology statistics of a mesh (the library's measure_quality) as a dict.");
     m.def("read_volume", &read_volume_py, py::arg("path"),

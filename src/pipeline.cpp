@@ -1,7 +1,5 @@
 #include "warpcubes/pipeline.hpp"
 
-#include "warp_mesh.hpp"
-
 #include <chrono>
 #include <functional>
 
@@ -15,66 +13,6 @@ double seconds_now() {
 namespace {
 
 /// Everything after extraction: warp, quality, normals (when `volume` is given), world coordinates.
-/// Triangles of `mesh` over the bound (B > 1.5 or an edge shorter than epsilon), grid units.
-std::uint64_t over_bound_count(const Mesh& mesh, double epsilon) {
-    std::uint64_t count = 0;
-    const float* pos = mesh.positions.data();
-    const std::uint32_t* tri = mesh.triangles.data();
-    for (std::size_t t = 0, n = mesh.triangle_count(); t < n; ++t) {
-        auto p = [&](int c) {
-            const float* q = pos + 3 * std::size_t{tri[3 * t + c]};
-            return detail::Vec3{q[0], q[1], q[2]};
-        };
-        count += detail::triangle_badness(p(0), p(1), p(2), epsilon) > 1.5;
-    }
-    return count;
-}
-
-/// Warps result.mesh. Where the warped mesh has triangles that meet, Marching Cubes runs again
-/// (`extract_again`) and the warp with it, guarded in space around them: around all the crossings
-/// found so far, 4 voxels beyond them, then 8, then everywhere. A round is kept when it leaves fewer
-/// crossings and no more triangles over the bound than the one before; otherwise the one before is
-/// made again (the same mesh: the warp is deterministic) and that is the result. (A crossing that
-/// Marching Cubes itself made, on samples exactly at iso, is no change's doing, and stays.)
-void warp_until_clear(PipelineResult& result, const std::array<std::size_t, 3>& dims, WarpOptions warp,
-                      const std::function<Mesh()>& extract_again) {
-    warp_mesh(result.mesh, dims, warp, &result.warp);
-    unsigned rounds = 1;
-    if (!extract_again || !result.warp.intersections_checked || result.warp.crossing_pairs == 0) return;
-    std::vector<GridBox> found;
-    std::uint64_t over = over_bound_count(result.mesh, warp.epsilon);
-    constexpr unsigned most_rounds = 4;
-    while (result.warp.crossing_pairs > 0 && rounds < most_rounds) {
-        const WarpOptions kept = warp;
-        const std::uint64_t pairs_before = result.warp.crossing_pairs;
-        found.insert(found.end(), result.warp.crossings.begin(), result.warp.crossings.end());
-        if (rounds + 1 < most_rounds) {
-            const double margin = rounds == 1 ? 4.0 : 8.0;
-            warp.guarded.clear();
-            for (GridBox b : found) {
-                for (int a = 0; a < 3; ++a) b.lo[a] -= margin, b.hi[a] += margin;
-                warp.guarded.push_back(b);
-            }
-        } else {
-            warp.guard_everywhere = true;
-        }
-        result.mesh = extract_again();
-        warp_mesh(result.mesh, dims, warp, &result.warp);
-        ++rounds;
-        const std::uint64_t over_now = over_bound_count(result.mesh, warp.epsilon);
-        if (result.warp.crossing_pairs >= pairs_before || over_now > over) {
-            // No better: the round before again, and that is the result.
-            warp = kept;
-            result.mesh = extract_again();
-            warp_mesh(result.mesh, dims, warp, &result.warp);
-            ++rounds;
-            break;
-        }
-        over = over_now;
-    }
-    result.warp.rounds = rounds;
-}
-
 void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
             const std::array<double, 3>& spacing, const std::array<double, 3>& origin, const Volume* volume,
             const PipelineOptions& options, const std::function<Mesh()>& extract_again) {
@@ -93,7 +31,7 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
         WarpOptions warp = options.warp_options;
         if (warp.threads == 0) warp.threads = extract.threads;
         if (!warp.progress) warp.progress = options.progress;
-        warp_until_clear(result, dims, warp, extract_again);
+        warp_mesh_until_clear(result.mesh, dims, warp, &result.warp, extract_again);
         result.warped = true;
         t0 = seconds_now();
         result.timings.emplace_back("warp", t0 - t1);

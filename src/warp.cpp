@@ -14,6 +14,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -1315,6 +1316,73 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
         }
         st.check_s = seconds_now() - t0;
     }
+}
+
+namespace {
+
+/// Triangles of `mesh` over the bound (B > 1.5 or an edge shorter than epsilon), grid units.
+std::uint64_t over_bound_count(const Mesh& mesh, double epsilon) {
+    std::uint64_t count = 0;
+    const float* pos = mesh.positions.data();
+    const std::uint32_t* tri = mesh.triangles.data();
+    for (std::size_t t = 0, n = mesh.triangle_count(); t < n; ++t) {
+        auto p = [&](int c) {
+            const float* q = pos + 3 * std::size_t{tri[3 * t + c]};
+            return Vec3{q[0], q[1], q[2]};
+        };
+        count += detail::triangle_badness(p(0), p(1), p(2), epsilon) > 1.5;
+    }
+    return count;
+}
+
+/// Warps mesh. Where the warped mesh has triangles that meet, Marching Cubes runs again
+/// (`extract_again`) and the warp with it, guarded in space around them: around all the crossings
+/// found so far, 4 voxels beyond them, then 8, then everywhere. A round is kept when it leaves fewer
+/// crossings and no more triangles over the bound than the one before; otherwise the one before is
+/// made again (the same mesh: the warp is deterministic) and that is the result. (A crossing that
+/// Marching Cubes itself made, on samples exactly at iso, is no change's doing, and stays.)
+} // namespace
+
+void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions warp,
+                           WarpStats* stats, const std::function<Mesh()>& extract_again) {
+    WarpStats local;
+    WarpStats& st = stats ? *stats : local;
+    const auto& dims = grid_dims;
+    warp_mesh(mesh, dims, warp, &st);
+    unsigned rounds = 1;
+    if (!extract_again || !st.intersections_checked || st.crossing_pairs == 0) return;
+    std::vector<GridBox> found;
+    std::uint64_t over = over_bound_count(mesh, warp.epsilon);
+    constexpr unsigned most_rounds = 4;
+    while (st.crossing_pairs > 0 && rounds < most_rounds) {
+        const WarpOptions kept = warp;
+        const std::uint64_t pairs_before = st.crossing_pairs;
+        found.insert(found.end(), st.crossings.begin(), st.crossings.end());
+        if (rounds + 1 < most_rounds) {
+            const double margin = rounds == 1 ? 4.0 : 8.0;
+            warp.guarded.clear();
+            for (GridBox b : found) {
+                for (int a = 0; a < 3; ++a) b.lo[a] -= margin, b.hi[a] += margin;
+                warp.guarded.push_back(b);
+            }
+        } else {
+            warp.guard_everywhere = true;
+        }
+        mesh = extract_again();
+        warp_mesh(mesh, dims, warp, &st);
+        ++rounds;
+        const std::uint64_t over_now = over_bound_count(mesh, warp.epsilon);
+        if (st.crossing_pairs >= pairs_before || over_now > over) {
+            // No better: the round before again, and that is the result.
+            warp = kept;
+            mesh = extract_again();
+            warp_mesh(mesh, dims, warp, &st);
+            ++rounds;
+            break;
+        }
+        over = over_now;
+    }
+    st.rounds = rounds;
 }
 
 } // namespace warpcubes

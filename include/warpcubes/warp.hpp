@@ -5,6 +5,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -103,6 +104,15 @@ struct WarpStats {
 /// vertices still on their grid edge (no_grid_edge for the others).
 void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const WarpOptions& options = {},
                WarpStats* stats = nullptr);
+
+/// warp_mesh, and with options.check_intersections the rounds that mesh_isosurface runs: where the
+/// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is warped
+/// again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them, then 8,
+/// then everywhere, as long as each round leaves fewer crossings and no more triangles over the bound
+/// (otherwise the round before is the result). stats->rounds counts the warps. Without the check
+/// or without `extract_again`, this is warp_mesh.
+void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
+                           WarpStats* stats, const std::function<Mesh()>& extract_again);
 
 const char* cluster_kind_name(ClusterKind kind);
 

@@ -1,4 +1,4 @@
-"""warpcubes module: zero-copy input, errors, quality() and read_volume().
+"""warpcubes module: zero-copy input, errors, quality(), self_intersections() and read_volume().
 
 Run with Debian's /usr/bin/python3 and PYTHONPATH at the built module. Exits 77 (skipped) without
 numpy.
@@ -156,6 +156,40 @@ class Errors(unittest.TestCase):
                 f.write(b"not an npy file at all")
             with self.assertRaisesRegex(ValueError, "bad.npy: not an npy file"):
                 warpcubes.read_volume(bad)
+
+
+def blurred_noise(seed, n=32):
+    """White noise blurred by three passes of a 7-point average: sheets of the surface a voxel apart."""
+    v = np.random.default_rng(seed).uniform(-1, 1, (n, n, n))
+    for _ in range(3):
+        p = np.pad(v, 1, mode="edge")
+        v = (p[1:-1, 1:-1, 1:-1] + p[:-2, 1:-1, 1:-1] + p[2:, 1:-1, 1:-1] + p[1:-1, :-2, 1:-1]
+             + p[1:-1, 2:, 1:-1] + p[1:-1, 1:-1, :-2] + p[1:-1, 1:-1, 2:]) / 7
+    return v.astype(np.float32)
+
+
+class SelfIntersections(unittest.TestCase):
+    def test_pairs_of_two_crossing_triangles(self):
+        verts = np.array([[0, 0, 0], [2, 0, 0], [1, 2, 0], [1, 1, -1], [1, 1, 1], [1, 3, 0]], np.float32)
+        pairs = warpcubes.self_intersections(verts, np.array([[0, 1, 2], [3, 4, 5]]))
+        self.assertEqual(pairs.dtype, np.int64)
+        self.assertEqual(pairs.tolist(), [[0, 1]])
+        verts[3:, 2] += 5  # apart
+        self.assertEqual(warpcubes.self_intersections(verts, np.array([[0, 1, 2], [3, 4, 5]])).shape, (0, 2))
+        with self.assertRaises(ValueError):
+            warpcubes.self_intersections(verts, np.array([[0, 1, 2], [3, 4, 9]]))
+
+    def test_check_intersections_leaves_none_on_rough_volumes(self):
+        # Seeds 9 and 11 keep 5 and 3 crossing pairs after the warp alone (2026-12-21).
+        crossed = 0
+        for seed in (9, 11):
+            v = blurred_noise(seed)
+            verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0)
+            crossed += len(warpcubes.self_intersections(verts, faces)) > 0
+            verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0, check_intersections=True)
+            self.assertEqual(len(warpcubes.self_intersections(verts, faces)), 0, seed)
+            self.assertLessEqual(warpcubes.quality(verts, faces)["b_max"], 1.5)
+        self.assertGreater(crossed, 0)  # else this tests nothing
 
 
 class Quality(unittest.TestCase):
