@@ -51,6 +51,14 @@ struct Plane {
     }
 };
 
+/// A triangle's box in one cell's pass: its corners, the cell of its low corner, and its index in
+/// the layer.
+struct CellBox {
+    float lo[3], hi[3];
+    std::uint32_t cell[3];
+    std::uint32_t index;
+};
+
 /// What a layer's pass holds of a triangle in one cell.
 struct Held {
     std::uint32_t t;
@@ -208,6 +216,7 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
             std::vector<std::uint32_t> cell_of, owner, order, first(row_cells + 1, 0), used;
             std::vector<float> blo[3], bhi[3];
             std::vector<std::uint32_t> clo[3], overlapping;
+            std::vector<CellBox> boxes;
             for (std::size_t z; (z = next_layer.fetch_add(1)) < layers;) {
                 const std::size_t m = start[z + 1] - start[z];
                 if (m < 2) continue;
@@ -260,22 +269,36 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
                     const std::size_t end = first[c];
                     first[c] = 0;
                     const std::uint32_t cx = c % grid.count[0], cy = c / grid.count[0];
-                    for (std::size_t a = begin; a < end; ++a) {
-                        const std::uint32_t ia = order[a];
+                    // The cell's boxes side by side, so that the overlap tests read them in order.
+                    const std::size_t k_count = end - begin;
+                    if (k_count < 2) {
+                        begin = end;
+                        continue;
+                    }
+                    boxes.resize(k_count);
+                    for (std::size_t e = 0; e < k_count; ++e) {
+                        const std::uint32_t i = order[begin + e];
+                        CellBox& b = boxes[e];
+                        for (int k = 0; k < 3; ++k)
+                            b.lo[k] = blo[k][i], b.hi[k] = bhi[k][i], b.cell[k] = clo[k][i];
+                        b.index = i;
+                    }
+                    overlapping.resize(k_count);
+                    for (std::size_t a = 0; a + 1 < k_count; ++a) {
+                        const CellBox ba = boxes[a];
                         std::size_t count = 0;
-                        overlapping.resize(end - begin);
-                        for (std::size_t b = a + 1; b < end; ++b) {
-                            const std::uint32_t ib = order[b];
-                            const bool meets = (blo[0][ia] <= bhi[0][ib]) & (blo[0][ib] <= bhi[0][ia]) &
-                                               (blo[1][ia] <= bhi[1][ib]) & (blo[1][ib] <= bhi[1][ia]) &
-                                               (blo[2][ia] <= bhi[2][ib]) & (blo[2][ib] <= bhi[2][ia]) &
-                                               (std::max(clo[0][ia], clo[0][ib]) == cx) &
-                                               (std::max(clo[1][ia], clo[1][ib]) == cy) &
-                                               (std::max(clo[2][ia], clo[2][ib]) == z);
-                            overlapping[count] = ib;
+                        for (std::size_t e = a + 1; e < k_count; ++e) {
+                            const CellBox& bb = boxes[e];
+                            const bool meets = (ba.lo[0] <= bb.hi[0]) & (bb.lo[0] <= ba.hi[0]) &
+                                               (ba.lo[1] <= bb.hi[1]) & (bb.lo[1] <= ba.hi[1]) &
+                                               (ba.lo[2] <= bb.hi[2]) & (bb.lo[2] <= ba.hi[2]) &
+                                               (std::max(ba.cell[0], bb.cell[0]) == cx) &
+                                               (std::max(ba.cell[1], bb.cell[1]) == cy) &
+                                               (std::max(ba.cell[2], bb.cell[2]) == z);
+                            overlapping[count] = bb.index;
                             count += meets;
                         }
-                        const Held& ha = held[ia];
+                        const Held& ha = held[ba.index];
                         for (std::size_t k = 0; k < count; ++k) {
                             const Held& hb = held[overlapping[k]];
                             if (apart(ha, hb) || apart(hb, ha)) continue;
