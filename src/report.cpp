@@ -662,6 +662,9 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
             h.raw("</tr><tr>");
             h.element("td", "changes refused by the guard in space");
             h.number_cell("warp.guard_refusals", u64(w.guard_refusals), u64(w.guard_refusals));
+            h.raw("</tr><tr>");
+            h.element("td", "crossings set apart by a small move");
+            h.number_cell("warp.untangled", u64(w.untangled), u64(w.untangled));
         }
         h.raw("</tr></tbody></table></div></section>\n");
     }

@@ -93,12 +93,18 @@ void keep_first(std::vector<TrianglePair>& pairs, std::size_t keep) {
 } // namespace
 
 SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, std::size_t keep) {
+    return detail::find_crossings(mesh.positions.data(), mesh.vertex_count(), mesh.triangles.data(),
+                                  mesh.triangle_count(), threads, keep);
+}
+
+namespace detail {
+
+SelfIntersections find_crossings(const float* pos, std::size_t nv, const std::uint32_t* tri, std::size_t n,
+                                 unsigned threads, std::size_t keep) {
     SelfIntersections result;
-    const std::size_t n = mesh.triangle_count(), nv = mesh.vertex_count();
     if (n < 2) return result;
     const unsigned workers = detail::resolve_threads(threads);
-    const float* pos = mesh.positions.data();
-    const std::uint32_t* tri = mesh.triangles.data();
+    auto dead = [&](std::size_t t) { return tri[3 * t] == ~std::uint32_t{0}; };
     auto point = [&](std::uint32_t v) -> Point3 {
         const float* p = pos + 3 * std::size_t(v);
         return {p[0], p[1], p[2]};
@@ -126,6 +132,7 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
     double extent = 0;
     std::size_t sampled = 0;
     for (std::size_t t = 0; t < n; t += std::max<std::size_t>(1, n / 4096)) {
+        if (dead(t)) continue;
         double e = 0;
         for (int a = 0; a < 3; ++a) {
             const float x = pos[3 * std::size_t(tri[3 * t]) + a],
@@ -143,10 +150,13 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
     grid.inverse = 1 / cell;
     for (int a = 0; a < 3; ++a)
         grid.count[a] = static_cast<std::uint32_t>(std::floor((hi[a] - lo[a]) * grid.inverse)) + 1;
+    // False for a dead triangle (its first vertex id all ones), which is not listed.
     auto z_cells = [&](std::size_t t, std::uint32_t& z0, std::uint32_t& z1) {
+        if (dead(t)) return false;
         const float a = pos[3 * std::size_t(tri[3 * t]) + 2], b = pos[3 * std::size_t(tri[3 * t + 1]) + 2],
                     c = pos[3 * std::size_t(tri[3 * t + 2]) + 2];
         z0 = grid.cell(std::min({a, b, c}), 2), z1 = grid.cell(std::max({a, b, c}), 2);
+        return true;
     };
 
     // Each triangle listed in every z layer of cells its box reaches: counted per worker, then
@@ -157,7 +167,7 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
         std::vector<std::uint32_t>& c = counts[w];
         for (std::size_t t = begin; t < end; ++t) {
             std::uint32_t z0, z1;
-            z_cells(t, z0, z1);
+            if (!z_cells(t, z0, z1)) continue;
             for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
         }
     });
@@ -180,7 +190,7 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
             std::vector<std::uint32_t>& c = again[w];
             for (std::size_t t = begin; t < end; ++t) {
                 std::uint32_t z0, z1;
-                z_cells(t, z0, z1);
+                if (!z_cells(t, z0, z1)) continue;
                 for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
             }
         });
@@ -192,7 +202,7 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
             std::vector<std::size_t>& at = next[w];
             for (std::size_t t = begin; t < end; ++t) {
                 std::uint32_t z0, z1;
-                z_cells(t, z0, z1);
+                if (!z_cells(t, z0, z1)) continue;
                 for (std::uint32_t z = z0; z <= z1; ++z) by_layer[at[z]++] = static_cast<std::uint32_t>(t);
             }
         });
@@ -322,4 +332,5 @@ SelfIntersections find_self_intersections(const Mesh& mesh, unsigned threads, st
     return result;
 }
 
+} // namespace detail
 } // namespace warpcubes

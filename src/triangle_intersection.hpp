@@ -8,7 +8,10 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+
+#include "warpcubes/self_intersection.hpp"
 
 namespace warpcubes::detail {
 
@@ -143,5 +146,10 @@ inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Poin
     }
     return false;
 }
+
+/// find_self_intersections over flat arrays: `nv` vertices (x, y, z floats), `n` triangles (three
+/// ids each), a triangle whose first id is all ones being dead (not tested): the warp's editable mesh.
+SelfIntersections find_crossings(const float* positions, std::size_t nv, const std::uint32_t* triangles,
+                                 std::size_t n, unsigned threads, std::size_t keep);
 
 } // namespace warpcubes::detail

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "parallel.hpp"
+#include "triangle_intersection.hpp"
 #include "warp_mesh.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/self_intersection.hpp"
@@ -72,7 +73,8 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
     j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"repair_removals\": " + u(st.repair_removals) +
          ", \"max_displacement\": " + num(st.max_displacement);
     j += ", \"guard_refusals\": " + u(st.guard_refusals) + ", \"rounds\": " + u(st.rounds);
-    if (st.intersections_checked) j += ", \"crossing_pairs\": " + u(st.crossing_pairs);
+    if (st.intersections_checked)
+        j += ", \"crossing_pairs\": " + u(st.crossing_pairs) + ", \"untangled\": " + u(st.untangled);
     j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
          ", \"altitudes\": " + num(st.altitudes_s) +
          ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
@@ -1226,6 +1228,69 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
 
 } // namespace
 
+namespace {
+
+/// Where the guard is on, moves a vertex of each pair of triangles that meet (a crossing the guard let
+/// through because the mesh had it already, such as Marching Cubes' own on samples exactly at iso) a
+/// little, so that the two no longer meet: a step of 0.05-0.25 voxel along a grid axis or the
+/// triangle's normal, taken only if the pair is then apart, no triangle folds, the guard in space
+/// finds no new crossing, and the vertex's triangles stay within the bound (or no worse). Interior
+/// vertices only. Returns the pairs mended.
+std::uint64_t untangle(WarpMesh& m, const std::vector<TrianglePair>& pairs, double epsilon, WarpScratch& s) {
+    std::uint64_t mended = 0;
+    std::vector<std::uint32_t> star;
+    auto meet = [&](std::uint32_t a, std::uint32_t b) {
+        if (!m.alive(a) || !m.alive(b)) return false;
+        const auto ta = m.tri(a), tb = m.tri(b);
+        const Vec3 pa[3] = {m.pos(ta[0]), m.pos(ta[1]), m.pos(ta[2])};
+        const Vec3 pb[3] = {m.pos(tb[0]), m.pos(tb[1]), m.pos(tb[2])};
+        return detail::triangles_meet(pa, ta.data(), pb, tb.data());
+    };
+    for (const TrianglePair& pair : pairs) {
+        if (!meet(pair.first, pair.second)) continue;
+        bool done = false;
+        for (std::uint32_t t : {pair.first, pair.second}) {
+            const auto tv = m.tri(t);
+            const Vec3 normal = cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
+            const double length = norm(normal);
+            for (int slot = 0; slot < 3 && !done; ++slot) {
+                const std::uint32_t v = tv[slot];
+                m.star(v, star);
+                if (m.is_boundary_vertex(v, star, s.tmp)) continue;
+                const double before = m.star_badness(star, v, m.pos(v), epsilon);
+                const double allowed = std::max(before, 1.5);
+                Vec3 directions[8] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
+                                      {0, 0, 1}, {0, 0, -1}, {0, 0, 0}, {0, 0, 0}};
+                int count = 6;
+                if (length > 0)
+                    directions[count++] = (1 / length) * normal, directions[count++] = (-1 / length) * normal;
+                for (double step : {0.05, 0.1, 0.15, 0.25}) {
+                    for (int d = 0; d < count && !done; ++d) {
+                        const Vec3 from = m.pos(v);
+                        const Vec3 to = detail::to_float_grid(from + step * directions[d]);
+                        if (m.star_badness(star, v, to, epsilon) > allowed) continue;
+                        s.tris = star;
+                        if (m.folds(v, to, detail::no_vertex, s, true, false)) continue;
+                        m.set_pos(v, to);
+                        if (meet(pair.first, pair.second)) {
+                            m.set_pos(v, from);
+                            continue;
+                        }
+                        m.leave_grid_edge(v);
+                        done = true;
+                    }
+                    if (done) break;
+                }
+            }
+            if (done) break;
+        }
+        mended += done;
+    }
+    return mended;
+}
+
+} // namespace
+
 void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const WarpOptions& options,
                WarpStats* stats) {
     WarpStats local;
@@ -1292,11 +1357,16 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     for (const WarpScratch& w : scratch) st.guard_refusals += w.guard_refusals;
     st.guard_refusals += corners.guard_refusals;
 
-    st.max_displacement = m.max_displacement(options.threads);
-    m.write(mesh, options.threads);
     if (options.check_intersections) {
         t0 = seconds_now();
-        const SelfIntersections found = find_self_intersections(mesh, options.threads);
+        constexpr std::size_t keep = 1000;
+        SelfIntersections found = m.crossings(options.threads, keep);
+        st.untangled = 0;
+        if (found.pairs > 0 && m.guarded()) {
+            if (scratch.empty()) scratch.resize(1);
+            st.untangled = untangle(m, found.listed, options.epsilon, scratch[0]);
+            if (st.untangled > 0) found = m.crossings(options.threads, keep);
+        }
         st.intersections_checked = true;
         st.crossing_pairs = found.pairs;
         st.crossings.clear();
@@ -1306,16 +1376,17 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                     std::numeric_limits<double>::infinity()};
             b.hi = {-b.lo[0], -b.lo[1], -b.lo[2]};
             for (std::uint32_t t : {pair.first, pair.second})
-                for (int c = 0; c < 3; ++c)
-                    for (int a = 0; a < 3; ++a) {
-                        const double x =
-                            mesh.positions[3 * std::size_t(mesh.triangles[3 * std::size_t(t) + c]) + a];
-                        b.lo[a] = std::min(b.lo[a], x), b.hi[a] = std::max(b.hi[a], x);
-                    }
+                for (std::uint32_t v : m.tri(t)) {
+                    const Vec3 p = m.pos(v);
+                    for (int a = 0; a < 3; ++a)
+                        b.lo[a] = std::min(b.lo[a], p[a]), b.hi[a] = std::max(b.hi[a], p[a]);
+                }
             st.crossings.push_back(b);
         }
         st.check_s = seconds_now() - t0;
     }
+    st.max_displacement = m.max_displacement(options.threads);
+    m.write(mesh, options.threads);
 }
 
 namespace {

@@ -1352,6 +1352,10 @@ bool WarpMesh::clear_in_space(const std::array<std::uint32_t, 3>* tris, const Ve
     return true;
 }
 
+SelfIntersections WarpMesh::crossings(unsigned threads, std::size_t keep) const {
+    return find_crossings(pos_.data(), vertex_count(), tri_.data(), triangle_count(), threads, keep);
+}
+
 bool WarpMesh::move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const {
     if (guard_keys_.empty()) return true;
     std::array<std::uint32_t, 3> made[max_fan_triangles];

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/self_intersection.hpp"
 
 namespace warpcubes::detail {
 
@@ -373,6 +374,9 @@ public:
     /// refusal in s.guard_refusals.
     bool clear_in_space(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                         const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
+    /// The pairs of live triangles that meet (find_self_intersections over the mesh as it is; ids
+    /// are this mesh's).
+    SelfIntersections crossings(unsigned threads, std::size_t keep) const;
     /// clear_in_space for moving v to `to` (its star as it is now).
     bool move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const;
 

@@ -412,7 +412,11 @@ int run_extract(const std::vector<std::string>& args) {
                 std::cout << "self-intersections: " << w.crossing_pairs << " pairs of triangles meet"
                           << (w.rounds > 1 ? " after " + std::to_string(w.rounds) +
                                                  " warps (guarded where the first left " + "crossings; " +
-                                                 std::to_string(w.guard_refusals) + " changes refused)"
+                                                 std::to_string(w.guard_refusals) + " changes refused" +
+                                                 (w.untangled ? ", " + std::to_string(w.untangled) +
+                                                                    " crossings set apart by a small move"
+                                                              : std::string()) +
+                                                 ")"
                                            : std::string())
                           << "\n";
             std::cout << "warped, grid units:\n";

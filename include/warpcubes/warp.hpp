@@ -87,6 +87,9 @@ struct WarpStats {
     double max_displacement = 0;
     /// Changes that the guard in space refused (WarpOptions::guarded).
     std::uint64_t guard_refusals = 0;
+    /// Pairs of triangles that met after the passes and that a small move of one of their vertices
+    /// set apart (only where the guard is on; see docs/warping.md, Finding 8).
+    std::uint64_t untangled = 0;
     /// Whether the warped mesh was checked for triangles that meet, the pairs found, and the box of
     /// each of the first of them (at most 1000), grid units.
     bool intersections_checked = false;

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <initializer_list>
 #include <iterator>
@@ -435,4 +436,26 @@ TEST_F(SelfIntersection, CheckedWarpOfTheColin27SkinHasNoCrossings) {
     EXPECT_EQ(r.warp.crossing_pairs, 0u);
     EXPECT_LE(r.quality.B_max, 1.5);
     EXPECT_TRUE(free_of_self_intersections(r.mesh));
+}
+
+// Noise rounded to halves, many samples exactly at iso: Marching Cubes itself puts vertices on grid
+// corners there, and two triangles of neighbouring cubes can have the two diagonals of one face as
+// sides, which cross. No change of the warp makes such a crossing, so the guard lets it through;
+// the checked warp then moves one of their vertices a little (WarpStats::untangled).
+TEST_F(SelfIntersection, CheckedWarpSetsApartMarchingCubesOwnCrossingsAtIso) {
+    int untangled = 0;
+    for (std::uint64_t seed = 1; seed <= 16; ++seed) {
+        Volume v = white_noise(seed + 500, {24, 24, 24});
+        float* samples = static_cast<float*>(v.mutable_data());
+        for (std::size_t i = 0; i < v.sample_count(); ++i) samples[i] = std::round(samples[i] * 2) / 2;
+        PipelineOptions o;
+        o.warp_options.check_intersections = true;
+        const PipelineResult r = mesh_isosurface(v, o);
+        const std::string what = "noise at halves, seed " + std::to_string(seed);
+        EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
+        EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;
+        EXPECT_LE(r.quality.B_max, 1.5) << what;
+        untangled += r.warp.untangled > 0;
+    }
+    EXPECT_GT(untangled, 0); // else this tests nothing
 }
