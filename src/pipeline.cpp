@@ -60,6 +60,11 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
             if (s.B > 1.5) result.over_bound.push_back({t, s.B, {}});
         }
     }
+    for (const GridBox& b : result.warp.crossings) {
+        std::array<double, 3> c{};
+        for (int a = 0; a < 3; ++a) c[a] = origin[a] + 0.5 * (b.lo[a] + b.hi[a]) * spacing[a];
+        result.crossing_centres.push_back(c);
+    }
     Volume placement;
     placement.spacing = spacing;
     placement.origin = origin;

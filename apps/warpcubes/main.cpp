@@ -419,6 +419,10 @@ int run_extract(const std::vector<std::string>& args) {
                                                  ")"
                                            : std::string())
                           << "\n";
+            for (std::size_t i = 0; i < result.crossing_centres.size() && i < 3; ++i) {
+                const auto& c = result.crossing_centres[i];
+                std::cout << "  pair " << i << " at (" << c[0] << ", " << c[1] << ", " << c[2] << ")\n";
+            }
             std::cout << "warped, grid units:\n";
         } else {
             std::cout << "quality in grid units:\n";
