@@ -86,7 +86,10 @@ namespace {
 
 using namespace detail;
 
-constexpr double bound_b = 1.5;
+// The bound the passes work to: B <= 1.5 (and edges >= epsilon), less a relative 1e-12, so that a
+// triangle they leave at the bound is within it however B is evaluated: one left at B = 1.5 by this
+// code's arithmetic measured 1.5000000000000002 in measure_quality's (noise rounded to sixths).
+constexpr double bound_b = 1.5 * (1 - 1e-12);
 
 /// A vertex near a grid corner, keyed by the corner (in a slab's list; 12 bytes, the key stored as
 /// two 32-bit halves rather than padded to 16).
@@ -1258,7 +1261,7 @@ std::uint64_t untangle(WarpMesh& m, const std::vector<TrianglePair>& pairs, doub
                 m.star(v, star);
                 if (m.is_boundary_vertex(v, star, s.tmp)) continue;
                 const double before = m.star_badness(star, v, m.pos(v), epsilon);
-                const double allowed = std::max(before, 1.5);
+                const double allowed = std::max(before, bound_b);
                 Vec3 directions[8] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
                                       {0, 0, 1}, {0, 0, -1}, {0, 0, 0}, {0, 0, 0}};
                 int count = 6;

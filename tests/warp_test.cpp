@@ -774,3 +774,37 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
     removals += u8.stats.repair_removals;
     EXPECT_GE(removals, 22u);
 }
+
+// Noise blurred once and rounded to sixths: positions on simple fractions of the grid, where a
+// triangle can end at B = 1.5 exactly by the warp's arithmetic. The warp works to 1.5 less a relative
+// 1e-12, so that measure_quality's own arithmetic finds it within the bound too: seeds 31, 32 and 47
+// measured 1.5000000000000002 when the passes worked to 1.5 itself.
+TEST(Warp, TrianglesAtTheBoundStayWithinItHoweverBIsMeasured) {
+    for (int seed : {31, 32, 47, 5, 6, 7}) {
+        const std::size_t n = 20 + seed % 17;
+        Volume v = white_noise(seed, {n, n + seed % 3, n + 1});
+        const auto d = v.dims();
+        float* s = static_cast<float*>(v.mutable_data());
+        std::vector<float> next(v.sample_count());
+        auto at = [&](std::size_t x, std::size_t y, std::size_t z) {
+            return double(s[(z * d[1] + y) * d[0] + x]);
+        };
+        for (std::size_t z = 0; z < d[2]; ++z)
+            for (std::size_t y = 0; y < d[1]; ++y)
+                for (std::size_t x = 0; x < d[0]; ++x) {
+                    const double sum = at(x, y, z) + at(x ? x - 1 : x, y, z) +
+                                       at(x + 1 < d[0] ? x + 1 : x, y, z) + at(x, y ? y - 1 : y, z) +
+                                       at(x, y + 1 < d[1] ? y + 1 : y, z) + at(x, y, z ? z - 1 : z) +
+                                       at(x, y, z + 1 < d[2] ? z + 1 : z);
+                    next[(z * d[1] + y) * d[0] + x] = float(std::round(sum / 7 * 6) / 6);
+                }
+        std::copy(next.begin(), next.end(), s);
+        ExtractOptions o;
+        o.record_grid_edges = true;
+        Mesh m = marching_cubes(v, o);
+        warp_mesh(m, v.dims());
+        const QualityReport q = measure_quality(m);
+        EXPECT_LE(q.B_max, 1.5) << "seed " << seed;
+        EXPECT_GE(q.shortest_edge, 0.4) << "seed " << seed;
+    }
+}
