@@ -18,3 +18,8 @@ add_executable(warpcubes_page_faults page_faults.cpp)
 target_compile_options(warpcubes_page_faults PRIVATE -Wall -Wextra)
 find_package(Threads REQUIRED)
 target_link_libraries(warpcubes_page_faults PRIVATE Threads::Threads)
+
+# Rough random volumes (noise, blurred, rounded to a lattice of levels) beyond what the suite runs.
+add_executable(warpcubes_rough_campaign rough_campaign.cpp)
+target_compile_options(warpcubes_rough_campaign PRIVATE -Wall -Wextra)
+target_link_libraries(warpcubes_rough_campaign PRIVATE warpcubes)

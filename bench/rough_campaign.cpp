@@ -1,0 +1,128 @@
+// A campaign over rough random volumes, longer than the test suite runs: white noise, blurred by 0-2
+// passes of a 7-point average, then (optionally) rounded to a lattice of levels, which puts many
+// samples exactly at iso and vertices on simple grid fractions. Each volume is meshed and warped,
+// and the guarantee measured by measure_quality: B <= 1.5, every edge at least epsilon, manifold
+// and oriented; with --check-intersections also the pairs of triangles that still meet.
+//   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--dump DIR]]]
+// Prints one line per failing volume (and, with --dump, writes it to DIR as .npy) and a summary.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "warpcubes/extract.hpp"
+#include "warpcubes/pipeline.hpp"
+#include "warpcubes/quality.hpp"
+#include "warpcubes/volume.hpp"
+#include "warpcubes/warp.hpp"
+
+using namespace warpcubes;
+
+namespace {
+
+struct Case {
+    int levels, passes, seed;
+};
+
+/// The volume of one case, as float samples (x fastest) and its dimensions.
+std::vector<float> rough_volume(const Case& c, std::array<std::size_t, 3>& dims) {
+    const std::size_t n = 16 + std::size_t(c.seed * 7 + c.levels) % 17;
+    dims = {n, n + std::size_t(c.seed) % 3, n + 1};
+    std::mt19937_64 rng(std::uint64_t(c.seed) * 1000 + std::uint64_t(c.levels) * 10 +
+                        std::uint64_t(c.passes));
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::vector<float> s(dims[0] * dims[1] * dims[2]), next(s.size());
+    for (float& x : s) x = float(u(rng));
+    auto at = [&](std::size_t x, std::size_t y, std::size_t z) {
+        return double(s[(z * dims[1] + y) * dims[0] + x]);
+    };
+    for (int p = 0; p < c.passes; ++p) {
+        for (std::size_t z = 0; z < dims[2]; ++z)
+            for (std::size_t y = 0; y < dims[1]; ++y)
+                for (std::size_t x = 0; x < dims[0]; ++x) {
+                    const double sum = at(x, y, z) + at(x ? x - 1 : x, y, z) +
+                                       at(x + 1 < dims[0] ? x + 1 : x, y, z) + at(x, y ? y - 1 : y, z) +
+                                       at(x, y + 1 < dims[1] ? y + 1 : y, z) + at(x, y, z ? z - 1 : z) +
+                                       at(x, y, z + 1 < dims[2] ? z + 1 : z);
+                    next[(z * dims[1] + y) * dims[0] + x] = float(sum / 7);
+                }
+        s.swap(next);
+    }
+    if (c.levels > 0) {
+        const double q = double(c.levels) * (c.passes + 1);
+        for (float& x : s) x = float(std::round(double(x) * q) / q);
+    }
+    return s;
+}
+
+void write_npy(const std::string& path, const std::vector<float>& s, const std::array<std::size_t, 3>& dims) {
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    if (!f) return;
+    char text[128];
+    const int length = std::snprintf(text, sizeof text,
+                                     "{'descr': '<f4', 'fortran_order': True, 'shape': (%zu, %zu, %zu), }",
+                                     dims[0], dims[1], dims[2]);
+    std::string header(text, std::size_t(length));
+    while ((10 + header.size() + 1) % 64) header += ' ';
+    header += '\n';
+    const unsigned short header_length = static_cast<unsigned short>(header.size());
+    std::fwrite("\x93NUMPY\x01\x00", 1, 8, f);
+    std::fwrite(&header_length, 2, 1, f);
+    std::fwrite(header.data(), 1, header.size(), f);
+    std::fwrite(s.data(), sizeof(float), s.size(), f);
+    std::fclose(f);
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    const int seeds = argc > 1 ? std::atoi(argv[1]) : 40;
+    const bool mc33 = argc > 2 && std::strcmp(argv[2], "mc33") == 0;
+    bool check = false;
+    std::string dump;
+    for (int i = 3; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--check-intersections") == 0) check = true;
+        if (std::strcmp(argv[i], "--dump") == 0 && i + 1 < argc) dump = argv[++i];
+    }
+    int total = 0, failing = 0;
+    double worst_B = 0, shortest = 1e300;
+    std::uint64_t crossings = 0;
+    for (int levels : {0, 2, 3, 4, 5, 6, 8, 10, 12})
+        for (int passes : {0, 1, 2})
+            for (int seed = 1; seed <= seeds; ++seed) {
+                const Case c{levels, passes, seed};
+                std::array<std::size_t, 3> dims;
+                std::vector<float> samples = rough_volume(c, dims);
+                const Volume volume = Volume::view(ScalarType::f32, dims, samples.data());
+                PipelineOptions o;
+                o.extract.topology = mc33 ? Topology::mc33 : Topology::classic;
+                o.extract.threads = 2;
+                o.warp_options.check_intersections = check;
+                const PipelineResult r = mesh_isosurface(volume, o);
+                const QualityReport& q = r.quality;
+                ++total;
+                worst_B = std::max(worst_B, q.B_max);
+                shortest = std::min(shortest, q.shortest_edge);
+                crossings += r.warp.crossing_pairs;
+                const bool bad = !(q.B_max <= 1.5) || !(q.shortest_edge >= 0.4) || !q.manifold ||
+                                 !q.oriented || (check && r.warp.crossing_pairs > 0);
+                if (!bad) continue;
+                ++failing;
+                std::printf("levels %d passes %d seed %d (%zu x %zu x %zu): max B %.17g, shortest edge %.9g, "
+                            "manifold "
+                            "%d, oriented %d, crossing pairs %llu\n",
+                            levels, passes, seed, dims[0], dims[1], dims[2], q.B_max, q.shortest_edge,
+                            int(q.manifold), int(q.oriented),
+                            static_cast<unsigned long long>(r.warp.crossing_pairs));
+                if (!dump.empty())
+                    write_npy(dump + "/levels" + std::to_string(levels) + "_passes" + std::to_string(passes) +
+                                  "_seed" + std::to_string(seed) + ".npy",
+                              samples, dims);
+            }
+    std::printf("%d volumes, %d failing; max B %.12g, shortest edge %.9g%s\n", total, failing, worst_B,
+                shortest, check ? (", crossing pairs left " + std::to_string(crossings)).c_str() : "");
+    return 0;
+}
