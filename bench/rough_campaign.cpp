@@ -3,7 +3,8 @@
 // samples exactly at iso and vertices on simple grid fractions. Each volume is meshed and warped,
 // and the guarantee measured by measure_quality: B <= 1.5, every edge at least epsilon, manifold
 // and oriented; with --check-intersections also the pairs of triangles that still meet.
-//   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--dump DIR]]]
+//   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--dump DIR] [--only L,P,S]]]
+// (--only: just the volume of levels L, passes P, seed S.)
 // Prints one line per failing volume (and, with --dump, writes it to DIR as .npy) and a summary.
 #include <cmath>
 #include <cstdio>
@@ -83,8 +84,12 @@ int main(int argc, char** argv) {
     const bool mc33 = argc > 2 && std::strcmp(argv[2], "mc33") == 0;
     bool check = false;
     std::string dump;
+    int only[3] = {-1, -1, -1};
     for (int i = 3; i < argc; ++i) {
         if (std::strcmp(argv[i], "--check-intersections") == 0) check = true;
+        if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc &&
+            std::sscanf(argv[++i], "%d,%d,%d", &only[0], &only[1], &only[2]) != 3)
+            only[0] = -1;
         if (std::strcmp(argv[i], "--dump") == 0 && i + 1 < argc) dump = argv[++i];
     }
     int total = 0, failing = 0;
@@ -93,6 +98,7 @@ int main(int argc, char** argv) {
     for (int levels : {0, 2, 3, 4, 5, 6, 8, 10, 12})
         for (int passes : {0, 1, 2})
             for (int seed = 1; seed <= seeds; ++seed) {
+                if (only[0] >= 0 && (levels != only[0] || passes != only[1] || seed != only[2])) continue;
                 const Case c{levels, passes, seed};
                 std::array<std::size_t, 3> dims;
                 std::vector<float> samples = rough_volume(c, dims);

@@ -1314,12 +1314,14 @@ bool WarpMesh::clear_in_space(const std::array<std::uint32_t, 3>* tris, const Ve
     // for touching there).
     // Triangles with no area are not judged, as find_self_intersections does not test them (at
     // such corners Marching Cubes makes them, and the corner pass merges them away).
-    auto meets = [](const Vec3* pa, const std::uint32_t* a, const Vec3* q, const std::uint32_t* b) {
+    // Only where both vertices are where they were before the change: one moved onto another
+    // vertex's very position pinches the surface there, and is a crossing.
+    auto meets = [&](const Vec3* pa, const std::uint32_t* a, const Vec3* q, const std::uint32_t* b) {
         if (projection_axis(pa[0], pa[1], pa[2]) < 0 || projection_axis(q[0], q[1], q[2]) < 0) return false;
         std::uint32_t ids[3] = {b[0], b[1], b[2]};
         for (int c = 0; c < 3; ++c)
             for (int d = 0; d < 3; ++d)
-                if (q[c] == pa[d]) ids[c] = a[d];
+                if (q[c] == pa[d] && pos(a[d]) == pa[d] && pos(b[c]) == q[c]) ids[c] = a[d];
         return triangles_meet(pa, a, q, ids);
     };
     for (std::uint32_t t : near) {
