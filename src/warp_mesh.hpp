@@ -366,12 +366,15 @@ public:
     }
     static std::uint64_t guard_cell_coordinate(double x) {
         const double c = std::floor(x / guard_cell) + 1;
-        return static_cast<std::uint64_t>(std::clamp(c, 0.0, double((1 << 21) - 1)));
+        if (!(c > 0)) return 0; // NaN too
+        return static_cast<std::uint64_t>(std::min(c, double((1 << 21) - 1)));
     }
     /// Whether the `count` new triangles (ids, positions) keep clear of each other and of every
     /// live triangle listed in the guarded cells their boxes reach, other than the `removed` ones
-    /// they replace (detail::triangles_meet). True when no cell they reach is guarded. Counts a
-    /// refusal in s.guard_refusals.
+    /// they replace (detail::triangles_meet). True when no cell they reach is guarded. A crossing
+    /// that one of the `removed` triangles had already is let through; triangles with no area are
+    /// not judged; a vertex at the very position of one of a new triangle's counts as that one where
+    /// neither moved in the change. Counts a refusal in s.guard_refusals.
     bool clear_in_space(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                         const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
     /// The pairs of live triangles that meet (find_self_intersections over the mesh as it is; ids
