@@ -23,3 +23,5 @@ target_link_libraries(warpcubes_page_faults PRIVATE Threads::Threads)
 add_executable(warpcubes_rough_campaign rough_campaign.cpp)
 target_compile_options(warpcubes_rough_campaign PRIVATE -Wall -Wextra)
 target_link_libraries(warpcubes_rough_campaign PRIVATE warpcubes)
+# The rough volumes are made as the tests make theirs (tests/test_volumes.hpp).
+target_include_directories(warpcubes_rough_campaign PRIVATE ${PROJECT_SOURCE_DIR}/tests)

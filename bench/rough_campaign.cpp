@@ -10,10 +10,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <random>
 #include <string>
 #include <vector>
 
+#include "test_volumes.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
@@ -28,38 +28,23 @@ struct Case {
     int levels, passes, seed;
 };
 
-/// The volume of one case, as float samples (x fastest) and its dimensions.
-std::vector<float> rough_volume(const Case& c, std::array<std::size_t, 3>& dims) {
+/// The volume of one case.
+Volume rough_volume(const Case& c) {
     const std::size_t n = 16 + std::size_t(c.seed * 7 + c.levels) % 17;
-    dims = {n, n + std::size_t(c.seed) % 3, n + 1};
-    std::mt19937_64 rng(std::uint64_t(c.seed) * 1000 + std::uint64_t(c.levels) * 10 +
-                        std::uint64_t(c.passes));
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    std::vector<float> s(dims[0] * dims[1] * dims[2]), next(s.size());
-    for (float& x : s) x = float(u(rng));
-    auto at = [&](std::size_t x, std::size_t y, std::size_t z) {
-        return double(s[(z * dims[1] + y) * dims[0] + x]);
-    };
-    for (int p = 0; p < c.passes; ++p) {
-        for (std::size_t z = 0; z < dims[2]; ++z)
-            for (std::size_t y = 0; y < dims[1]; ++y)
-                for (std::size_t x = 0; x < dims[0]; ++x) {
-                    const double sum = at(x, y, z) + at(x ? x - 1 : x, y, z) +
-                                       at(x + 1 < dims[0] ? x + 1 : x, y, z) + at(x, y ? y - 1 : y, z) +
-                                       at(x, y + 1 < dims[1] ? y + 1 : y, z) + at(x, y, z ? z - 1 : z) +
-                                       at(x, y, z + 1 < dims[2] ? z + 1 : z);
-                    next[(z * dims[1] + y) * dims[0] + x] = float(sum / 7);
-                }
-        s.swap(next);
-    }
+    Volume v = testing::white_noise(std::uint64_t(c.seed) * 1000 + std::uint64_t(c.levels) * 10 +
+                                        std::uint64_t(c.passes),
+                                    {n, n + std::size_t(c.seed) % 3, n + 1});
+    testing::blur_7_point(v, c.passes);
     if (c.levels > 0) {
         const double q = double(c.levels) * (c.passes + 1);
-        for (float& x : s) x = float(std::round(double(x) * q) / q);
+        float* s = static_cast<float*>(v.mutable_data());
+        for (std::size_t i = 0; i < v.sample_count(); ++i) s[i] = float(std::round(double(s[i]) * q) / q);
     }
-    return s;
+    return v;
 }
 
-void write_npy(const std::string& path, const std::vector<float>& s, const std::array<std::size_t, 3>& dims) {
+void write_npy(const std::string& path, const Volume& v) {
+    const auto dims = v.dims();
     std::FILE* f = std::fopen(path.c_str(), "wb");
     if (!f) return;
     char text[128];
@@ -73,7 +58,7 @@ void write_npy(const std::string& path, const std::vector<float>& s, const std::
     std::fwrite("\x93NUMPY\x01\x00", 1, 8, f);
     std::fwrite(&header_length, 2, 1, f);
     std::fwrite(header.data(), 1, header.size(), f);
-    std::fwrite(s.data(), sizeof(float), s.size(), f);
+    std::fwrite(v.data(), sizeof(float), v.sample_count(), f);
     std::fclose(f);
 }
 
@@ -100,9 +85,8 @@ int main(int argc, char** argv) {
             for (int seed = 1; seed <= seeds; ++seed) {
                 if (only[0] >= 0 && (levels != only[0] || passes != only[1] || seed != only[2])) continue;
                 const Case c{levels, passes, seed};
-                std::array<std::size_t, 3> dims;
-                std::vector<float> samples = rough_volume(c, dims);
-                const Volume volume = Volume::view(ScalarType::f32, dims, samples.data());
+                const Volume volume = rough_volume(c);
+                const auto dims = volume.dims();
                 PipelineOptions o;
                 o.extract.topology = mc33 ? Topology::mc33 : Topology::classic;
                 o.extract.threads = 2;
@@ -126,7 +110,7 @@ int main(int argc, char** argv) {
                 if (!dump.empty())
                     write_npy(dump + "/levels" + std::to_string(levels) + "_passes" + std::to_string(passes) +
                                   "_seed" + std::to_string(seed) + ".npy",
-                              samples, dims);
+                              volume);
             }
     std::printf("%d volumes, %d failing; max B %.12g, shortest edge %.9g%s\n", total, failing, worst_B,
                 shortest, check ? (", crossing pairs left " + std::to_string(crossings)).c_str() : "");

@@ -653,18 +653,21 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.element("td", "largest vertex displacement (voxel)");
         h.number_cell("warp.max_displacement", json_double9(w.max_displacement), show(w.max_displacement));
         if (w.intersections_checked) {
-            h.raw("</tr><tr>");
-            h.element("td", "pairs of triangles that meet (checked)");
-            h.number_cell("warp.crossing_pairs", u64(w.crossing_pairs), u64(w.crossing_pairs));
-            h.raw("</tr><tr>");
-            h.element("td", "warps run (guarded after the first)");
-            h.number_cell("warp.rounds", u64(w.rounds), u64(w.rounds));
-            h.raw("</tr><tr>");
-            h.element("td", "changes refused by the guard in space");
-            h.number_cell("warp.guard_refusals", u64(w.guard_refusals), u64(w.guard_refusals));
-            h.raw("</tr><tr>");
-            h.element("td", "crossings set apart by a small move");
-            h.number_cell("warp.untangled", u64(w.untangled), u64(w.untangled));
+            struct Row {
+                const char *key, *label;
+                std::uint64_t value;
+            };
+            const Row rows[] = {
+                {"crossing_pairs", "pairs of triangles that meet (checked)", w.crossing_pairs},
+                {"rounds", "warps run (guarded after the first)", w.rounds},
+                {"guard_refusals", "changes refused by the guard in space", w.guard_refusals},
+                {"untangled", "crossings set apart by a small move", w.untangled},
+            };
+            for (const Row& row : rows) {
+                h.raw("</tr><tr>");
+                h.element("td", row.label);
+                h.number_cell(std::string("warp.") + row.key, u64(row.value), u64(row.value));
+            }
         }
         h.raw("</tr></tbody></table></div></section>\n");
     }

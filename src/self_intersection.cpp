@@ -171,43 +171,25 @@ SelfIntersections find_crossings(const float* pos, std::size_t nv, const std::ui
             for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
         }
     });
+    // Each worker's entries of a layer begin where the workers before it end.
     std::vector<std::size_t> start(layers + 1, 0);
+    std::vector<std::vector<std::size_t>> next(workers, std::vector<std::size_t>(layers));
     for (std::size_t z = 0; z < layers; ++z) {
-        std::size_t sum = start[z];
-        for (auto& c : counts) {
-            const std::size_t k = c[z];
-            c[z] = std::uint32_t(0);
-            sum += k;
-        }
-        start[z + 1] = sum;
-    }
-    std::vector<std::uint32_t> by_layer(start[layers]);
-    {
-        // Where each worker's entries of a layer begin.
-        std::vector<std::vector<std::size_t>> next(workers, std::vector<std::size_t>(layers));
-        std::vector<std::vector<std::uint32_t>> again(workers, std::vector<std::uint32_t>(layers, 0));
-        detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-            std::vector<std::uint32_t>& c = again[w];
-            for (std::size_t t = begin; t < end; ++t) {
-                std::uint32_t z0, z1;
-                if (!z_cells(t, z0, z1)) continue;
-                for (std::uint32_t z = z0; z <= z1; ++z) ++c[z];
-            }
-        });
-        for (std::size_t z = 0; z < layers; ++z) {
-            std::size_t at = start[z];
-            for (unsigned w = 0; w < workers; ++w) next[w][z] = at, at += again[w][z];
-        }
-        detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
-            std::vector<std::size_t>& at = next[w];
-            for (std::size_t t = begin; t < end; ++t) {
-                std::uint32_t z0, z1;
-                if (!z_cells(t, z0, z1)) continue;
-                for (std::uint32_t z = z0; z <= z1; ++z) by_layer[at[z]++] = static_cast<std::uint32_t>(t);
-            }
-        });
+        std::size_t at = start[z];
+        for (unsigned w = 0; w < workers; ++w) next[w][z] = at, at += counts[w][z];
+        start[z + 1] = at;
     }
     counts = {};
+    std::vector<std::uint32_t> by_layer(start[layers]);
+    detail::parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        std::vector<std::size_t>& at = next[w];
+        for (std::size_t t = begin; t < end; ++t) {
+            std::uint32_t z0, z1;
+            if (!z_cells(t, z0, z1)) continue;
+            for (std::uint32_t z = z0; z <= z1; ++z) by_layer[at[z]++] = static_cast<std::uint32_t>(t);
+        }
+    });
+    next = {};
 
     // Per layer: each triangle's entries in the cells (x, y) of the layer its box reaches, sorted
     // by cell (a counting sort); each pair of one cell whose boxes meet is tested in the cell

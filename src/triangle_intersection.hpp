@@ -100,36 +100,29 @@ inline bool segment_meets_triangle(const Point3& p, const Point3& q, const Point
     return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
 }
 
+/// The vertices two triangles share by id: how many, and which corners of each.
+struct SharedVertices {
+    int count = 0, in_a[3] = {0, 0, 0}, in_b[3] = {0, 0, 0};
+    SharedVertices(const std::uint32_t* ia, const std::uint32_t* ib) {
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j)
+                if (ia[i] == ib[j]) ++count, in_a[i] = 1, in_b[j] = 1;
+    }
+};
+
 /// Whether triangles A (positions pa, vertex ids ia) and B meet anywhere but in the vertices they
-/// share by id: through each other, touching, or, across a shared edge, folded onto each other.
-/// `fold_cos`: two triangles on one edge also count as meeting when their normals' cosine is at
-/// most this (-1: only when they lie in one plane on one side of the edge).
+/// share by id: through each other, touching, or, across a shared edge, folded flat onto each other.
 inline bool triangles_meet(const Point3* pa, const std::uint32_t* ia, const Point3* pb,
-                           const std::uint32_t* ib, double fold_cos = -1.0) {
-    int shared = 0, sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-            if (ia[i] == ib[j]) ++shared, sa[i] = 1, sb[j] = 1;
-    if (shared == 3) return false;
-    if (shared == 2) {
+                           const std::uint32_t* ib) {
+    const SharedVertices shared(ia, ib);
+    const int(&sa)[3] = shared.in_a;
+    const int(&sb)[3] = shared.in_b;
+    if (shared.count == 3) return false;
+    if (shared.count == 2) {
         // Across a shared edge u-w they meet only folded flat: B's third vertex d in A's plane, on
         // the side of u-w where A's third vertex c is.
         const int c = !sa[0] ? 0 : !sa[1] ? 1 : 2, d = !sb[0] ? 0 : !sb[1] ? 1 : 2;
         const Point3 &u = pa[(c + 1) % 3], &w = pa[(c + 2) % 3];
-        if (fold_cos > -1.0) {
-            const Point3 e1{pa[1][0] - pa[0][0], pa[1][1] - pa[0][1], pa[1][2] - pa[0][2]};
-            const Point3 e2{pa[2][0] - pa[0][0], pa[2][1] - pa[0][1], pa[2][2] - pa[0][2]};
-            const Point3 f1{pb[1][0] - pb[0][0], pb[1][1] - pb[0][1], pb[1][2] - pb[0][2]};
-            const Point3 f2{pb[2][0] - pb[0][0], pb[2][1] - pb[0][1], pb[2][2] - pb[0][2]};
-            const Point3 na{e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-                            e1[0] * e2[1] - e1[1] * e2[0]};
-            const Point3 nb{f1[1] * f2[2] - f1[2] * f2[1], f1[2] * f2[0] - f1[0] * f2[2],
-                            f1[0] * f2[1] - f1[1] * f2[0]};
-            const double dn = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
-            const double la = std::sqrt(na[0] * na[0] + na[1] * na[1] + na[2] * na[2]);
-            const double lb = std::sqrt(nb[0] * nb[0] + nb[1] * nb[1] + nb[2] * nb[2]);
-            if (dn <= fold_cos * la * lb) return true;
-        }
         if (orientation_sign(pa[0], pa[1], pa[2], pb[d]) != 0) return false;
         const int axis = projection_axis(pa[0], pa[1], pa[2]);
         if (axis < 0) return false;

@@ -110,12 +110,11 @@ Box box_of(const Vec3* p) {
 
 // Whether two triangles meet anywhere but in the vertices they share (by id).
 bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, const std::uint32_t* ib) {
-    int shared = 0, sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-            if (ia[i] == ib[j]) ++shared, sa[i] = 1, sb[j] = 1;
-    if (shared == 3) return false;
-    if (shared == 2) {
+    const SharedVertices shared(ia, ib);
+    const int(&sa)[3] = shared.in_a;
+    const int(&sb)[3] = shared.in_b;
+    if (shared.count == 3) return false;
+    if (shared.count == 2) {
         // Two triangles on one edge cross only when folded flat onto each other.
         const Vec3 na = cross(pa[1] - pa[0], pa[2] - pa[0]), nb = cross(pb[1] - pb[0], pb[2] - pb[0]);
         return dot(na, nb) < -0.999 * norm(na) * norm(nb);

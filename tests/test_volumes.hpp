@@ -68,6 +68,33 @@ inline Volume white_noise(std::uint64_t seed, std::array<std::size_t, 3> dims) {
     return float_volume(dims, [&](double, double, double) { return u(rng); });
 }
 
+/// Blurs a float volume in place by `passes` passes of a 7-point average (each sample and its six
+/// neighbours, clamped at the border). `levels` > 0: the last pass's averages are rounded to
+/// multiples of 1 / levels before they are stored as floats.
+inline void blur_7_point(Volume& v, int passes, double levels = 0) {
+    const auto d = v.dims();
+    float* s = static_cast<float*>(v.mutable_data());
+    std::vector<float> next(v.sample_count());
+    auto at = [&](std::size_t x, std::size_t y, std::size_t z) {
+        return double(s[(z * d[1] + y) * d[0] + x]);
+    };
+    for (int p = 0; p < passes; ++p) {
+        const bool round = levels > 0 && p + 1 == passes;
+        for (std::size_t z = 0; z < d[2]; ++z)
+            for (std::size_t y = 0; y < d[1]; ++y)
+                for (std::size_t x = 0; x < d[0]; ++x) {
+                    const double sum = at(x, y, z) + at(x ? x - 1 : x, y, z) +
+                                       at(x + 1 < d[0] ? x + 1 : x, y, z) + at(x, y ? y - 1 : y, z) +
+                                       at(x, y + 1 < d[1] ? y + 1 : y, z) + at(x, y, z ? z - 1 : z) +
+                                       at(x, y, z + 1 < d[2] ? z + 1 : z);
+                    const double mean = sum / 7;
+                    next[(z * d[1] + y) * d[0] + x] =
+                        float(round ? std::round(mean * levels) / levels : mean);
+                }
+        std::copy(next.begin(), next.end(), s);
+    }
+}
+
 /// A u8 copy of a float volume: round(scale * v + offset), clamped to [0, 255].
 inline Volume quantize_u8(const Volume& f, double scale, double offset) {
     Volume q(ScalarType::u8, f.dims());

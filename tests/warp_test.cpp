@@ -783,22 +783,7 @@ TEST(Warp, TrianglesAtTheBoundStayWithinItHoweverBIsMeasured) {
     for (int seed : {31, 32, 47, 5, 6, 7}) {
         const std::size_t n = 20 + seed % 17;
         Volume v = white_noise(seed, {n, n + seed % 3, n + 1});
-        const auto d = v.dims();
-        float* s = static_cast<float*>(v.mutable_data());
-        std::vector<float> next(v.sample_count());
-        auto at = [&](std::size_t x, std::size_t y, std::size_t z) {
-            return double(s[(z * d[1] + y) * d[0] + x]);
-        };
-        for (std::size_t z = 0; z < d[2]; ++z)
-            for (std::size_t y = 0; y < d[1]; ++y)
-                for (std::size_t x = 0; x < d[0]; ++x) {
-                    const double sum = at(x, y, z) + at(x ? x - 1 : x, y, z) +
-                                       at(x + 1 < d[0] ? x + 1 : x, y, z) + at(x, y ? y - 1 : y, z) +
-                                       at(x, y + 1 < d[1] ? y + 1 : y, z) + at(x, y, z ? z - 1 : z) +
-                                       at(x, y, z + 1 < d[2] ? z + 1 : z);
-                    next[(z * d[1] + y) * d[0] + x] = float(std::round(sum / 7 * 6) / 6);
-                }
-        std::copy(next.begin(), next.end(), s);
+        blur_7_point(v, 1, 6);
         ExtractOptions o;
         o.record_grid_edges = true;
         Mesh m = marching_cubes(v, o);

@@ -342,20 +342,7 @@ namespace {
 // clamped at the border): rough, with sheets of the surface about a voxel apart.
 Volume blurred_noise(std::uint64_t seed, std::size_t n) {
     Volume v = white_noise(seed, {n, n, n});
-    std::vector<float> next(v.sample_count());
-    for (int pass = 0; pass < 3; ++pass) {
-        for (std::size_t z = 0; z < n; ++z)
-            for (std::size_t y = 0; y < n; ++y)
-                for (std::size_t x = 0; x < n; ++x) {
-                    auto at = [&](std::size_t i, std::size_t j, std::size_t k) { return v.value(i, j, k); };
-                    double sum = at(x, y, z);
-                    sum += at(x ? x - 1 : x, y, z) + at(x + 1 < n ? x + 1 : x, y, z);
-                    sum += at(x, y ? y - 1 : y, z) + at(x, y + 1 < n ? y + 1 : y, z);
-                    sum += at(x, y, z ? z - 1 : z) + at(x, y, z + 1 < n ? z + 1 : z);
-                    next[(z * n + y) * n + x] = float(sum / 7);
-                }
-        std::copy(next.begin(), next.end(), static_cast<float*>(v.mutable_data()));
-    }
+    blur_7_point(v, 3);
     return v;
 }
 
