@@ -28,21 +28,6 @@ struct Case {
     int levels, passes, seed;
 };
 
-/// The volume of one case.
-Volume rough_volume(const Case& c) {
-    const std::size_t n = 16 + std::size_t(c.seed * 7 + c.levels) % 17;
-    Volume v = testing::white_noise(std::uint64_t(c.seed) * 1000 + std::uint64_t(c.levels) * 10 +
-                                        std::uint64_t(c.passes),
-                                    {n, n + std::size_t(c.seed) % 3, n + 1});
-    testing::blur_7_point(v, c.passes);
-    if (c.levels > 0) {
-        const double q = double(c.levels) * (c.passes + 1);
-        float* s = static_cast<float*>(v.mutable_data());
-        for (std::size_t i = 0; i < v.sample_count(); ++i) s[i] = float(std::round(double(s[i]) * q) / q);
-    }
-    return v;
-}
-
 void write_npy(const std::string& path, const Volume& v) {
     const auto dims = v.dims();
     std::FILE* f = std::fopen(path.c_str(), "wb");
@@ -85,7 +70,7 @@ int main(int argc, char** argv) {
             for (int seed = 1; seed <= seeds; ++seed) {
                 if (only[0] >= 0 && (levels != only[0] || passes != only[1] || seed != only[2])) continue;
                 const Case c{levels, passes, seed};
-                const Volume volume = rough_volume(c);
+                const Volume volume = testing::rough_lattice_volume(c.levels, c.passes, c.seed);
                 const auto dims = volume.dims();
                 PipelineOptions o;
                 o.extract.topology = mc33 ? Topology::mc33 : Topology::classic;

@@ -74,7 +74,9 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
          ", \"max_displacement\": " + num(st.max_displacement);
     j += ", \"guard_refusals\": " + u(st.guard_refusals) + ", \"rounds\": " + u(st.rounds);
     if (st.intersections_checked)
-        j += ", \"crossing_pairs\": " + u(st.crossing_pairs) + ", \"untangled\": " + u(st.untangled);
+        j += ", \"crossing_pairs\": " + u(st.crossing_pairs) + ", \"untangled\": " + u(st.untangled) +
+             ", \"checked_for_bound\": " + std::string(st.checked_for_bound ? "true" : "false");
+    j += ", \"over_bound_left\": " + u(st.over_bound_left);
     j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
          ", \"altitudes\": " + num(st.altitudes_s) +
          ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
@@ -1142,8 +1144,9 @@ bool over_bound(const WarpMesh& m, std::uint32_t t, double epsilon) {
 /// cache), up to a quarter as many again as the slab had seeds. Only the first round sweeps the mesh: a
 /// triangle over the bound at the start of a later round was one the round before could not change,
 /// one in another slab, or one around a change past that limit.
-void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
-                 WarpStats& st) {
+/// Returns how many triangles it left over the bound.
+std::uint64_t repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<WarpScratch>& scratch,
+                          WarpStats& st) {
     const Slabs slabs = make_slabs(m);
     auto seeds = collect_by_slab<std::uint32_t>(m, slabs, threads, [&](std::uint32_t t, auto&& push) {
         if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
@@ -1204,7 +1207,15 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
             st.repair_removals += c.removals;
             changes += c.flips + c.collapses + c.moves + c.removals + c.left;
         }
-        if (changes == 0) break;
+        if (changes == 0) {
+            // What is over the bound now is what this round could not change.
+            std::vector<std::uint32_t> left;
+            for (const RepairCounts& c : counts)
+                for (std::uint32_t t : c.kept)
+                    if (m.alive(t) && over_bound(m, t, epsilon)) left.push_back(t);
+            std::sort(left.begin(), left.end());
+            return std::uint64_t(std::unique(left.begin(), left.end()) - left.begin());
+        }
         // The next round's seeds, as a sweep would find them: per slab, in id order.
         for (auto& list : seeds) list.clear();
         gather_by_slab<std::uint32_t>(counts.size(), slabs.count, threads, seeds,
@@ -1227,6 +1238,10 @@ void repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::vector<Warp
             }
         });
     }
+    // Out of rounds: the next round's seeds are what is over the bound.
+    std::uint64_t left = 0;
+    for (const auto& list : seeds) left += list.size();
+    return left;
 }
 
 } // namespace
@@ -1353,7 +1368,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     st.final_short_edges_s = t1 - t0;
     progress(0.75);
 
-    if (options.repair) repair_pass(m, options.epsilon, options.threads, scratch, st);
+    st.over_bound_left = options.repair ? repair_pass(m, options.epsilon, options.threads, scratch, st) : 0;
     st.repair_s = seconds_now() - t1;
     progress(1);
     st.guard_refusals = 0;
@@ -1424,16 +1439,31 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
     const auto& dims = grid_dims;
     warp_mesh(mesh, dims, warp, &st);
     unsigned rounds = 1;
+    // Each warp again starts from a new Marching Cubes mesh, and the stats are the last warp's.
+    auto warp_again = [&](const WarpOptions& options) {
+        const bool for_bound = st.checked_for_bound;
+        st = WarpStats{};
+        st.checked_for_bound = for_bound;
+        mesh = extract_again();
+        warp_mesh(mesh, dims, options, &st);
+        st.rounds = ++rounds;
+    };
+    if (extract_again && !warp.check_intersections && st.over_bound_left > 0) {
+        // Triangles left over the bound: in every case seen, a crossing that an early change made
+        // had blocked their repair (docs/warping.md, Finding 9), so the warp runs again checked.
+        warp.check_intersections = true;
+        st.checked_for_bound = true;
+        warp_again(warp);
+    }
     if (!extract_again || !st.intersections_checked || st.crossing_pairs == 0) return;
     std::vector<GridBox> found;
     std::uint64_t over = over_bound_count(mesh, warp.epsilon);
-    constexpr unsigned most_rounds = 4;
-    while (st.crossing_pairs > 0 && rounds < most_rounds) {
+    for (unsigned guarded = 0; st.crossing_pairs > 0 && guarded < 3; ++guarded) {
         const WarpOptions kept = warp;
         const std::uint64_t pairs_before = st.crossing_pairs;
         found.insert(found.end(), st.crossings.begin(), st.crossings.end());
-        if (rounds + 1 < most_rounds) {
-            const double margin = rounds == 1 ? 4.0 : 8.0;
+        if (guarded < 2) {
+            const double margin = guarded == 0 ? 4.0 : 8.0;
             warp.guarded.clear();
             for (GridBox b : found) {
                 for (int a = 0; a < 3; ++a) b.lo[a] -= margin, b.hi[a] += margin;
@@ -1442,21 +1472,16 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
         } else {
             warp.guard_everywhere = true;
         }
-        mesh = extract_again();
-        warp_mesh(mesh, dims, warp, &st);
-        ++rounds;
+        warp_again(warp);
         const std::uint64_t over_now = over_bound_count(mesh, warp.epsilon);
         if (st.crossing_pairs >= pairs_before || over_now > over) {
             // No better: the round before again, and that is the result.
             warp = kept;
-            mesh = extract_again();
-            warp_mesh(mesh, dims, warp, &st);
-            ++rounds;
+            warp_again(warp);
             break;
         }
         over = over_now;
     }
-    st.rounds = rounds;
 }
 
 } // namespace warpcubes

@@ -257,22 +257,31 @@ TEST(Cli, QualityOfAnEmptyMeshSaysSo) {
 // hint, and classic meets the bound on the same samples.
 TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     const std::array<std::size_t, 3> dims{14, 13, 10};
-    const warpcubes::Volume noise = warpcubes::testing::white_noise(1427, dims);
-    const fs::path raw = scratch("noise1427.raw");
-    {
+    auto write_noise = [&](std::uint64_t seed) {
+        const warpcubes::Volume noise = warpcubes::testing::white_noise(seed, dims);
+        const fs::path raw = scratch("noise" + std::to_string(seed) + ".raw");
         std::ofstream f(raw, std::ios::binary);
         f.write(static_cast<const char*>(noise.data()), static_cast<std::streamsize>(noise.byte_size()));
-    }
-    const std::string input =
-        raw.string() + " --dims 14,13,10 --type f32 --iso 0 -o " + scratch("n.ply").string();
+        return raw.string() + " --dims 14,13,10 --type f32 --iso 0 -o " + scratch("n.ply").string();
+    };
+    // Seed 591: mc33 misses the bound even warped again with the check.
+    const std::string input = write_noise(591);
     const CliRun mc33 = run("extract " + input + " --topology mc33");
     ASSERT_EQ(mc33.status, 0) << mc33.err;
     EXPECT_NE(mc33.out.find("bound B <= 1.5: NOT met"), std::string::npos) << mc33.out;
     EXPECT_NE(mc33.out.find("--topology classic met the bound"), std::string::npos) << mc33.out;
+    EXPECT_NE(mc33.out.find("warped again with the self-intersection check"), std::string::npos) << mc33.out;
     const CliRun classic = run("extract " + input);
     ASSERT_EQ(classic.status, 0) << classic.err;
     EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
+    EXPECT_EQ(classic.out.find("warped again"), std::string::npos) << classic.out;
+    // Seed 1427: the first mc33 warp misses the bound, and the one with the check meets it.
+    const CliRun rerun = run("extract " + write_noise(1427) + " --topology mc33");
+    ASSERT_EQ(rerun.status, 0) << rerun.err;
+    EXPECT_NE(rerun.out.find("warped again with the self-intersection check"), std::string::npos)
+        << rerun.out;
+    EXPECT_NE(rerun.out.find("bound B <= 1.5: met"), std::string::npos) << rerun.out;
 }
 
 // `quality --intersections` counts triangles that meet in any mesh file; `extract

@@ -95,6 +95,22 @@ inline void blur_7_point(Volume& v, int passes, double levels = 0) {
     }
 }
 
+/// One volume of the rough campaign (bench/rough_campaign.cpp): white noise of a size and seed
+/// given by `seed` and `levels`, blurred by `passes` 7-point passes, then, for levels > 0, rounded
+/// to multiples of 1 / (levels * (passes + 1)), which puts many samples exactly at iso 0.
+inline Volume rough_lattice_volume(int levels, int passes, int seed) {
+    const std::size_t n = 16 + std::size_t(seed * 7 + levels) % 17;
+    Volume v = white_noise(std::uint64_t(seed) * 1000 + std::uint64_t(levels) * 10 + std::uint64_t(passes),
+                           {n, n + std::size_t(seed) % 3, n + 1});
+    blur_7_point(v, passes);
+    if (levels > 0) {
+        const double q = double(levels) * (passes + 1);
+        float* s = static_cast<float*>(v.mutable_data());
+        for (std::size_t i = 0; i < v.sample_count(); ++i) s[i] = float(std::round(double(s[i]) * q) / q);
+    }
+    return v;
+}
+
 /// A u8 copy of a float volume: round(scale * v + offset), clamped to [0, 255].
 inline Volume quantize_u8(const Volume& f, double scale, double offset) {
     Volume q(ScalarType::u8, f.dims());

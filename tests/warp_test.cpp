@@ -13,6 +13,7 @@
 #include "warp_mesh.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
 #include "warpcubes/warp.hpp"
 
@@ -779,6 +780,39 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
 // triangle can end at B = 1.5 exactly by the warp's arithmetic. The warp works to 1.5 less a relative
 // 1e-12, so that measure_quality's own arithmetic finds it within the bound too: seeds 31, 32 and 47
 // measured 1.5000000000000002 when the passes worked to 1.5 itself.
+// Two volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, makes a
+// crossing early and then cannot repair the triangles around it (docs/warping.md, Finding 9). The
+// pipeline sees the triangles left over the bound and warps again with the check, which meets it.
+TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
+    for (const auto [levels, passes, seed] : {std::array<int, 3>{6, 2, 64}, std::array<int, 3>{12, 1, 138}}) {
+        const Volume v = rough_lattice_volume(levels, passes, seed);
+        ExtractOptions o;
+        o.record_grid_edges = true;
+        Mesh unchecked = marching_cubes(v, o);
+        WarpStats plain;
+        warp_mesh(unchecked, v.dims(), WarpOptions{}, &plain);
+        const QualityReport before = measure_quality(unchecked);
+        EXPECT_TRUE(before.B_max > 1.5 || before.shortest_edge < 0.4) << "seed " << seed; // needs the rerun
+        EXPECT_GT(plain.over_bound_left, 0u) << "seed " << seed;
+
+        const PipelineResult r = mesh_isosurface(v, PipelineOptions{});
+        EXPECT_TRUE(r.warp.checked_for_bound) << "seed " << seed;
+        EXPECT_TRUE(r.warp.intersections_checked) << "seed " << seed;
+        EXPECT_GE(r.warp.rounds, 2u) << "seed " << seed;
+        EXPECT_EQ(r.warp.over_bound_left, 0u) << "seed " << seed;
+        EXPECT_EQ(r.warp.crossing_pairs, 0u) << "seed " << seed;
+        EXPECT_LE(r.quality.B_max, 1.5) << "seed " << seed;
+        EXPECT_GE(r.quality.shortest_edge, 0.4) << "seed " << seed;
+        EXPECT_TRUE(r.quality.manifold && r.quality.oriented) << "seed " << seed;
+    }
+    // A warp within the bound runs once, unchecked.
+    const PipelineResult smooth = mesh_isosurface(rough_lattice_volume(0, 2, 3), PipelineOptions{});
+    EXPECT_FALSE(smooth.warp.checked_for_bound);
+    EXPECT_FALSE(smooth.warp.intersections_checked);
+    EXPECT_EQ(smooth.warp.rounds, 1u);
+    EXPECT_EQ(smooth.warp.over_bound_left, 0u);
+}
+
 TEST(Warp, TrianglesAtTheBoundStayWithinItHoweverBIsMeasured) {
     for (int seed : {31, 32, 47, 5, 6, 7}) {
         const std::size_t n = 20 + seed % 17;

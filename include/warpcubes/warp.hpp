@@ -81,6 +81,9 @@ struct WarpStats {
     std::uint64_t repair_moves = 0;
     /// Vertices that started off grid edges (MC33's inside cubes) removed, their link filled.
     std::uint64_t repair_removals = 0;
+    /// Triangles the repair pass left over the bound (B > 1.5 or an edge under epsilon), in the
+    /// last warp run: 0 unless the guarantee was missed.
+    std::uint64_t over_bound_left = 0;
     /// Seconds per pass.
     double short_edges_s = 0, altitudes_s = 0, final_short_edges_s = 0, repair_s = 0;
     /// Largest distance any vertex moved from where Marching Cubes put it, grid units.
@@ -96,6 +99,9 @@ struct WarpStats {
     std::uint64_t crossing_pairs = 0;
     std::vector<GridBox> crossings;
     double check_s = 0;
+    /// Whether the check ran although not asked for, because a warp without it left triangles over
+    /// the bound (warp_mesh_until_clear).
+    bool checked_for_bound = false;
     /// Warps run: 1, plus the ones mesh_isosurface ran again, guarded where crossings were found.
     unsigned rounds = 1;
 };
@@ -112,8 +118,10 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
 /// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is warped
 /// again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them, then 8,
 /// then everywhere, as long as each round leaves fewer crossings and no more triangles over the bound
-/// (otherwise the round before is the result). stats->rounds counts the warps. Without the check
-/// or without `extract_again`, this is warp_mesh.
+/// (otherwise the round before is the result). stats->rounds counts the warps; the other stats are
+/// the last warp's. Without the check,
+/// where the warp leaves triangles over the bound, it runs again with the check and these rounds
+/// (stats->checked_for_bound). Without `extract_again`, this is warp_mesh.
 void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
                            WarpStats* stats, const std::function<Mesh()>& extract_again);
 
