@@ -1448,7 +1448,7 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
         warp_mesh(mesh, dims, options, &st);
         st.rounds = ++rounds;
     };
-    if (extract_again && !warp.check_intersections && st.over_bound_left > 0) {
+    if (extract_again && warp.rewarp_over_bound && !warp.check_intersections && st.over_bound_left > 0) {
         // Triangles left over the bound: in every case seen, a crossing that an early change made
         // had blocked their repair (docs/warping.md, Finding 9), so the warp runs again checked.
         warp.check_intersections = true;

@@ -276,7 +276,12 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("warped again"), std::string::npos) << classic.out;
-    // Seed 1427: the first mc33 warp misses the bound, and the one with the check meets it.
+    // Seed 1427: the first mc33 warp misses the bound, and the one with the check meets it (unless
+    // --no-rewarp).
+    const CliRun once = run("extract " + write_noise(1427) + " --topology mc33 --no-rewarp");
+    ASSERT_EQ(once.status, 0) << once.err;
+    EXPECT_NE(once.out.find("bound B <= 1.5: NOT met"), std::string::npos) << once.out;
+    EXPECT_EQ(once.out.find("warped again"), std::string::npos) << once.out;
     const CliRun rerun = run("extract " + write_noise(1427) + " --topology mc33");
     ASSERT_EQ(rerun.status, 0) << rerun.err;
     EXPECT_NE(rerun.out.find("warped again with the self-intersection check"), std::string::npos)

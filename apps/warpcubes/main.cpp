@@ -55,6 +55,8 @@ extract options:
   --check-intersections    look for triangles of the warped mesh that meet; where there are
                            some, warp again, every change there tested in space (the check
                            takes about as long as the warp; a rerun as long as the whole job)
+  --no-rewarp              where the warp leaves triangles over the bound, do not warp again
+                           with the check (which it does by default: see docs/warping.md)
   --epsilon E              shortest edge kept by warping, grid units (default 0.4)
   --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
@@ -122,6 +124,7 @@ struct ExtractArgs {
     std::optional<double> iso;
     Topology topology = Topology::classic;
     bool check_intersections = false;
+    bool rewarp_over_bound = true;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -157,6 +160,8 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.warp = false;
         else if (arg == "--check-intersections")
             a.check_intersections = true;
+        else if (arg == "--no-rewarp")
+            a.rewarp_over_bound = false;
         else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
             if (!(a.epsilon > 0 && a.epsilon < 0.5))
@@ -328,6 +333,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.warp_options.epsilon = a.epsilon;
     options.warp_options.eta = a.eta;
     options.warp_options.check_intersections = a.check_intersections;
+    options.warp_options.rewarp_over_bound = a.rewarp_over_bound;
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     double range_s = -1; // the scan for the default iso, when there is one

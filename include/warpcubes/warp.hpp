@@ -34,6 +34,10 @@ struct WarpOptions {
     /// Look for pairs of triangles that meet in the warped mesh (find_self_intersections), into
     /// WarpStats::crossing_pairs and WarpStats::crossings.
     bool check_intersections = false;
+    /// warp_mesh_until_clear: where a warp without the check leaves triangles over the bound (in
+    /// every case seen, because an early change made a crossing that then blocked the repairs), warp
+    /// again with the check and its guarded rounds. It costs nothing where the bound is met.
+    bool rewarp_over_bound = true;
     /// Boxes where every change the warp makes is also tested against the triangles near it in
     /// space, whatever the mesh joins them to: there no change makes two triangles meet. (Elsewhere
     /// the checks look at the mesh around a change only: a sheet of the surface passing close by
@@ -121,7 +125,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
 /// (otherwise the round before is the result). stats->rounds counts the warps; the other stats are
 /// the last warp's. Without the check,
 /// where the warp leaves triangles over the bound, it runs again with the check and these rounds
-/// (stats->checked_for_bound). Without `extract_again`, this is warp_mesh.
+/// (stats->checked_for_bound), unless options.rewarp_over_bound is false. Without `extract_again`, this is warp_mesh.
 void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
                            WarpStats* stats, const std::function<Mesh()>& extract_again);
 
