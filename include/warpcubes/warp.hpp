@@ -119,13 +119,13 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                WarpStats* stats = nullptr);
 
 /// warp_mesh, and with options.check_intersections the rounds that mesh_isosurface runs: where the
-/// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is warped
-/// again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them, then 8,
-/// then everywhere, as long as each round leaves fewer crossings and no more triangles over the bound
-/// (otherwise the round before is the result). stats->rounds counts the warps; the other stats are
-/// the last warp's. Without the check,
-/// where the warp leaves triangles over the bound, it runs again with the check and these rounds
-/// (stats->checked_for_bound), unless options.rewarp_over_bound is false. Without `extract_again`, this is warp_mesh.
+/// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is
+/// warped again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them,
+/// then 8, then everywhere, as long as each round leaves fewer crossings and no more triangles over
+/// the bound (otherwise the round before is the result). Without the check, where the warp leaves
+/// triangles over the bound, it runs again with the check and these rounds
+/// (stats->checked_for_bound), unless options.rewarp_over_bound is false. stats->rounds counts the
+/// warps; the other stats are the last warp's. Without `extract_again`, this is warp_mesh.
 void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
                            WarpStats* stats, const std::function<Mesh()>& extract_again);
 
