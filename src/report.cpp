@@ -700,6 +700,9 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     h.raw("</section>\n");
     if (result.warp.intersections_checked) {
         h.raw("<section><h2>Triangles that meet</h2>");
+        if (result.warp.checked_for_bound)
+            h.raw("<p>Checked although not asked for: the first warp left triangles over the bound, so "
+                  "the mesh was warped again with the check.</p>");
         if (result.warp.crossing_pairs == 0) {
             h.raw("<p data-key=\"warp.crossing_pairs\" data-value=\"0\">none</p>");
         } else {

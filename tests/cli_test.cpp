@@ -282,8 +282,12 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     ASSERT_EQ(once.status, 0) << once.err;
     EXPECT_NE(once.out.find("bound B <= 1.5: NOT met"), std::string::npos) << once.out;
     EXPECT_EQ(once.out.find("warped again"), std::string::npos) << once.out;
-    const CliRun rerun = run("extract " + write_noise(1427) + " --topology mc33");
+    const fs::path report = scratch("rerun.html"), stats = scratch("rerun.json");
+    const CliRun rerun = run("extract " + write_noise(1427) + " --topology mc33 --report " + report.string() +
+                             " --stats " + stats.string());
     ASSERT_EQ(rerun.status, 0) << rerun.err;
+    EXPECT_NE(read_text(report).find("the first warp left triangles over the bound"), std::string::npos);
+    EXPECT_NE(read_text(stats).find("\"checked_for_bound\": true"), std::string::npos);
     EXPECT_NE(rerun.out.find("warped again with the self-intersection check"), std::string::npos)
         << rerun.out;
     EXPECT_NE(rerun.out.find("bound B <= 1.5: met"), std::string::npos) << rerun.out;
