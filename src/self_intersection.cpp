@@ -47,7 +47,7 @@ struct Plane {
         const double d = n[0] * w[0] + n[1] * w[1] + n[2] * w[2];
         const double bound = 1e-14 * (magnitude[0] * std::abs(w[0]) + magnitude[1] * std::abs(w[1]) +
                                       magnitude[2] * std::abs(w[2]));
-        return d > bound ? 1 : d < -bound ? -1 : 0;
+        return (d > bound) - (d < -bound);
     }
 };
 
@@ -69,15 +69,15 @@ struct Held {
 
 /// True when a's vertices that b does not share all lie strictly on one side of b's plane: then a
 /// meets b's plane, so b, only in the shared vertices.
-bool apart(const Held& a, const Held& b) {
-    int sides = 0, counted = 0;
+/// (Without branches: which side a vertex lies on is not predictable.)
+[[gnu::always_inline]] inline bool apart(const Held& a, const Held& b) {
+    int above = 0, below = 0, counted = 0;
     for (int k = 0; k < 3; ++k) {
-        if (a.id[k] == b.id[0] || a.id[k] == b.id[1] || a.id[k] == b.id[2]) continue;
+        const int own = (a.id[k] != b.id[0]) & (a.id[k] != b.id[1]) & (a.id[k] != b.id[2]);
         const int s = b.plane.side(a.p[k]);
-        if (s == 0) return false;
-        sides += s, ++counted;
+        above += own & (s > 0), below += own & (s < 0), counted += own;
     }
-    return counted > 0 && (sides == counted || sides == -counted);
+    return (counted > 0) & ((above == counted) | (below == counted));
 }
 
 bool before(const TrianglePair& a, const TrianglePair& b) {
