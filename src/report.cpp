@@ -702,7 +702,8 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.raw("<section><h2>Triangles that meet</h2>");
         if (result.warp.checked_for_bound)
             h.raw("<p>Checked although not asked for: the first warp left triangles over the bound, so "
-                  "the mesh was warped again with the check.</p>");
+                  "the mesh was checked for triangles that meet (their usual cause) and warped again, "
+                  "guarded around any found.</p>");
         if (result.warp.crossing_pairs == 0) {
             h.raw("<p data-key=\"warp.crossing_pairs\" data-value=\"0\">none</p>");
         } else {

@@ -1375,7 +1375,12 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     for (const WarpScratch& w : scratch) st.guard_refusals += w.guard_refusals;
     st.guard_refusals += corners.guard_refusals;
 
-    if (options.check_intersections) {
+    // Triangles left over the bound: in every case seen, a crossing that an early change made had
+    // blocked their repair (docs/warping.md, Finding 9), so the mesh is checked for crossings, and
+    // warp_mesh_until_clear warps again guarded around them.
+    st.checked_for_bound =
+        !options.check_intersections && options.rewarp_over_bound && st.over_bound_left > 0;
+    if (options.check_intersections || st.checked_for_bound) {
         t0 = seconds_now();
         constexpr std::size_t keep = 1000;
         SelfIntersections found = m.crossings(options.threads, keep);
@@ -1443,19 +1448,14 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
     auto warp_again = [&](const WarpOptions& options) {
         const bool for_bound = st.checked_for_bound;
         st = WarpStats{};
-        st.checked_for_bound = for_bound;
         mesh = extract_again();
         warp_mesh(mesh, dims, options, &st);
+        st.checked_for_bound = st.checked_for_bound || for_bound;
         st.rounds = ++rounds;
     };
-    if (extract_again && warp.rewarp_over_bound && !warp.check_intersections && st.over_bound_left > 0) {
-        // Triangles left over the bound: in every case seen, a crossing that an early change made
-        // had blocked their repair (docs/warping.md, Finding 9), so the warp runs again checked.
-        warp.check_intersections = true;
-        st.checked_for_bound = true;
-        warp_again(warp);
-    }
+    // Checked because asked to, or because the warp left triangles over the bound (warp_mesh).
     if (!extract_again || !st.intersections_checked || st.crossing_pairs == 0) return;
+    warp.check_intersections = true; // each round counts what it leaves
     std::vector<GridBox> found;
     std::uint64_t over = over_bound_count(mesh, warp.epsilon);
     for (unsigned guarded = 0; st.crossing_pairs > 0 && guarded < 3; ++guarded) {

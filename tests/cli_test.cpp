@@ -270,25 +270,26 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     ASSERT_EQ(mc33.status, 0) << mc33.err;
     EXPECT_NE(mc33.out.find("bound B <= 1.5: NOT met"), std::string::npos) << mc33.out;
     EXPECT_NE(mc33.out.find("--topology classic met the bound"), std::string::npos) << mc33.out;
-    EXPECT_NE(mc33.out.find("warped again with the self-intersection check"), std::string::npos) << mc33.out;
+    EXPECT_NE(mc33.out.find("the first warp left triangles over the bound: checked"), std::string::npos)
+        << mc33.out;
     const CliRun classic = run("extract " + input);
     ASSERT_EQ(classic.status, 0) << classic.err;
     EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
-    EXPECT_EQ(classic.out.find("warped again"), std::string::npos) << classic.out;
+    EXPECT_EQ(classic.out.find("left triangles over the bound"), std::string::npos) << classic.out;
     // Seed 1427: the first mc33 warp misses the bound, and the one with the check meets it (unless
     // --no-rewarp).
     const CliRun once = run("extract " + write_noise(1427) + " --topology mc33 --no-rewarp");
     ASSERT_EQ(once.status, 0) << once.err;
     EXPECT_NE(once.out.find("bound B <= 1.5: NOT met"), std::string::npos) << once.out;
-    EXPECT_EQ(once.out.find("warped again"), std::string::npos) << once.out;
+    EXPECT_EQ(once.out.find("left triangles over the bound"), std::string::npos) << once.out;
     const fs::path report = scratch("rerun.html"), stats = scratch("rerun.json");
     const CliRun rerun = run("extract " + write_noise(1427) + " --topology mc33 --report " + report.string() +
                              " --stats " + stats.string());
     ASSERT_EQ(rerun.status, 0) << rerun.err;
     EXPECT_NE(read_text(report).find("the first warp left triangles over the bound"), std::string::npos);
     EXPECT_NE(read_text(stats).find("\"checked_for_bound\": true"), std::string::npos);
-    EXPECT_NE(rerun.out.find("warped again with the self-intersection check"), std::string::npos)
+    EXPECT_NE(rerun.out.find("the first warp left triangles over the bound: checked"), std::string::npos)
         << rerun.out;
     EXPECT_NE(rerun.out.find("bound B <= 1.5: met"), std::string::npos) << rerun.out;
 }

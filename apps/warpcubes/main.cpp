@@ -415,8 +415,8 @@ int run_extract(const std::vector<std::string>& args) {
                       << " collapses, " << w.repair_moves << " moves, " << w.repair_removals
                       << " vertices removed\n";
             if (w.checked_for_bound)
-                std::cout << "the first warp left triangles over the bound: warped again with the "
-                             "self-intersection check\n";
+                std::cout << "the first warp left triangles over the bound: checked for self-intersections "
+                             "(their usual cause), and warped again guarded around any found\n";
             if (w.intersections_checked)
                 std::cout << "self-intersections: " << w.crossing_pairs << " pairs of triangles meet"
                           << (w.rounds > 1 ? " after " + std::to_string(w.rounds) +

@@ -34,9 +34,10 @@ struct WarpOptions {
     /// Look for pairs of triangles that meet in the warped mesh (find_self_intersections), into
     /// WarpStats::crossing_pairs and WarpStats::crossings.
     bool check_intersections = false;
-    /// warp_mesh_until_clear: where a warp without the check leaves triangles over the bound (in
-    /// every case seen, because an early change made a crossing that then blocked the repairs), warp
-    /// again with the check and its guarded rounds. It costs nothing where the bound is met.
+    /// Where the warp leaves triangles over the bound, check it for pairs of triangles that meet as
+    /// check_intersections does (in every case seen the cause: an early change made a crossing that
+    /// then blocked the repairs; WarpStats::checked_for_bound), and warp_mesh_until_clear warps again
+    /// guarded around them. It costs nothing where the bound is met.
     bool rewarp_over_bound = true;
     /// Boxes where every change the warp makes is also tested against the triangles near it in
     /// space, whatever the mesh joins them to: there no change makes two triangles meet. (Elsewhere
@@ -103,8 +104,8 @@ struct WarpStats {
     std::uint64_t crossing_pairs = 0;
     std::vector<GridBox> crossings;
     double check_s = 0;
-    /// Whether the check ran although not asked for, because a warp without it left triangles over
-    /// the bound (warp_mesh_until_clear).
+    /// Whether the check ran although not asked for, because the warp left triangles over the bound
+    /// (WarpOptions::rewarp_over_bound).
     bool checked_for_bound = false;
     /// Warps run: 1, plus the ones mesh_isosurface ran again, guarded where crossings were found.
     unsigned rounds = 1;
@@ -122,10 +123,10 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
 /// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is
 /// warped again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them,
 /// then 8, then everywhere, as long as each round leaves fewer crossings and no more triangles over
-/// the bound (otherwise the round before is the result). Without the check, where the warp leaves
-/// triangles over the bound, it runs again with the check and these rounds
-/// (stats->checked_for_bound), unless options.rewarp_over_bound is false. stats->rounds counts the
-/// warps; the other stats are the last warp's. Without `extract_again`, this is warp_mesh.
+/// the bound (otherwise the round before is the result). Without the check, the same where the warp
+/// leaves triangles over the bound (it is then checked: stats->checked_for_bound), unless
+/// options.rewarp_over_bound is false. stats->rounds counts the warps; the other stats are the last
+/// warp's. Without `extract_again`, this is warp_mesh.
 void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
                            WarpStats* stats, const std::function<Mesh()>& extract_again);
 
