@@ -55,8 +55,8 @@ extract options:
   --check-intersections    look for triangles of the warped mesh that meet; where there are
                            some, warp again, every change there tested in space (the check
                            takes about as long as the warp; a rerun as long as the whole job)
-  --no-rewarp              where the warp leaves triangles over the bound, do not warp again
-                           with the check (which it does by default: see docs/warping.md)
+  --no-rewarp              where the warp leaves triangles over the bound, do not check it and
+                           warp again guarded around crossings (done by default: docs/warping.md)
   --epsilon E              shortest edge kept by warping, grid units (default 0.4)
   --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
