@@ -805,6 +805,24 @@ TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
         EXPECT_GE(r.quality.shortest_edge, 0.4) << "seed " << seed;
         EXPECT_TRUE(r.quality.manifold && r.quality.oriented) << "seed " << seed;
     }
+    // What sets it off, the repair pass's count of triangles left over the bound, against the
+    // measured quality, on mc33 meshes of noise (of which about 3% miss the bound).
+    int missed = 0;
+    for (std::uint64_t seed = 1400; seed < 1500; ++seed) {
+        const Volume noise = white_noise(seed, {14, 13, 10});
+        ExtractOptions mc33;
+        mc33.topology = Topology::mc33;
+        mc33.record_grid_edges = true;
+        Mesh m = marching_cubes(noise, mc33);
+        WarpStats st;
+        warp_mesh(m, noise.dims(), WarpOptions{}, &st);
+        const QualityReport q = measure_quality(m);
+        const bool miss = q.B_max > 1.5 || q.shortest_edge < 0.4;
+        EXPECT_EQ(st.over_bound_left > 0, miss) << "seed " << seed;
+        EXPECT_EQ(st.checked_for_bound, miss) << "seed " << seed;
+        missed += miss;
+    }
+    EXPECT_GT(missed, 0);
     // A warp within the bound runs once, unchecked.
     const PipelineResult smooth = mesh_isosurface(rough_lattice_volume(0, 2, 3), PipelineOptions{});
     EXPECT_FALSE(smooth.warp.checked_for_bound);
