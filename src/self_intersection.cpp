@@ -80,6 +80,43 @@ struct Held {
     return (counted > 0) & ((above == counted) | (below == counted));
 }
 
+/// For a and b that share exactly one vertex v and cut through each other's planes (what is left
+/// after the plane test): 1 if they meet elsewhere, 0 if not, -1 where the doubles cannot tell by
+/// a clear margin (then the full test decides). Each plane meets the other triangle in a segment
+/// from v along the line where the planes cross; the triangles meet elsewhere exactly when the two
+/// segments leave v the same way.
+int one_vertex_pair_meets(const Held& a, int ka, const Held& b, int kb) {
+    const Point3& v = a.p[ka];
+    const Point3 &a1 = a.p[(ka + 1) % 3], &a2 = a.p[(ka + 2) % 3];
+    const Point3 &b1 = b.p[(kb + 1) % 3], &b2 = b.p[(kb + 2) % 3];
+    const Point3 &na = a.plane.n, &nb = b.plane.n;
+    auto sub = [](const Point3& x, const Point3& y) { return Point3{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
+    auto dot = [](const Point3& x, const Point3& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    const Point3 ua1 = sub(a1, v), ua2 = sub(a2, v), ub1 = sub(b1, v), ub2 = sub(b2, v);
+    const double la1 = dot(ua1, ua1), la2 = dot(ua2, ua2), lb1 = dot(ub1, ub1), lb2 = dot(ub2, ub2);
+    const double lna = dot(na, na), lnb = dot(nb, nb);
+    // Each triangle's far corners strictly on either side of the other's plane, by a sine of 1e-6.
+    const double d1 = dot(nb, ua1), d2 = dot(nb, ua2), g1 = dot(na, ub1), g2 = dot(na, ub2);
+    constexpr double side2 = 1e-12;
+    if (!(d1 * d2 < 0 && g1 * g2 < 0 && d1 * d1 > side2 * lnb * la1 && d2 * d2 > side2 * lnb * la2 &&
+          g1 * g1 > side2 * lna * lb1 && g2 * g2 > side2 * lna * lb2))
+        return -1;
+    // Along u, the line where the planes cross: where a's far side crosses b's plane lies on the side
+    // sign((d1 e2 - d2 e1) / (d1 - d2)) of v, and likewise for b.
+    const Point3 u{na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2],
+                   na[0] * nb[1] - na[1] * nb[0]};
+    const double e1 = dot(u, ua1), e2 = dot(u, ua2), f1 = dot(u, ub1), f2 = dot(u, ub2);
+    const double p = d1 * e2 - d2 * e1, q = g1 * f2 - g2 * f1;
+    // Margins over the rounding of p and q, with |u| taken at its largest (|na| |nb|), so that a
+    // nearly parallel pair of planes goes to the full test.
+    const double scale = std::sqrt(lna * lnb);
+    const double p_bound = 1e-8 * scale * (std::abs(d1) * std::sqrt(la2) + std::abs(d2) * std::sqrt(la1));
+    const double q_bound = 1e-8 * scale * (std::abs(g1) * std::sqrt(lb2) + std::abs(g2) * std::sqrt(lb1));
+    if (!(std::abs(p) > p_bound && std::abs(q) > q_bound)) return -1;
+    const bool p_ahead = (p > 0) == (d1 > 0), q_ahead = (q > 0) == (g1 > 0);
+    return p_ahead == q_ahead ? 1 : 0;
+}
+
 bool before(const TrianglePair& a, const TrianglePair& b) {
     return a.first != b.first ? a.first < b.first : a.second < b.second;
 }
@@ -294,7 +331,15 @@ SelfIntersections find_crossings(const float* pos, std::size_t nv, const std::ui
                         for (std::size_t k = 0; k < count; ++k) {
                             const Held& hb = held[overlapping[k]];
                             if (apart(ha, hb) || apart(hb, ha)) continue;
-                            if (!detail::triangles_meet(ha.p, ha.id, hb.p, hb.id)) continue;
+                            const detail::SharedVertices shared(ha.id, hb.id);
+                            int meet = -1;
+                            if (shared.count == 1) {
+                                const int ka = shared.in_a[0] ? 0 : shared.in_a[1] ? 1 : 2;
+                                const int kb = shared.in_b[0] ? 0 : shared.in_b[1] ? 1 : 2;
+                                meet = one_vertex_pair_meets(ha, ka, hb, kb);
+                            }
+                            if (meet < 0) meet = detail::triangles_meet(ha.p, ha.id, hb.p, hb.id);
+                            if (!meet) continue;
                             ++mine.pairs;
                             mine.listed.push_back({std::min(ha.t, hb.t), std::max(ha.t, hb.t)});
                             if (mine.listed.size() >= 2 * keep + 64) keep_first(mine.listed, keep);

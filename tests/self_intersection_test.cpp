@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "test_volumes.hpp"
+#include "triangle_intersection.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/self_intersection.hpp"
 #include "warpcubes/warp.hpp"
@@ -96,4 +97,42 @@ TEST(SelfIntersections, TheResultDoesNotDependOnTheThreadCount) {
         total += one.pairs;
     }
     EXPECT_GT(total, 0u);
+}
+
+// Pairs that share one vertex are mostly settled by a shortcut (where each plane cuts the other
+// triangle, along the line the planes share); it must agree with the pairwise predicate. Random
+// pairs around a shared vertex, half of them on a coarse lattice so that corners fall in each
+// other's planes and on each other's sides.
+TEST(SelfIntersections, PairsSharingOneVertexAgreeWithThePairwiseTest) {
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int meeting = 0, apart_pairs = 0;
+    for (int i = 0; i < 40000; ++i) {
+        const bool lattice = i % 2 == 1;
+        auto coordinate = [&] {
+            const double x = u(rng);
+            return float(lattice ? std::round(x * 3) / 3 : x);
+        };
+        Mesh m;
+        m.positions = {0, 0, 0};
+        for (int k = 0; k < 12; ++k) m.positions.push_back(coordinate());
+        m.triangles = {0, 1, 2, 0, 3, 4};
+        detail::Point3 pa[3], pb[3];
+        const std::uint32_t ia[3] = {0, 1, 2}, ib[3] = {0, 3, 4};
+        for (int k = 0; k < 3; ++k)
+            for (int a = 0; a < 3; ++a)
+                pa[k][a] = m.positions[3 * ia[k] + a], pb[k][a] = m.positions[3 * ib[k] + a];
+        // (find_self_intersections does not test a triangle with no area.)
+        auto flat = [](const detail::Point3* p) {
+            const double u0 = p[1][0] - p[0][0], u1 = p[1][1] - p[0][1], u2 = p[1][2] - p[0][2];
+            const double v0 = p[2][0] - p[0][0], v1 = p[2][1] - p[0][1], v2 = p[2][2] - p[0][2];
+            return u1 * v2 - u2 * v1 == 0 && u2 * v0 - u0 * v2 == 0 && u0 * v1 - u1 * v0 == 0;
+        };
+        if (flat(pa) || flat(pb)) continue;
+        const bool expected = detail::triangles_meet(pa, ia, pb, ib);
+        ASSERT_EQ(find_self_intersections(m, 1).pairs, expected ? 1u : 0u) << "pair " << i;
+        (expected ? meeting : apart_pairs) += 1;
+    }
+    EXPECT_GT(meeting, 5000);
+    EXPECT_GT(apart_pairs, 5000);
 }
