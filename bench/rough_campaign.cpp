@@ -6,7 +6,7 @@
 //   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--dump DIR] [--only L,P,S]]]
 // (--only: just the volume of levels L, passes P, seed S.)
 // Prints one line per failing volume (and, with --dump, writes it to DIR as .npy) and a summary.
-#include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -23,10 +23,6 @@
 using namespace warpcubes;
 
 namespace {
-
-struct Case {
-    int levels, passes, seed;
-};
 
 void write_npy(const std::string& path, const Volume& v) {
     const auto dims = v.dims();
@@ -69,8 +65,7 @@ int main(int argc, char** argv) {
         for (int passes : {0, 1, 2})
             for (int seed = 1; seed <= seeds; ++seed) {
                 if (only[0] >= 0 && (levels != only[0] || passes != only[1] || seed != only[2])) continue;
-                const Case c{levels, passes, seed};
-                const Volume volume = testing::rough_lattice_volume(c.levels, c.passes, c.seed);
+                const Volume volume = testing::rough_lattice_volume(levels, passes, seed);
                 const auto dims = volume.dims();
                 PipelineOptions o;
                 o.extract.topology = mc33 ? Topology::mc33 : Topology::classic;

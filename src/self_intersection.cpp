@@ -331,6 +331,8 @@ SelfIntersections find_crossings(const float* pos, std::size_t nv, const std::ui
                         for (std::size_t k = 0; k < count; ++k) {
                             const Held& hb = held[overlapping[k]];
                             if (apart(ha, hb) || apart(hb, ha)) continue;
+                            // (The shared vertices are found again here, not before the plane test:
+                            // SharedVertices branches, and working it out for every pair was slower.)
                             const detail::SharedVertices shared(ha.id, hb.id);
                             int meet = -1;
                             if (shared.count == 1) {

@@ -264,7 +264,7 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
         f.write(static_cast<const char*>(noise.data()), static_cast<std::streamsize>(noise.byte_size()));
         return raw.string() + " --dims 14,13,10 --type f32 --iso 0 -o " + scratch("n.ply").string();
     };
-    // Seed 591: mc33 misses the bound even warped again with the check.
+    // Seed 591: mc33 misses the bound even after the check (it finds no crossing to guard around).
     const std::string input = write_noise(591);
     const CliRun mc33 = run("extract " + input + " --topology mc33");
     ASSERT_EQ(mc33.status, 0) << mc33.err;
@@ -277,8 +277,8 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     EXPECT_NE(classic.out.find("bound B <= 1.5: met"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("left triangles over the bound"), std::string::npos) << classic.out;
-    // Seed 1427: the first mc33 warp misses the bound, and the one with the check meets it (unless
-    // --no-rewarp).
+    // Seed 1427: the first mc33 warp misses the bound, and the guarded warp after the check meets it
+    // (unless --no-rewarp).
     const CliRun once = run("extract " + write_noise(1427) + " --topology mc33 --no-rewarp");
     ASSERT_EQ(once.status, 0) << once.err;
     EXPECT_NE(once.out.find("bound B <= 1.5: NOT met"), std::string::npos) << once.out;

@@ -776,13 +776,10 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
     EXPECT_GE(removals, 22u);
 }
 
-// Noise blurred once and rounded to sixths: positions on simple fractions of the grid, where a
-// triangle can end at B = 1.5 exactly by the warp's arithmetic. The warp works to 1.5 less a relative
-// 1e-12, so that measure_quality's own arithmetic finds it within the bound too: seeds 31, 32 and 47
-// measured 1.5000000000000002 when the passes worked to 1.5 itself.
 // Two volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, makes a
 // crossing early and then cannot repair the triangles around it (docs/warping.md, Finding 9). The
-// pipeline sees the triangles left over the bound and warps again with the check, which meets it.
+// warp sees the triangles it left over the bound and checks for crossings, and the pipeline warps
+// again guarded around them, which meets the bound.
 TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
     for (const auto [levels, passes, seed] : {std::array<int, 3>{6, 2, 64}, std::array<int, 3>{12, 1, 138}}) {
         const Volume v = rough_lattice_volume(levels, passes, seed);
@@ -831,6 +828,10 @@ TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
     EXPECT_EQ(smooth.warp.over_bound_left, 0u);
 }
 
+// Noise blurred once and rounded to sixths: positions on simple fractions of the grid, where a
+// triangle can end at B = 1.5 exactly by the warp's arithmetic. The warp works to 1.5 less a relative
+// 1e-12, so that measure_quality's own arithmetic finds it within the bound too: seeds 31, 32 and 47
+// measured 1.5000000000000002 when the passes worked to 1.5 itself.
 TEST(Warp, TrianglesAtTheBoundStayWithinItHoweverBIsMeasured) {
     for (int seed : {31, 32, 47, 5, 6, 7}) {
         const std::size_t n = 20 + seed % 17;

@@ -54,7 +54,8 @@ struct PipelineResult {
     /// (the guarantee holds in grid units; stretched cells stretch the triangles).
     bool anisotropic = false;
     QualityReport quality_world;
-    /// With warp_options.check_intersections: where the pairs of triangles that still meet are (the
+    /// Where the mesh was checked (warp_options.check_intersections, or a warp that missed the
+    /// bound: WarpStats::checked_for_bound): where the pairs of triangles that still meet are (the
     /// centre of each pair's box, world coordinates), for the first of them (WarpStats::crossings).
     std::vector<std::array<double, 3>> crossing_centres;
     /// The first PipelineOptions::list_over_bound triangles with B > 1.5 (quality.B_over_1_5 in all).
