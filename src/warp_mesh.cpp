@@ -81,10 +81,19 @@ double orient(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
     return dot(cross(b - a, c - a), d - a);
 }
 
-// Whether segment pq crosses triangle abc (touching counts; a segment in the triangle's plane does not).
-bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
-    const double d1 = orient(a, b, c, p), d2 = orient(a, b, c, q);
-    if ((d1 > 0 && d2 > 0) || (d1 < 0 && d2 < 0) || (d1 == 0 && d2 == 0)) return false;
+/// A triangle's plane as orient() works it out for the triangle (a, b, c): side(d) is
+/// orient(a, b, c, d) to the bit, with the cross product made once for all the points tested.
+struct Plane {
+    Vec3 normal, a;
+    explicit Plane(const Vec3* p) : normal(cross(p[1] - p[0], p[2] - p[0])), a(p[0]) {}
+    double side(const Vec3& d) const { return dot(normal, d - a); }
+};
+
+// Whether segment pq, whose ends lie on sides dp and dq of triangle abc's plane, crosses the
+// triangle (touching counts; a segment in the triangle's plane does not).
+bool segment_crosses(const Vec3& p, const Vec3& q, double dp, double dq, const Vec3* abc) {
+    if ((dp > 0 && dq > 0) || (dp < 0 && dq < 0) || (dp == 0 && dq == 0)) return false;
+    const Vec3 &a = abc[0], &b = abc[1], &c = abc[2];
     const double s1 = orient(p, q, a, b), s2 = orient(p, q, b, c), s3 = orient(p, q, c, a);
     return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
 }
@@ -108,22 +117,26 @@ Box box_of(const Vec3* p) {
     return b;
 }
 
-// Whether two triangles meet anywhere but in the vertices they share (by id).
-bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Vec3* pb, const std::uint32_t* ib) {
+// Whether two triangles (positions, vertex ids, planes) meet anywhere but in the vertices they
+// share (by id).
+bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Plane& plane_a, const Vec3* pb,
+                     const std::uint32_t* ib, const Plane& plane_b) {
     const SharedVertices shared(ia, ib);
     const int(&sa)[3] = shared.in_a;
     const int(&sb)[3] = shared.in_b;
     if (shared.count == 3) return false;
     if (shared.count == 2) {
         // Two triangles on one edge cross only when folded flat onto each other.
-        const Vec3 na = cross(pa[1] - pa[0], pa[2] - pa[0]), nb = cross(pb[1] - pb[0], pb[2] - pb[0]);
+        const Vec3 &na = plane_a.normal, &nb = plane_b.normal;
         return dot(na, nb) < -0.999 * norm(na) * norm(nb);
     }
     // Every edge of one that is not incident to a shared vertex, against the other.
+    double side_a[3], side_b[3]; // A's corners against B's plane, and B's against A's
+    for (int i = 0; i < 3; ++i) side_a[i] = plane_b.side(pa[i]), side_b[i] = plane_a.side(pb[i]);
     for (int i = 0; i < 3; ++i) {
         const int j = (i + 1) % 3;
-        if (!sa[i] && !sa[j] && segment_crosses(pa[i], pa[j], pb[0], pb[1], pb[2])) return true;
-        if (!sb[i] && !sb[j] && segment_crosses(pb[i], pb[j], pa[0], pa[1], pa[2])) return true;
+        if (!sa[i] && !sa[j] && segment_crosses(pa[i], pa[j], side_a[i], side_a[j], pb)) return true;
+        if (!sb[i] && !sb[j] && segment_crosses(pb[i], pb[j], side_b[i], side_b[j], pa)) return true;
     }
     return false;
 }
@@ -684,6 +697,17 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
     const bool flat = faces_along(s.tris, no_vertex, *this, fan_normal, s.normals.data());
     if (flat && !fan_embedded(target, link.data(), link.size(), *this, fan_normal, !path))
         return CollapseCheck::fold;
+    // No remaining triangle folds over or degenerates (before the tests below, which cost far more:
+    // a fan bent around a corner whose sample is at iso often holds a triangle with no area, which
+    // this refuses anyway).
+    for (std::size_t n = 0; n < s.tris.size(); ++n) {
+        const int slot = s.roles[n].slot;
+        if (slot < 0) continue;
+        std::array<Vec3, 3> p = s.corners[n];
+        const Vec3& before = s.normals[n];
+        p[slot] = target;
+        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;
+    }
     if (!flat || guarded()) {
         // The merged vertex's new fan, for the tests in the mesh (a fan too bent to judge by
         // projection: the new triangles against their neighbours) and in space.
@@ -701,14 +725,6 @@ WarpMesh::CollapseCheck WarpMesh::check_collapse(const std::uint32_t* k, int cou
             return CollapseCheck::fold;
         if (!clear_in_space(made, pts, link.size(), s.tris.data(), s.tris.size(), s))
             return CollapseCheck::fold;
-    }
-    for (std::size_t n = 0; n < s.tris.size(); ++n) {
-        const int slot = s.roles[n].slot;
-        if (slot < 0) continue;
-        std::array<Vec3, 3> p = s.corners[n];
-        const Vec3& before = s.normals[n];
-        p[slot] = target;
-        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return CollapseCheck::fold;
     }
     return CollapseCheck::ok;
 }
@@ -770,6 +786,16 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
     const bool closed = skip == no_vertex && !(on_boundary ? *on_boundary : is_boundary_vertex(moved, s.tmp));
     const bool flat = faces_along(scratch, skip, *this, fan_normal);
     if (flat && !fan_embedded(to, link, count, *this, fan_normal, closed)) return true;
+    // No triangle folds over or degenerates (first: the tests after it cost far more).
+    for (std::uint32_t t : scratch) {
+        if (t == skip) continue;
+        const auto tv = tri(t);
+        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
+        const Vec3 before = normal_of(p[0], p[1], p[2]);
+        for (int i = 0; i < 3; ++i)
+            if (tv[i] == moved) p[i] = to;
+        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
+    }
     if (!flat || (space_test && guarded())) {
         // The moved triangles, for the tests in the mesh (a fan too bent to judge by projection:
         // against their neighbours) and in space.
@@ -785,15 +811,6 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
         }
         if (!flat && crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
         if (space_test && !clear_in_space(made, pts, n, scratch.data(), scratch.size(), s)) return true;
-    }
-    for (std::uint32_t t : scratch) {
-        if (t == skip) continue;
-        const auto tv = tri(t);
-        Vec3 p[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
-        const Vec3 before = normal_of(p[0], p[1], p[2]);
-        for (int i = 0; i < 3; ++i)
-            if (tv[i] == moved) p[i] = to;
-        if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
     }
     // A border vertex whose fan's two ends p and n are joined by an edge of another triangle is a
     // corner of a gap in the surface on the volume face (p, moved, n). That gap must not close up:
@@ -822,7 +839,7 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     if (count == 0) return false;
     if (count > max_fan_triangles) return true; // more than any caller makes: refused
     // The neighbourhood: live triangles around every vertex of the new triangles (each vertex once:
-    // a fan's centre is in all of them).
+    // a fan's centre is in all of them), each once, less the `removed` ones.
     std::vector<std::uint32_t>& near = s.near;
     near.clear();
     std::uint32_t corners[3 * max_fan_triangles];
@@ -833,24 +850,49 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
             corners[corner_count++] = v;
             for_each_incident(v, [&](std::uint32_t t) { near.push_back(t); });
         }
-    std::sort(near.begin(), near.end());
-    near.erase(std::unique(near.begin(), near.end()), near.end());
+    if (near.size() + removed_count <= TriangleSet::slots / 2) {
+        // A small open-addressed set (most calls): the removed triangles first, then each of the
+        // neighbourhood's that is not in it yet. The order left does not matter: any crossing answers.
+        TriangleSet& seen = s.triangle_set;
+        seen.clear();
+        for (std::size_t i = 0; i < removed_count; ++i) seen.insert(removed[i]);
+        std::size_t kept = 0;
+        for (std::uint32_t t : near)
+            if (seen.insert(t)) near[kept++] = t;
+        near.resize(kept);
+    } else {
+        std::sort(near.begin(), near.end());
+        near.erase(std::unique(near.begin(), near.end()), near.end());
+        std::size_t kept = 0;
+        for (std::uint32_t t : near)
+            if (std::find(removed, removed + removed_count, t) == removed + removed_count) near[kept++] = t;
+        near.resize(kept);
+    }
     // Two triangles whose bounding boxes are apart on an axis do not meet (the boxes are exact: the
     // corners' own coordinates), so only pairs whose boxes meet are tested.
     Box boxes[max_fan_triangles], all = box_of(pts[0]);
+    std::optional<Plane> planes[max_fan_triangles]; // the new triangles', once needed
+    auto plane = [&](std::size_t i) -> const Plane& {
+        if (!planes[i]) planes[i].emplace(pts[i]);
+        return *planes[i];
+    };
     for (std::size_t i = 0; i < count; ++i) boxes[i] = box_of(pts[i]), all.add(boxes[i]);
     for (std::uint32_t t : near) {
-        if (std::find(removed, removed + removed_count, t) != removed + removed_count) continue;
         const auto tv = tri(t);
         const Vec3 q[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         const Box around = box_of(q);
         if (!around.meets(all)) continue;
-        for (std::size_t i = 0; i < count; ++i)
-            if (around.meets(boxes[i]) && triangles_cross(pts[i], tris[i].data(), q, tv.data())) return true;
+        std::optional<Plane> plane_q;
+        for (std::size_t i = 0; i < count; ++i) {
+            if (!around.meets(boxes[i])) continue;
+            if (!plane_q) plane_q.emplace(q);
+            if (triangles_cross(pts[i], tris[i].data(), plane(i), q, tv.data(), *plane_q)) return true;
+        }
     }
     for (std::size_t i = 0; i < count; ++i)
         for (std::size_t j = i + 1; j < count; ++j)
-            if (triangles_cross(pts[i], tris[i].data(), pts[j], tris[j].data())) return true;
+            if (triangles_cross(pts[i], tris[i].data(), plane(i), pts[j], tris[j].data(), plane(j)))
+                return true;
     return false;
 }
 

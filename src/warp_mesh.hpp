@@ -119,6 +119,35 @@ private:
     std::array<std::uint8_t, slots> used_{};
 };
 
+/// A small set of triangle ids, emptied by clear() (which forgets only what was inserted since the
+/// last one): open addressing, for at most slots / 2 ids.
+class TriangleSet {
+public:
+    static constexpr std::size_t slots = 256;
+    TriangleSet() { id_.fill(empty); }
+    void clear() {
+        for (std::size_t i = 0; i < filled_; ++i) id_[used_[i]] = empty;
+        filled_ = 0;
+    }
+    /// Adds t; false when it was there already.
+    bool insert(std::uint32_t t) {
+        std::size_t h = static_cast<std::size_t>((t * 0x9E3779B1u) >> 24);
+        while (id_[h] != empty) {
+            if (id_[h] == t) return false;
+            h = (h + 1) % slots;
+        }
+        id_[h] = t;
+        used_[filled_++] = std::uint8_t(h);
+        return true;
+    }
+
+private:
+    static constexpr std::uint32_t empty = ~std::uint32_t{0};
+    std::array<std::uint32_t, slots> id_;
+    std::array<std::uint8_t, slots> used_{};
+    std::size_t filled_ = 0;
+};
+
 /// The most vertices a removed vertex's link may have (WarpMesh::plan_removal tries every
 /// triangulation of it: Catalan(7) = 429 at most).
 inline constexpr int removal_link_max = 9;
@@ -154,6 +183,7 @@ struct alignas(64) WarpScratch {
     };
     std::vector<Triangulation> triangulations;
     EdgeTable edge_table;
+    TriangleSet triangle_set;
     TriangleRoom* room = nullptr;
     /// Whether check_collapse may decide the topology of a cluster of two or three vertices from its
     /// link alone (link_is_runs), and how often it did; the tests turn it off to compare with the
