@@ -870,21 +870,34 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
     }
     // Two triangles whose bounding boxes are apart on an axis do not meet (the boxes are exact: the
     // corners' own coordinates), so only pairs whose boxes meet are tested.
-    Box boxes[max_fan_triangles], all = box_of(pts[0]);
+    // The boxes in float, one array per side and axis, so that the tests of one neighbour against
+    // every new triangle's box run together (every position is a float, so the boxes are the same).
+    alignas(16) float lo[3][max_fan_triangles], hi[3][max_fan_triangles];
+    Box all = box_of(pts[0]);
+    for (std::size_t i = 0; i < count; ++i) {
+        const Box b = box_of(pts[i]);
+        all.add(b);
+        for (int a = 0; a < 3; ++a) lo[a][i] = float(b.lo[a]), hi[a][i] = float(b.hi[a]);
+    }
     std::optional<Plane> planes[max_fan_triangles]; // the new triangles', once needed
     auto plane = [&](std::size_t i) -> const Plane& {
         if (!planes[i]) planes[i].emplace(pts[i]);
         return *planes[i];
     };
-    for (std::size_t i = 0; i < count; ++i) boxes[i] = box_of(pts[i]), all.add(boxes[i]);
     for (std::uint32_t t : near) {
         const auto tv = tri(t);
         const Vec3 q[3] = {pos(tv[0]), pos(tv[1]), pos(tv[2])};
         const Box around = box_of(q);
         if (!around.meets(all)) continue;
+        float qlo[3], qhi[3];
+        for (int a = 0; a < 3; ++a) qlo[a] = float(around.lo[a]), qhi[a] = float(around.hi[a]);
+        int meets[max_fan_triangles];
+        for (std::size_t i = 0; i < count; ++i)
+            meets[i] = (lo[0][i] <= qhi[0]) & (qlo[0] <= hi[0][i]) & (lo[1][i] <= qhi[1]) & (qlo[1] <= hi[1][i]) &
+                       (lo[2][i] <= qhi[2]) & (qlo[2] <= hi[2][i]);
         std::optional<Plane> plane_q;
         for (std::size_t i = 0; i < count; ++i) {
-            if (!around.meets(boxes[i])) continue;
+            if (!meets[i]) continue;
             if (!plane_q) plane_q.emplace(q);
             if (triangles_cross(pts[i], tris[i].data(), plane(i), q, tv.data(), *plane_q)) return true;
         }
