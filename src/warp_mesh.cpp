@@ -893,8 +893,8 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
         for (int a = 0; a < 3; ++a) qlo[a] = float(around.lo[a]), qhi[a] = float(around.hi[a]);
         int meets[max_fan_triangles];
         for (std::size_t i = 0; i < count; ++i)
-            meets[i] = (lo[0][i] <= qhi[0]) & (qlo[0] <= hi[0][i]) & (lo[1][i] <= qhi[1]) & (qlo[1] <= hi[1][i]) &
-                       (lo[2][i] <= qhi[2]) & (qlo[2] <= hi[2][i]);
+            meets[i] = (lo[0][i] <= qhi[0]) & (qlo[0] <= hi[0][i]) & (lo[1][i] <= qhi[1]) &
+                       (qlo[1] <= hi[1][i]) & (lo[2][i] <= qhi[2]) & (qlo[2] <= hi[2][i]);
         std::optional<Plane> plane_q;
         for (std::size_t i = 0; i < count; ++i) {
             if (!meets[i]) continue;
