@@ -3,8 +3,10 @@
 // samples exactly at iso and vertices on simple grid fractions. Each volume is meshed and warped,
 // and the guarantee measured by measure_quality: B <= 1.5, every edge at least epsilon, manifold
 // and oriented; with --check-intersections also the pairs of triangles that still meet.
-//   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--dump DIR] [--only L,P,S]]]
-// (--only: just the volume of levels L, passes P, seed S.)
+//   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--no-rewarp] [--dump DIR]
+//                            [--only L,P,S]]]
+// (--only: just the volume of levels L, passes P, seed S; --no-rewarp: the warp alone, not checked and
+// warped again where it misses the bound.)
 // Prints one line per failing volume (and, with --dump, writes it to DIR as .npy) and a summary.
 #include <algorithm>
 #include <cstdio>
@@ -48,11 +50,12 @@ void write_npy(const std::string& path, const Volume& v) {
 int main(int argc, char** argv) {
     const int seeds = argc > 1 ? std::atoi(argv[1]) : 40;
     const bool mc33 = argc > 2 && std::strcmp(argv[2], "mc33") == 0;
-    bool check = false;
+    bool check = false, rewarp = true;
     std::string dump;
     int only[3] = {-1, -1, -1};
     for (int i = 3; i < argc; ++i) {
         if (std::strcmp(argv[i], "--check-intersections") == 0) check = true;
+        if (std::strcmp(argv[i], "--no-rewarp") == 0) rewarp = false;
         if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc &&
             std::sscanf(argv[++i], "%d,%d,%d", &only[0], &only[1], &only[2]) != 3)
             only[0] = -1;
@@ -71,6 +74,7 @@ int main(int argc, char** argv) {
                 o.extract.topology = mc33 ? Topology::mc33 : Topology::classic;
                 o.extract.threads = 2;
                 o.warp_options.check_intersections = check;
+                o.warp_options.rewarp_over_bound = rewarp;
                 const PipelineResult r = mesh_isosurface(volume, o);
                 const QualityReport& q = r.quality;
                 ++total;

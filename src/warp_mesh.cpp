@@ -1001,6 +1001,27 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     if (turned(before, normal_of(pos(b), foot, pos(o)), pos(b), foot, pos(o)) ||
         turned(before, normal_of(foot, pos(a), pos(o)), foot, pos(a), pos(o)))
         return false;
+    // No triangle of v's new fan folds flat onto the triangle beyond its outer edge. The fold test
+    // above sees v's fan only: on a surface that lies in a grid plane (samples at iso), v can come
+    // down onto a triangle its fan covered like a tent, one ring out (docs/warping.md, Finding 6).
+    auto folds_onto_outer = [&](std::uint32_t p, std::uint32_t q, const Vec3& normal) {
+        // (v, p, q) in the fan's order: the triangle beyond holds the edge q -> p.
+        const std::uint32_t w = triangle_with_edge(q, p);
+        if (w == no_vertex || w == t || w == across) return false;
+        const auto wv = tri(w);
+        const Vec3 nw = normal_of(pos(wv[0]), pos(wv[1]), pos(wv[2]));
+        return dot(normal, nw) < -0.999 * norm(normal) * norm(nw);
+    };
+    for (std::uint32_t u : s.tris) {
+        if (u == t) continue;
+        const auto uv = tri(u);
+        const int i = uv[0] == v ? 0 : uv[1] == v ? 1 : 2;
+        const std::uint32_t p = uv[(i + 1) % 3], q = uv[(i + 2) % 3];
+        if (folds_onto_outer(p, q, normal_of(foot, pos(p), pos(q)))) return false;
+    }
+    if (folds_onto_outer(o, b, normal_of(foot, pos(o), pos(b))) ||
+        folds_onto_outer(a, o, normal_of(foot, pos(a), pos(o))))
+        return false;
     if (guarded()) {
         // In space: v's triangles moved and the two halves of the triangle across, together.
         std::array<std::uint32_t, 3> made[max_fan_triangles];

@@ -15,6 +15,7 @@
 #include "warpcubes/fields.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
+#include "warpcubes/self_intersection.hpp"
 #include "warpcubes/warp.hpp"
 
 using namespace warpcubes;
@@ -751,6 +752,41 @@ TEST(WarpMesh, ABorderVertexMayNotCloseAGapOnTheVolumeFace) {
     EXPECT_FALSE(m.folds(v, {2, 0, 1.3}, detail::no_vertex, s)) << "the gap kept";
 }
 
+// Finding 6 (docs/warping.md), from ch2 at iso 50: a surface lying in the grid plane z = 1 (samples at
+// iso) folds back on itself there, and an apex v just above it spans its fan over a triangle of the
+// other side like a tent. Flattening v onto the plane lays two of its triangles flat onto that
+// triangle, one ring out, where no test of v's own fan sees them; the flattening must be refused,
+// and made when that triangle is not there.
+TEST(WarpMesh, AFlatteningMayNotLayTheApexFanOntoATriangleBeyondIt) {
+    for (const bool covered : {true, false}) {
+        Mesh mesh;
+        const float points[8][3] = {{1, 1, 1.0909f}, {1.4f, 1, 1},     {1, 0.5f, 1},      {2, 0, 0},
+                                    {0.5f, 1, 1},    {1 / 3.0f, 2, 1}, {1, 16 / 7.0f, 1}, {1.4f, 2, 1}};
+        const std::uint32_t v = 0, a = 1, b = 2;
+        for (const auto& q : points) {
+            for (float c : q) mesh.positions.push_back(c);
+            mesh.vertex_grid_edge.push_back(no_grid_edge);
+        }
+        // v's fan (t = (v, a, b) first), the triangle across a-b, and (when covered) the triangle
+        // under the tent, facing the other way.
+        for (std::uint32_t c : {v, a, b, v, b, 4u, v, 4u, 5u, v, 5u, 6u, v, 6u, 7u, v, 7u, a, b, a, 3u})
+            mesh.triangles.push_back(c);
+        if (covered)
+            for (std::uint32_t c : {6u, 5u, 4u}) mesh.triangles.push_back(c);
+        detail::WarpMesh m(mesh, {4, 4, 4}, 1);
+        detail::WarpScratch s;
+        std::vector<detail::TriangleRoom> rooms = m.make_rooms({4});
+        s.room = &rooms[0];
+        // The foot of v's altitude onto a-b, in the plane.
+        const detail::Vec3 pv = m.pos(v), pa = m.pos(a), pb = m.pos(b), ab = detail::operator-(pa, pb);
+        const double along = detail::dot(detail::operator-(pv, pb), ab) / detail::dot(ab, ab);
+        const detail::Vec3 foot = detail::operator+(pb, detail::operator*(along, ab));
+        EXPECT_EQ(m.try_flatten(0, 0, foot, s), !covered)
+            << (covered ? "onto the triangle" : "nothing beyond");
+        s.room = nullptr;
+    }
+}
+
 // Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
 // noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
@@ -776,12 +812,15 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
     EXPECT_GE(removals, 22u);
 }
 
-// Two volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, makes a
-// crossing early and then cannot repair the triangles around it (docs/warping.md, Finding 9). The
-// warp sees the triangles it left over the bound and checks for crossings, and the pipeline warps
-// again guarded around them, which meets the bound.
+// Volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, makes a
+// crossing early and then cannot repair the triangles around it (docs/warping.md, Finding 9): the
+// four of 10 800 such volumes (400 seeds) where the plain warp misses the bound since flattenings
+// keep clear of the triangles beyond the apex's fan. The warp sees the triangles it left over the
+// bound and checks for crossings, and the pipeline warps again guarded around them, which meets it.
 TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
-    for (const auto [levels, passes, seed] : {std::array<int, 3>{6, 2, 64}, std::array<int, 3>{12, 1, 138}}) {
+    for (const auto [levels, passes, seed] :
+         {std::array<int, 3>{3, 1, 169}, std::array<int, 3>{3, 2, 252}, std::array<int, 3>{4, 2, 259},
+          std::array<int, 3>{12, 1, 138}}) {
         const Volume v = rough_lattice_volume(levels, passes, seed);
         ExtractOptions o;
         o.record_grid_edges = true;
@@ -801,6 +840,21 @@ TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
         EXPECT_LE(r.quality.B_max, 1.5) << "seed " << seed;
         EXPECT_GE(r.quality.shortest_edge, 0.4) << "seed " << seed;
         EXPECT_TRUE(r.quality.manifold && r.quality.oriented) << "seed " << seed;
+    }
+    // The other volume of Finding 9 (levels 6, passes 2, seed 64) now meets the bound with the plain
+    // warp, since a flattening keeps clear of the triangles beyond its apex's fan (Finding 6). It
+    // still has crossings (5 pairs), which only the check finds.
+    {
+        const Volume v = rough_lattice_volume(6, 2, 64);
+        ExtractOptions o;
+        o.record_grid_edges = true;
+        Mesh m = marching_cubes(v, o);
+        WarpStats plain;
+        warp_mesh(m, v.dims(), WarpOptions{}, &plain);
+        const QualityReport q = measure_quality(m);
+        EXPECT_LE(q.B_max, 1.5);
+        EXPECT_GE(q.shortest_edge, 0.4);
+        EXPECT_EQ(plain.over_bound_left, 0u);
     }
     // What sets it off, the repair pass's count of triangles left over the bound, against the
     // measured quality, on mc33 meshes of noise (of which about 3% miss the bound).

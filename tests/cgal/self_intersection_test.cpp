@@ -405,9 +405,11 @@ TEST_F(SelfIntersection, GuardedWarpLeavesNoCrossingsOnRoughInputs) {
     EXPECT_GT(rerun, 0);
 }
 
-// A real MRI where the warp alone leaves crossings: Colin27 (mricron-data) at the skin, iso 50 (4
-// pairs on 2026-12-21). With the check and the guarded second warp, none is left.
-TEST_F(SelfIntersection, CheckedWarpOfTheColin27SkinHasNoCrossings) {
+// A real MRI where the warp alone used to leave crossings: Colin27 (mricron-data) at the skin, iso 50
+// (4 pairs until 2026-12-21: a flattening laid an apex's fan onto a triangle beyond it, where the
+// surface lies in a grid plane; docs/warping.md, Finding 6). By default the warped mesh is free of
+// them, and the check finds none, so no second warp runs.
+TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
     const char* const ch2 = "/usr/share/mricron/templates/ch2.nii.gz";
     if (std::FILE* f = std::fopen(ch2, "rb"))
         std::fclose(f);
@@ -416,13 +418,14 @@ TEST_F(SelfIntersection, CheckedWarpOfTheColin27SkinHasNoCrossings) {
     const Volume v = read_volume(ch2);
     PipelineOptions o;
     o.extract.iso = 50;
+    const PipelineResult plain = mesh_isosurface(v, o);
+    EXPECT_LE(plain.quality.B_max, 1.5);
+    EXPECT_TRUE(free_of_self_intersections(plain.mesh));
     o.warp_options.check_intersections = true;
     const PipelineResult r = mesh_isosurface(v, o);
-    std::printf("Colin27 iso 50: %u warps, %llu changes refused by the guard\n", r.warp.rounds,
-                static_cast<unsigned long long>(r.warp.guard_refusals));
     EXPECT_EQ(r.warp.crossing_pairs, 0u);
+    EXPECT_EQ(r.warp.rounds, 1u);
     EXPECT_LE(r.quality.B_max, 1.5);
-    EXPECT_TRUE(free_of_self_intersections(r.mesh));
 }
 
 // Noise rounded to halves, many samples exactly at iso: Marching Cubes itself puts vertices on grid
