@@ -920,11 +920,15 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     double best_gain = 0, best_after = 0;
     int best_slot = 0;
     Vec3 best_target{};
+    // Whether consider would take a change: prefer the lowest result; break ties by the larger
+    // improvement.
+    auto would_take = [&](double before, double after) {
+        return after < before &&
+               (op == Op::none || after < best_after || (after == best_after && before - after > best_gain));
+    };
     // Takes the change when it is the best so far (true then).
     auto consider = [&](Op o, double before, double after, int slot, const Vec3& target) {
-        if (!(after < before)) return false;
-        // Prefer the lowest result; break ties by the larger improvement.
-        if (op == Op::none || after < best_after || (after == best_after && before - after > best_gain)) {
+        if (would_take(before, after)) {
             op = o;
             best_after = after;
             best_gain = before - after;
@@ -956,7 +960,9 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
     auto try_flip = [&](int slot, double min_normal_cos) {
         star_of((slot + 1) % 3), star_of((slot + 2) % 3);
         double before = 0, after = 0;
-        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars, &s))
+        // The test against the triangles beyond the quad only for a flip that would be taken.
+        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars, &s, false) &&
+            would_take(before, after) && !m.flip_folds_beyond(t, slot, s.stars))
             consider(Op::flip, before, after, slot, {});
     };
     int boundary_known[3] = {-1, -1, -1};

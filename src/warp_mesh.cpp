@@ -1049,7 +1049,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
                               double& before, double& after, const std::vector<std::uint32_t>* stars,
-                              WarpScratch* space) const {
+                              WarpScratch* space, bool test_beyond) const {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     std::uint32_t across = no_vertex;
@@ -1079,6 +1079,7 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
                       triangle_badness(pos(b), pos(a), pos(o), epsilon));
     after = std::max(triangle_badness(pos(v), pos(a), pos(o), epsilon),
                      triangle_badness(pos(v), pos(o), pos(b), epsilon));
+    if (test_beyond && flip_folds_beyond(t, slot, stars)) return false;
     if (space && guarded()) {
         const std::array<std::uint32_t, 3> made[2] = {{v, a, o}, {v, o, b}};
         const Vec3 pts[2][3] = {{pos(v), pos(a), pos(o)}, {pos(v), pos(o), pos(b)}};
@@ -1086,6 +1087,34 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
         if (!clear_in_space(made, pts, 2, removed, 2, *space)) return false;
     }
     return true;
+}
+
+bool WarpMesh::flip_folds_beyond(std::uint32_t t, int slot, const std::vector<std::uint32_t>* stars) const {
+    const auto tv = tri(t);
+    const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
+    // The new triangles' outer edges are v->a, a->o, o->b and b->v; the triangles beyond hold a->v
+    // and v->b (so v), b->o (so b) and o->a, and the stars of v and b are at hand when gathered.
+    auto beyond = [&](std::uint32_t from, std::uint32_t to, const std::vector<std::uint32_t>* star) {
+        if (!star) return triangle_with_edge(from, to);
+        for (std::uint32_t u : *star)
+            if (holds_edge(tri_.data() + 3 * std::size_t(u), from, to)) return u;
+        return no_vertex;
+    };
+    const std::vector<std::uint32_t>* star_v = stars ? &stars[(slot + 2) % 3] : nullptr;
+    const std::vector<std::uint32_t>* star_b = stars ? &stars[(slot + 1) % 3] : nullptr;
+    const std::uint32_t across = beyond(b, a, star_b);
+    if (across == no_vertex) return false;
+    const auto ov = tri(across);
+    const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
+    const Vec3 m1 = normal_of(pos(v), pos(a), pos(o)), m2 = normal_of(pos(v), pos(o), pos(b));
+    auto folds_onto = [&](std::uint32_t w, const Vec3& normal) {
+        if (w == no_vertex || w == t || w == across) return false;
+        const auto wv = tri(w);
+        const Vec3 nw = normal_of(pos(wv[0]), pos(wv[1]), pos(wv[2]));
+        return dot(normal, nw) < -0.999 * norm(normal) * norm(nw);
+    };
+    return folds_onto(beyond(a, v, star_v), m1) || folds_onto(beyond(o, a, nullptr), m1) ||
+           folds_onto(beyond(b, o, star_b), m2) || folds_onto(beyond(v, b, star_v), m2);
 }
 
 void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {

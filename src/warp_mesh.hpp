@@ -339,9 +339,16 @@ public:
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
     /// `stars`: null, or star() of t's three vertices, in t's order, gathered with the mesh as it is.
     /// `space`: scratch for the guard in space (clear_in_space), which is skipped without it.
+    /// `test_beyond`: also refuse what flip_folds_beyond finds (a caller that sets it false tests that
+    /// itself, when it would take the flip).
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
                         double& after, const std::vector<std::uint32_t>* stars = nullptr,
-                        WarpScratch* space = nullptr) const;
+                        WarpScratch* space = nullptr, bool test_beyond = true) const;
+    /// Whether flipping the edge of t at `slot` would fold one of the two new triangles flat onto the
+    /// triangle beyond one of its outer edges (docs/warping.md, Finding 6). `stars` as for
+    /// flip_candidate.
+    bool flip_folds_beyond(std::uint32_t t, int slot,
+                           const std::vector<std::uint32_t>* stars = nullptr) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);
     /// Removing vertex v and filling the polygon of its link with triangles, as planned by
     /// plan_removal: the triangles around v, and the new ones (vertex ids).

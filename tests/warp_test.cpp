@@ -787,6 +787,31 @@ TEST(WarpMesh, AFlatteningMayNotLayTheApexFanOntoATriangleBeyondIt) {
     }
 }
 
+// The same for a flip of the repair pass (docs/warping.md, Finding 6), cut out of a rough u8 volume:
+// flipping a-b in the quad (a, b, v, o) makes (v, a, o), which lies in the grid plane x = 22 with
+// the triangle beyond its edge a-o, on the same side: folded flat onto it. The flip is refused, and
+// allowed when that triangle is not there.
+TEST(WarpMesh, AFlipMayNotFoldANewTriangleOntoTheTriangleBeyondIt) {
+    for (const bool beyond : {true, false}) {
+        Mesh mesh;
+        const float points[5][3] = {
+            {22, 6.76064f, 34}, {22.5741f, 8, 34}, {22, 7, 34.3879f}, {22, 7, 33.4079f}, {22, 8, 33.2955f}};
+        const std::uint32_t a = 0, b = 1, v = 2, o = 3, x = 4;
+        for (const auto& q : points) {
+            for (float c : q) mesh.positions.push_back(c);
+            mesh.vertex_grid_edge.push_back(no_grid_edge);
+        }
+        // t = (a, b, v), the triangle across a-b, and (when there) the one beyond a-o.
+        for (std::uint32_t c : {a, b, v, b, a, o}) mesh.triangles.push_back(c);
+        if (beyond)
+            for (std::uint32_t c : {a, x, o}) mesh.triangles.push_back(c);
+        detail::WarpMesh m(mesh, {40, 40, 40}, 1);
+        double before = 0, after = 0;
+        EXPECT_EQ(m.flip_candidate(0, 0, -1.0, 0.4, before, after), !beyond)
+            << (beyond ? "folded onto the triangle beyond" : "nothing beyond");
+    }
+}
+
 // Finding 7 (docs/warping.md): MC33 puts a vertex inside some cubes, on no grid edge, and on white
 // noise such a vertex can sit in a tunnel narrower than epsilon, joined to vertices that already
 // make a triangle. No collapse there keeps the topology, and every move folds a triangle; the repair
