@@ -961,7 +961,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         star_of((slot + 1) % 3), star_of((slot + 2) % 3);
         double before = 0, after = 0;
         // The test against the triangles beyond the quad only for a flip that would be taken.
-        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars, &s, false) &&
+        if (m.flip_candidate(t, slot, min_normal_cos, epsilon, before, after, s.stars, &s) &&
             would_take(before, after) && !m.flip_folds_beyond(t, slot, s.stars))
             consider(Op::flip, before, after, slot, {});
     };

@@ -89,6 +89,12 @@ struct Plane {
     double side(const Vec3& d) const { return dot(normal, d - a); }
 };
 
+// Whether two triangles on one edge, of normals na and nb, lie folded flat onto each other (normals
+// within 2.6 degrees of opposite).
+bool folded_flat(const Vec3& na, const Vec3& nb) {
+    return dot(na, nb) < -0.999 * norm(na) * norm(nb);
+}
+
 // Whether segment pq, whose ends lie on sides dp and dq of triangle abc's plane, crosses the
 // triangle (touching counts; a segment in the triangle's plane does not).
 bool segment_crosses(const Vec3& p, const Vec3& q, double dp, double dq, const Vec3* abc) {
@@ -127,8 +133,7 @@ bool triangles_cross(const Vec3* pa, const std::uint32_t* ia, const Plane& plane
     if (shared.count == 3) return false;
     if (shared.count == 2) {
         // Two triangles on one edge cross only when folded flat onto each other.
-        const Vec3 &na = plane_a.normal, &nb = plane_b.normal;
-        return dot(na, nb) < -0.999 * norm(na) * norm(nb);
+        return folded_flat(plane_a.normal, plane_b.normal);
     }
     // Every edge of one that is not incident to a shared vertex, against the other.
     double side_a[3], side_b[3]; // A's corners against B's plane, and B's against A's
@@ -422,6 +427,23 @@ bool holds_edge(const std::uint32_t* tv, std::uint32_t a, std::uint32_t b) {
 
 std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b) const {
     return first_incident(a, [&](std::uint32_t, const std::uint32_t* tv) { return holds_edge(tv, a, b); });
+}
+
+std::uint32_t WarpMesh::triangle_with_edge(std::uint32_t a, std::uint32_t b,
+                                           const std::vector<std::uint32_t>* star) const {
+    if (!star) return triangle_with_edge(a, b);
+    for (std::uint32_t u : *star)
+        if (holds_edge(tri_.data() + 3 * std::size_t(u), a, b)) return u;
+    return no_vertex;
+}
+
+bool WarpMesh::folds_flat_beyond(std::uint32_t from, std::uint32_t to, const Vec3& normal,
+                                 const std::vector<std::uint32_t>* star, std::uint32_t skip_a,
+                                 std::uint32_t skip_b) const {
+    const std::uint32_t w = triangle_with_edge(from, to, star);
+    if (w == no_vertex || w == skip_a || w == skip_b) return false;
+    const auto wv = tri(w);
+    return folded_flat(normal, normal_of(pos(wv[0]), pos(wv[1]), pos(wv[2])));
 }
 
 bool WarpMesh::adjacent(std::uint32_t a, std::uint32_t b) const {
@@ -1004,23 +1026,15 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
     // No triangle of v's new fan folds flat onto the triangle beyond its outer edge. The fold test
     // above sees v's fan only: on a surface that lies in a grid plane (samples at iso), v can come
     // down onto a triangle its fan covered like a tent, one ring out (docs/warping.md, Finding 6).
-    auto folds_onto_outer = [&](std::uint32_t p, std::uint32_t q, const Vec3& normal) {
-        // (v, p, q) in the fan's order: the triangle beyond holds the edge q -> p.
-        const std::uint32_t w = triangle_with_edge(q, p);
-        if (w == no_vertex || w == t || w == across) return false;
-        const auto wv = tri(w);
-        const Vec3 nw = normal_of(pos(wv[0]), pos(wv[1]), pos(wv[2]));
-        return dot(normal, nw) < -0.999 * norm(normal) * norm(nw);
-    };
     for (std::uint32_t u : s.tris) {
         if (u == t) continue;
         const auto uv = tri(u);
         const int i = uv[0] == v ? 0 : uv[1] == v ? 1 : 2;
-        const std::uint32_t p = uv[(i + 1) % 3], q = uv[(i + 2) % 3];
-        if (folds_onto_outer(p, q, normal_of(foot, pos(p), pos(q)))) return false;
+        const std::uint32_t p = uv[(i + 1) % 3], q = uv[(i + 2) % 3]; // (v, p, q): beyond holds q -> p
+        if (folds_flat_beyond(q, p, normal_of(foot, pos(p), pos(q)), nullptr, t, across)) return false;
     }
-    if (folds_onto_outer(o, b, normal_of(foot, pos(o), pos(b))) ||
-        folds_onto_outer(a, o, normal_of(foot, pos(a), pos(o))))
+    if (folds_flat_beyond(b, o, normal_of(foot, pos(o), pos(b)), nullptr, t, across) ||
+        folds_flat_beyond(o, a, normal_of(foot, pos(a), pos(o)), nullptr, t, across))
         return false;
     if (guarded()) {
         // In space: v's triangles moved and the two halves of the triangle across, together.
@@ -1049,21 +1063,10 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
 
 bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon,
                               double& before, double& after, const std::vector<std::uint32_t>* stars,
-                              WarpScratch* space, bool test_beyond) const {
+                              WarpScratch* space) const {
     const auto tv = tri(t);
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
-    std::uint32_t across = no_vertex;
-    if (stars) {
-        // triangle_with_edge(b, a) over b's gathered star: its first triangle with the edge b->a.
-        for (std::uint32_t u : stars[(slot + 1) % 3]) {
-            if (holds_edge(tri_.data() + 3 * std::size_t(u), b, a)) {
-                across = u;
-                break;
-            }
-        }
-    } else {
-        across = triangle_with_edge(b, a);
-    }
+    const std::uint32_t across = triangle_with_edge(b, a, stars ? &stars[(slot + 1) % 3] : nullptr);
     if (across == no_vertex) return false;
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
@@ -1079,7 +1082,6 @@ bool WarpMesh::flip_candidate(std::uint32_t t, int slot, double min_normal_cos, 
                       triangle_badness(pos(b), pos(a), pos(o), epsilon));
     after = std::max(triangle_badness(pos(v), pos(a), pos(o), epsilon),
                      triangle_badness(pos(v), pos(o), pos(b), epsilon));
-    if (test_beyond && flip_folds_beyond(t, slot, stars)) return false;
     if (space && guarded()) {
         const std::array<std::uint32_t, 3> made[2] = {{v, a, o}, {v, o, b}};
         const Vec3 pts[2][3] = {{pos(v), pos(a), pos(o)}, {pos(v), pos(o), pos(b)}};
@@ -1094,27 +1096,16 @@ bool WarpMesh::flip_folds_beyond(std::uint32_t t, int slot, const std::vector<st
     const std::uint32_t a = tv[slot], b = tv[(slot + 1) % 3], v = tv[(slot + 2) % 3];
     // The new triangles' outer edges are v->a, a->o, o->b and b->v; the triangles beyond hold a->v
     // and v->b (so v), b->o (so b) and o->a, and the stars of v and b are at hand when gathered.
-    auto beyond = [&](std::uint32_t from, std::uint32_t to, const std::vector<std::uint32_t>* star) {
-        if (!star) return triangle_with_edge(from, to);
-        for (std::uint32_t u : *star)
-            if (holds_edge(tri_.data() + 3 * std::size_t(u), from, to)) return u;
-        return no_vertex;
-    };
     const std::vector<std::uint32_t>* star_v = stars ? &stars[(slot + 2) % 3] : nullptr;
     const std::vector<std::uint32_t>* star_b = stars ? &stars[(slot + 1) % 3] : nullptr;
-    const std::uint32_t across = beyond(b, a, star_b);
+    const std::uint32_t across = triangle_with_edge(b, a, star_b);
     if (across == no_vertex) return false;
     const auto ov = tri(across);
     const std::uint32_t o = ov[0] != a && ov[0] != b ? ov[0] : ov[1] != a && ov[1] != b ? ov[1] : ov[2];
     const Vec3 m1 = normal_of(pos(v), pos(a), pos(o)), m2 = normal_of(pos(v), pos(o), pos(b));
-    auto folds_onto = [&](std::uint32_t w, const Vec3& normal) {
-        if (w == no_vertex || w == t || w == across) return false;
-        const auto wv = tri(w);
-        const Vec3 nw = normal_of(pos(wv[0]), pos(wv[1]), pos(wv[2]));
-        return dot(normal, nw) < -0.999 * norm(normal) * norm(nw);
-    };
-    return folds_onto(beyond(a, v, star_v), m1) || folds_onto(beyond(o, a, nullptr), m1) ||
-           folds_onto(beyond(b, o, star_b), m2) || folds_onto(beyond(v, b, star_v), m2);
+    return folds_flat_beyond(a, v, m1, star_v, t, across) ||
+           folds_flat_beyond(o, a, m1, nullptr, t, across) ||
+           folds_flat_beyond(b, o, m2, star_b, t, across) || folds_flat_beyond(v, b, m2, star_v, t, across);
 }
 
 void WarpMesh::apply_flip(std::uint32_t t, int slot, WarpScratch& s) {

@@ -302,6 +302,16 @@ public:
     }
     /// The live triangle holding the directed edge a->b, or no_vertex.
     std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b) const;
+    /// The same, looked up in `star` (a's or b's star() as the mesh is now) when it is not null.
+    std::uint32_t triangle_with_edge(std::uint32_t a, std::uint32_t b,
+                                     const std::vector<std::uint32_t>* star) const;
+    /// Whether the live triangle holding from -> to (looked up in `star` when not null), unless it is
+    /// skip_a or skip_b, lies folded flat onto a triangle of normal `normal` on that edge: the test a
+    /// change makes for the triangles beyond the outer edges of the ones it makes (docs/warping.md,
+    /// Finding 6).
+    bool folds_flat_beyond(std::uint32_t from, std::uint32_t to, const Vec3& normal,
+                           const std::vector<std::uint32_t>* star, std::uint32_t skip_a,
+                           std::uint32_t skip_b) const;
     /// True when a and b share a live triangle.
     bool adjacent(std::uint32_t a, std::uint32_t b) const;
     /// True when one of `tris` has both a and b: adjacent(a, b) for `tris` gathered around a (a
@@ -339,14 +349,13 @@ public:
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.
     /// `stars`: null, or star() of t's three vertices, in t's order, gathered with the mesh as it is.
     /// `space`: scratch for the guard in space (clear_in_space), which is skipped without it.
-    /// `test_beyond`: also refuse what flip_folds_beyond finds (a caller that sets it false tests that
-    /// itself, when it would take the flip).
+    /// It does not look beyond the two triangles: flip_folds_beyond does, for a flip the caller would
+    /// take (it costs more than the tests here).
     bool flip_candidate(std::uint32_t t, int slot, double min_normal_cos, double epsilon, double& before,
                         double& after, const std::vector<std::uint32_t>* stars = nullptr,
-                        WarpScratch* space = nullptr, bool test_beyond = true) const;
+                        WarpScratch* space = nullptr) const;
     /// Whether flipping the edge of t at `slot` would fold one of the two new triangles flat onto the
-    /// triangle beyond one of its outer edges (docs/warping.md, Finding 6). `stars` as for
-    /// flip_candidate.
+    /// triangle beyond one of its outer edges (folds_flat_beyond). `stars` as for flip_candidate.
     bool flip_folds_beyond(std::uint32_t t, int slot,
                            const std::vector<std::uint32_t>* stars = nullptr) const;
     void apply_flip(std::uint32_t t, int slot, WarpScratch& s);

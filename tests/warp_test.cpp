@@ -15,7 +15,6 @@
 #include "warpcubes/fields.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
-#include "warpcubes/self_intersection.hpp"
 #include "warpcubes/warp.hpp"
 
 using namespace warpcubes;
@@ -65,6 +64,19 @@ Outcome extract_and_warp(const Volume& v, double iso, Topology topology = Topolo
     r.before = measure_quality(r.plain, 1);
     r.after = measure_quality(r.warped, 1);
     return r;
+}
+
+// A mesh of `points` (on no grid edge) and `triangles` (three vertex ids each), for the tests of one
+// change on a configuration cut out of a real mesh.
+template <std::size_t N>
+Mesh mesh_of(const float (&points)[N][3], const std::vector<std::uint32_t>& triangles) {
+    Mesh mesh;
+    for (const auto& q : points) {
+        for (float c : q) mesh.positions.push_back(c);
+        mesh.vertex_grid_edge.push_back(no_grid_edge);
+    }
+    mesh.triangles.assign(triangles.begin(), triangles.end());
+    return mesh;
 }
 
 // Everything the warped mesh must satisfy, whatever the input.
@@ -735,16 +747,11 @@ TEST(WarpMesh, TheLinkShortcutDecidesAsTheGeneralTest) {
 // closes the gap: no triangle turns, but the border edges then lie along the other edge, and the
 // triangles meet there. The fold test must refuse that move, and still allow one that keeps the gap.
 TEST(WarpMesh, ABorderVertexMayNotCloseAGapOnTheVolumeFace) {
-    Mesh mesh;
     // p, n and v on the face y = 0; x and w inside.
     const float points[5][3] = {{1, 0, 1}, {3, 0, 1}, {2, 0, 1.5f}, {2, 1, 1.4f}, {2, 1, 0.5f}};
     const std::uint32_t p = 0, n = 1, v = 2, x = 3, w = 4;
-    for (const auto& q : points) {
-        for (float c : q) mesh.positions.push_back(c);
-        mesh.vertex_grid_edge.push_back(no_grid_edge);
-    }
     // v's fan (v, p, x), (n, v, x); the other triangle (p, n, w) holds the edge p -> n.
-    for (std::uint32_t c : {v, p, x, n, v, x, p, n, w}) mesh.triangles.push_back(c);
+    Mesh mesh = mesh_of(points, {v, p, x, n, v, x, p, n, w});
     detail::WarpMesh m(mesh, {4, 4, 4}, 1);
     detail::WarpScratch s;
     EXPECT_TRUE(m.folds(v, {2, 0, 1}, detail::no_vertex, s)) << "onto the line p-n";
@@ -759,20 +766,15 @@ TEST(WarpMesh, ABorderVertexMayNotCloseAGapOnTheVolumeFace) {
 // and made when that triangle is not there.
 TEST(WarpMesh, AFlatteningMayNotLayTheApexFanOntoATriangleBeyondIt) {
     for (const bool covered : {true, false}) {
-        Mesh mesh;
         const float points[8][3] = {{1, 1, 1.0909f}, {1.4f, 1, 1},     {1, 0.5f, 1},      {2, 0, 0},
                                     {0.5f, 1, 1},    {1 / 3.0f, 2, 1}, {1, 16 / 7.0f, 1}, {1.4f, 2, 1}};
         const std::uint32_t v = 0, a = 1, b = 2;
-        for (const auto& q : points) {
-            for (float c : q) mesh.positions.push_back(c);
-            mesh.vertex_grid_edge.push_back(no_grid_edge);
-        }
         // v's fan (t = (v, a, b) first), the triangle across a-b, and (when covered) the triangle
         // under the tent, facing the other way.
-        for (std::uint32_t c : {v, a, b, v, b, 4u, v, 4u, 5u, v, 5u, 6u, v, 6u, 7u, v, 7u, a, b, a, 3u})
-            mesh.triangles.push_back(c);
-        if (covered)
-            for (std::uint32_t c : {6u, 5u, 4u}) mesh.triangles.push_back(c);
+        std::vector<std::uint32_t> triangles = {v, a, b, v, b, 4, v, 4, 5, v, 5,
+                                                6, v, 6, 7, v, 7, a, b, a, 3};
+        if (covered) triangles.insert(triangles.end(), {6, 5, 4});
+        Mesh mesh = mesh_of(points, triangles);
         detail::WarpMesh m(mesh, {4, 4, 4}, 1);
         detail::WarpScratch s;
         std::vector<detail::TriangleRoom> rooms = m.make_rooms({4});
@@ -793,21 +795,17 @@ TEST(WarpMesh, AFlatteningMayNotLayTheApexFanOntoATriangleBeyondIt) {
 // allowed when that triangle is not there.
 TEST(WarpMesh, AFlipMayNotFoldANewTriangleOntoTheTriangleBeyondIt) {
     for (const bool beyond : {true, false}) {
-        Mesh mesh;
         const float points[5][3] = {
             {22, 6.76064f, 34}, {22.5741f, 8, 34}, {22, 7, 34.3879f}, {22, 7, 33.4079f}, {22, 8, 33.2955f}};
         const std::uint32_t a = 0, b = 1, v = 2, o = 3, x = 4;
-        for (const auto& q : points) {
-            for (float c : q) mesh.positions.push_back(c);
-            mesh.vertex_grid_edge.push_back(no_grid_edge);
-        }
         // t = (a, b, v), the triangle across a-b, and (when there) the one beyond a-o.
-        for (std::uint32_t c : {a, b, v, b, a, o}) mesh.triangles.push_back(c);
-        if (beyond)
-            for (std::uint32_t c : {a, x, o}) mesh.triangles.push_back(c);
+        std::vector<std::uint32_t> triangles = {a, b, v, b, a, o};
+        if (beyond) triangles.insert(triangles.end(), {a, x, o});
+        Mesh mesh = mesh_of(points, triangles);
         detail::WarpMesh m(mesh, {40, 40, 40}, 1);
         double before = 0, after = 0;
-        EXPECT_EQ(m.flip_candidate(0, 0, -1.0, 0.4, before, after), !beyond)
+        EXPECT_TRUE(m.flip_candidate(0, 0, -1.0, 0.4, before, after)) << "the quad itself";
+        EXPECT_EQ(m.flip_folds_beyond(0, 0), beyond)
             << (beyond ? "folded onto the triangle beyond" : "nothing beyond");
     }
 }
@@ -847,14 +845,10 @@ TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
          {std::array<int, 3>{3, 1, 169}, std::array<int, 3>{3, 2, 252}, std::array<int, 3>{4, 2, 259},
           std::array<int, 3>{12, 1, 138}}) {
         const Volume v = rough_lattice_volume(levels, passes, seed);
-        ExtractOptions o;
-        o.record_grid_edges = true;
-        Mesh unchecked = marching_cubes(v, o);
-        WarpStats plain;
-        warp_mesh(unchecked, v.dims(), WarpOptions{}, &plain);
-        const QualityReport before = measure_quality(unchecked);
-        EXPECT_TRUE(before.B_max > 1.5 || before.shortest_edge < 0.4) << "seed " << seed; // needs the rerun
-        EXPECT_GT(plain.over_bound_left, 0u) << "seed " << seed;
+        const Outcome plain = extract_and_warp(v, 0.0);
+        EXPECT_TRUE(plain.after.B_max > 1.5 || plain.after.shortest_edge < 0.4)
+            << "seed " << seed; // needs the rerun
+        EXPECT_GT(plain.stats.over_bound_left, 0u) << "seed " << seed;
 
         const PipelineResult r = mesh_isosurface(v, PipelineOptions{});
         EXPECT_TRUE(r.warp.checked_for_bound) << "seed " << seed;
@@ -869,18 +863,10 @@ TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
     // The other volume of Finding 9 (levels 6, passes 2, seed 64) now meets the bound with the plain
     // warp, since a flattening keeps clear of the triangles beyond its apex's fan (Finding 6). It
     // still has crossings (5 pairs), which only the check finds.
-    {
-        const Volume v = rough_lattice_volume(6, 2, 64);
-        ExtractOptions o;
-        o.record_grid_edges = true;
-        Mesh m = marching_cubes(v, o);
-        WarpStats plain;
-        warp_mesh(m, v.dims(), WarpOptions{}, &plain);
-        const QualityReport q = measure_quality(m);
-        EXPECT_LE(q.B_max, 1.5);
-        EXPECT_GE(q.shortest_edge, 0.4);
-        EXPECT_EQ(plain.over_bound_left, 0u);
-    }
+    const Outcome seed64 = extract_and_warp(rough_lattice_volume(6, 2, 64), 0.0);
+    EXPECT_LE(seed64.after.B_max, 1.5);
+    EXPECT_GE(seed64.after.shortest_edge, 0.4);
+    EXPECT_EQ(seed64.stats.over_bound_left, 0u);
     // What sets it off, the repair pass's count of triangles left over the bound, against the
     // measured quality, on mc33 meshes of noise (of which about 3% miss the bound).
     int missed = 0;
