@@ -636,7 +636,7 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
             {"altitude_refused", w.altitude_refused}, {"final_collapses", w.final_collapses},
             {"final_refused", w.final_refused},       {"repair_flips", w.repair_flips},
             {"repair_collapses", w.repair_collapses}, {"repair_moves", w.repair_moves},
-            {"repair_removals", w.repair_removals},
+            {"repair_removals", w.repair_removals},   {"diagonals_parted", w.diagonals_parted},
         };
         for (const auto& [name, v] : counts) {
             std::string label = name;

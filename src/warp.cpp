@@ -17,6 +17,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "parallel.hpp"
@@ -71,6 +72,7 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
     j += ", \"final_collapses\": " + u(st.final_collapses) + ", \"final_refused\": " + u(st.final_refused);
     j += ", \"repair_flips\": " + u(st.repair_flips) + ", \"repair_collapses\": " + u(st.repair_collapses);
     j += ", \"repair_moves\": " + u(st.repair_moves) + ", \"repair_removals\": " + u(st.repair_removals) +
+         ", \"diagonals_parted\": " + u(st.diagonals_parted) +
          ", \"max_displacement\": " + num(st.max_displacement);
     j += ", \"guard_refusals\": " + u(st.guard_refusals) + ", \"rounds\": " + u(st.rounds);
     if (st.intersections_checked)
@@ -1254,63 +1256,181 @@ std::uint64_t repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::ve
 
 namespace {
 
+/// Whether the live triangles a and b meet (detail::triangles_meet on the mesh as it is).
+bool live_triangles_meet(const WarpMesh& m, std::uint32_t a, std::uint32_t b) {
+    if (!m.alive(a) || !m.alive(b)) return false;
+    const auto ta = m.tri(a), tb = m.tri(b);
+    const Vec3 pa[3] = {m.pos(ta[0]), m.pos(ta[1]), m.pos(ta[2])};
+    const Vec3 pb[3] = {m.pos(tb[0]), m.pos(tb[1]), m.pos(tb[2])};
+    return detail::triangles_meet(pa, ta.data(), pb, tb.data());
+}
+
+/// Moves interior vertex v a little so that `apart()` holds: by the first step of 0.05-0.25 voxel
+/// (each step along each of `directions` in turn) that keeps v's triangles within the bound (or no
+/// worse than they are), folds none, passes the guard in space where it is on, and after which
+/// apart() is true. False, with v where it was, when none does.
+template <class Apart>
+bool nudge_apart(WarpMesh& m, std::uint32_t v, const Vec3* directions, int count, double epsilon,
+                 WarpScratch& s, std::vector<std::uint32_t>& star, Apart&& apart) {
+    m.star(v, star);
+    if (star.empty() || m.is_boundary_vertex(v, star, s.tmp)) return false;
+    const double allowed = std::max(m.star_badness(star, v, m.pos(v), epsilon), bound_b);
+    for (double step : {0.05, 0.1, 0.15, 0.25}) {
+        for (int d = 0; d < count; ++d) {
+            const Vec3 from = m.pos(v);
+            const Vec3 to = detail::to_float_grid(from + step * directions[d]);
+            if (m.star_badness(star, v, to, epsilon) > allowed) continue;
+            s.tris = star;
+            if (m.folds(v, to, detail::no_vertex, s, true, false)) continue;
+            m.set_pos(v, to);
+            if (!apart()) {
+                m.set_pos(v, from);
+                continue;
+            }
+            m.leave_grid_edge(v);
+            return true;
+        }
+    }
+    return false;
+}
+
 /// Where the guard is on, moves a vertex of each pair of triangles that meet (a crossing the guard let
 /// through because the mesh had it already, such as Marching Cubes' own on samples exactly at iso) a
-/// little, so that the two no longer meet: a step of 0.05-0.25 voxel along a grid axis or the
-/// triangle's normal, taken only if the pair is then apart, no triangle folds, the guard in space
-/// finds no new crossing, and the vertex's triangles stay within the bound (or no worse). Interior
-/// vertices only. Returns the pairs mended.
+/// little, so that the two no longer meet: nudge_apart along a grid axis or the triangle's normal.
+/// Returns the pairs mended.
 std::uint64_t untangle(WarpMesh& m, const std::vector<TrianglePair>& pairs, double epsilon, WarpScratch& s) {
     std::uint64_t mended = 0;
     std::vector<std::uint32_t> star;
-    auto meet = [&](std::uint32_t a, std::uint32_t b) {
-        if (!m.alive(a) || !m.alive(b)) return false;
-        const auto ta = m.tri(a), tb = m.tri(b);
-        const Vec3 pa[3] = {m.pos(ta[0]), m.pos(ta[1]), m.pos(ta[2])};
-        const Vec3 pb[3] = {m.pos(tb[0]), m.pos(tb[1]), m.pos(tb[2])};
-        return detail::triangles_meet(pa, ta.data(), pb, tb.data());
-    };
     for (const TrianglePair& pair : pairs) {
-        if (!meet(pair.first, pair.second)) continue;
+        if (!live_triangles_meet(m, pair.first, pair.second)) continue;
         bool done = false;
         for (std::uint32_t t : {pair.first, pair.second}) {
             const auto tv = m.tri(t);
             const Vec3 normal = cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
             const double length = norm(normal);
-            for (int slot = 0; slot < 3 && !done; ++slot) {
-                const std::uint32_t v = tv[slot];
-                m.star(v, star);
-                if (m.is_boundary_vertex(v, star, s.tmp)) continue;
-                const double before = m.star_badness(star, v, m.pos(v), epsilon);
-                const double allowed = std::max(before, bound_b);
-                Vec3 directions[8] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
-                                      {0, 0, 1}, {0, 0, -1}, {0, 0, 0}, {0, 0, 0}};
-                int count = 6;
-                if (length > 0)
-                    directions[count++] = (1 / length) * normal, directions[count++] = (-1 / length) * normal;
-                for (double step : {0.05, 0.1, 0.15, 0.25}) {
-                    for (int d = 0; d < count && !done; ++d) {
-                        const Vec3 from = m.pos(v);
-                        const Vec3 to = detail::to_float_grid(from + step * directions[d]);
-                        if (m.star_badness(star, v, to, epsilon) > allowed) continue;
-                        s.tris = star;
-                        if (m.folds(v, to, detail::no_vertex, s, true, false)) continue;
-                        m.set_pos(v, to);
-                        if (meet(pair.first, pair.second)) {
-                            m.set_pos(v, from);
-                            continue;
-                        }
-                        m.leave_grid_edge(v);
-                        done = true;
-                    }
-                    if (done) break;
-                }
-            }
+            Vec3 directions[8] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
+                                  {0, 0, 1}, {0, 0, -1}, {0, 0, 0}, {0, 0, 0}};
+            int count = 6;
+            if (length > 0)
+                directions[count++] = (1 / length) * normal, directions[count++] = (-1 / length) * normal;
+            for (int slot = 0; slot < 3 && !done; ++slot)
+                done = nudge_apart(m, tv[slot], directions, count, epsilon, s, star,
+                                   [&] { return !live_triangles_meet(m, pair.first, pair.second); });
             if (done) break;
         }
         mended += done;
     }
     return mended;
+}
+
+/// An edge of triangle `tri` along a diagonal of a unit grid face, between two vertices at grid
+/// corners: the face (its lowest corner and the axis it is across) and which of its two diagonals.
+struct FaceDiagonal {
+    std::array<double, 3> corner;
+    int axis, diagonal;
+    std::uint32_t tri, a, b;
+    auto key() const { return std::tuple(corner[2], corner[1], corner[0], axis, diagonal, tri); }
+};
+
+/// Sets apart two sheets that touch where a grid face has both its diagonals as mesh edges. On
+/// samples exactly at iso, Marching Cubes puts vertices at grid corners; where the four corners of a
+/// face are on the surface, the cubes on either side of it can each lay an edge along it, along
+/// opposite diagonals, with their triangles on their own side: two ridges touching at the face's
+/// centre, which no change of the passes made and no check of theirs sees (docs/warping.md,
+/// Finding 8). One end of one diagonal moves off the face to its triangles' side (nudge_apart).
+/// Only vertices at grid corners are looked at, so a surface with none costs one sweep. Returns the
+/// faces set apart.
+std::uint64_t part_crossed_diagonals(WarpMesh& m, double epsilon, unsigned threads, WarpScratch& s) {
+    auto at_corner = [](const Vec3& p) {
+        return p[0] == std::floor(p[0]) && p[1] == std::floor(p[1]) && p[2] == std::floor(p[2]);
+    };
+    const unsigned workers = detail::resolve_threads(threads);
+    std::vector<std::vector<std::uint32_t>> found(workers);
+    detail::parallel_ranges(m.vertex_count(), workers,
+                            [&](std::size_t w, std::size_t begin, std::size_t end) {
+                                for (std::size_t v = begin; v < end; ++v)
+                                    if (at_corner(m.pos(std::uint32_t(v))))
+                                        found[w].push_back(std::uint32_t(v));
+                            });
+    std::vector<FaceDiagonal> diagonals;
+    std::vector<std::uint32_t> star;
+    for (const auto& part : found)
+        for (std::uint32_t v : part) {
+            m.star(v, star);
+            const Vec3 p = m.pos(v);
+            for (std::uint32_t t : star) {
+                const auto tv = m.tri(t);
+                for (std::uint32_t w : tv) {
+                    if (w <= v) continue; // each edge once per triangle, from its lower end
+                    const Vec3 q = m.pos(w);
+                    int axis = -1, apart = 0;
+                    for (int k = 0; k < 3; ++k) {
+                        const double d = std::abs(p[k] - q[k]);
+                        if (d == 0) axis = k;
+                        apart += d == 1;
+                    }
+                    if (axis < 0 || apart != 2 || !at_corner(q)) continue;
+                    const int k1 = (axis + 1) % 3, k2 = (axis + 2) % 3;
+                    FaceDiagonal f{{std::min(p[0], q[0]), std::min(p[1], q[1]), std::min(p[2], q[2])},
+                                   axis,
+                                   (p[k1] < q[k1]) == (p[k2] < q[k2]) ? 0 : 1,
+                                   t,
+                                   v,
+                                   w};
+                    diagonals.push_back(f);
+                }
+            }
+        }
+    std::sort(diagonals.begin(), diagonals.end(),
+              [](const FaceDiagonal& x, const FaceDiagonal& y) { return x.key() < y.key(); });
+    std::uint64_t parted = 0;
+    for (std::size_t i = 0; i < diagonals.size();) {
+        std::size_t j = i;
+        auto same_face = [&](const FaceDiagonal& x, const FaceDiagonal& y) {
+            return x.corner == y.corner && x.axis == y.axis;
+        };
+        while (j < diagonals.size() && same_face(diagonals[j], diagonals[i])) ++j;
+        std::size_t split = i;
+        while (split < j && diagonals[split].diagonal == 0) ++split;
+        const std::size_t face_begin = i;
+        i = j;
+        if (split == face_begin || split == j) continue; // one diagonal only
+        auto all_apart = [&] {
+            for (std::size_t x = face_begin; x < split; ++x)
+                for (std::size_t y = split; y < j; ++y)
+                    if (live_triangles_meet(m, diagonals[x].tri, diagonals[y].tri)) return false;
+            return true;
+        };
+        if (all_apart()) continue;
+        // The diagonal whose triangles lie all on one side of the face moves an end to that side.
+        bool done = false;
+        for (int which = 0; which < 2 && !done; ++which) {
+            const std::size_t b0 = which == 0 ? face_begin : split, b1 = which == 0 ? split : j;
+            const FaceDiagonal& d = diagonals[b0];
+            const double plane = d.corner[d.axis];
+            int side = 0;
+            bool one_side = true;
+            for (std::size_t x = b0; x < b1; ++x) {
+                const auto tv = m.tri(diagonals[x].tri);
+                for (std::uint32_t u : tv) {
+                    const double h = m.pos(u)[d.axis] - plane;
+                    if (h == 0) continue;
+                    const int sign = h > 0 ? 1 : -1;
+                    one_side &= side == 0 || side == sign;
+                    side = sign;
+                }
+            }
+            if (!one_side || side == 0) continue;
+            Vec3 direction{0, 0, 0};
+            direction[d.axis] = side;
+            for (std::uint32_t v : {d.a, d.b}) {
+                if (done) break;
+                done = nudge_apart(m, v, &direction, 1, epsilon, s, star, all_apart);
+            }
+        }
+        parted += done;
+    }
+    return parted;
 }
 
 } // namespace
@@ -1375,6 +1495,10 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     progress(0.75);
 
     st.over_bound_left = options.repair ? repair_pass(m, options.epsilon, options.threads, scratch, st) : 0;
+    if (options.repair) {
+        if (scratch.empty()) scratch.resize(1);
+        st.diagonals_parted = part_crossed_diagonals(m, options.epsilon, options.threads, scratch[0]);
+    }
     st.repair_s = seconds_now() - t1;
     progress(1);
     st.guard_refusals = 0;

@@ -413,7 +413,11 @@ int run_extract(const std::vector<std::string>& args) {
                       << w.altitude_refused << " refused); " << w.final_collapses
                       << " final collapses; repair " << w.repair_flips << " flips, " << w.repair_collapses
                       << " collapses, " << w.repair_moves << " moves, " << w.repair_removals
-                      << " vertices removed\n";
+                      << " vertices removed"
+                      << (w.diagonals_parted ? ", " + std::to_string(w.diagonals_parted) +
+                                                   " touching face diagonals set apart"
+                                             : std::string())
+                      << "\n";
             if (w.checked_for_bound)
                 std::cout << "the first warp left triangles over the bound: checked for self-intersections "
                              "(their usual cause), and warped again guarded around any found\n";

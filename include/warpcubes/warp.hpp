@@ -86,6 +86,9 @@ struct WarpStats {
     std::uint64_t repair_moves = 0;
     /// Vertices that started off grid edges (MC33's inside cubes) removed, their link filled.
     std::uint64_t repair_removals = 0;
+    /// Grid faces where two sheets touched, each laying an edge along one of the face's diagonals
+    /// (samples exactly at iso), set apart by a small move of one vertex (docs/warping.md, Finding 8).
+    std::uint64_t diagonals_parted = 0;
     /// Triangles the repair pass left over the bound (B > 1.5 or an edge under epsilon), in the
     /// last warp run: 0 unless the guarantee was missed.
     std::uint64_t over_bound_left = 0;

@@ -430,22 +430,27 @@ TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
 
 // Noise rounded to halves, many samples exactly at iso: Marching Cubes itself puts vertices on grid
 // corners there, and two triangles of neighbouring cubes can have the two diagonals of one face as
-// sides, which cross. No change of the warp makes such a crossing, so the guard lets it through;
-// the checked warp then moves one of their vertices a little (WarpStats::untangled).
-TEST_F(SelfIntersection, CheckedWarpSetsApartMarchingCubesOwnCrossingsAtIso) {
-    int untangled = 0;
+// sides, which cross. No change of the warp makes such a crossing, so no check of a change sees it;
+// the warp looks for such faces after its repair pass and moves one vertex of one diagonal a little
+// off the face (WarpStats::diagonals_parted), with the check or without it.
+TEST_F(SelfIntersection, WarpSetsApartFaceDiagonalsThatCrossAtIso) {
+    int parted = 0, crossing_before = 0;
     for (std::uint64_t seed = 1; seed <= 16; ++seed) {
         Volume v = white_noise(seed + 500, {24, 24, 24});
         float* samples = static_cast<float*>(v.mutable_data());
         for (std::size_t i = 0; i < v.sample_count(); ++i) samples[i] = std::round(samples[i] * 2) / 2;
-        PipelineOptions o;
-        o.warp_options.check_intersections = true;
-        const PipelineResult r = mesh_isosurface(v, o);
         const std::string what = "noise at halves, seed " + std::to_string(seed);
-        EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
-        EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;
-        EXPECT_LE(r.quality.B_max, 1.5) << what;
-        untangled += r.warp.untangled > 0;
+        crossing_before += !free_of_self_intersections(extract(v, 0, Topology::classic));
+        for (bool check : {false, true}) {
+            PipelineOptions o;
+            o.warp_options.check_intersections = check;
+            const PipelineResult r = mesh_isosurface(v, o);
+            EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what << (check ? ", checked" : "");
+            EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;
+            EXPECT_LE(r.quality.B_max, 1.5) << what;
+            if (!check) parted += r.warp.diagonals_parted > 0;
+        }
     }
-    EXPECT_GT(untangled, 0); // else this tests nothing
+    EXPECT_GT(crossing_before, 0); // Marching Cubes' own crossings are there to mend
+    EXPECT_GT(parted, 0);          // else this tests nothing
 }
