@@ -1077,7 +1077,8 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             if (c == 2 && settled()) break;
             const double after = m.star_badness(star, v, candidates[c], epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
-            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot))) continue;
+            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot), true, true))
+                continue;
             consider(Op::move, before, after, slot, candidates[c]);
         }
     }
@@ -1096,7 +1097,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                 if (norm(q - m.original_pos(v)) > 0.5) continue;
                 const double after = m.star_badness(star, v, q, epsilon, limit(before));
                 if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                if (m.folds(v, q, detail::no_vertex, s, true, false)) continue;
+                if (m.folds(v, q, detail::no_vertex, s, true, false, true, true)) continue;
                 consider(Op::move, before, after, slot, q);
             }
         }

@@ -787,7 +787,8 @@ std::uint32_t WarpMesh::apply_collapse(const std::uint32_t* k, int count, const 
 }
 
 bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip, WarpScratch& s,
-                     bool star_gathered, std::optional<bool> on_boundary, bool space_test) const {
+                     bool star_gathered, std::optional<bool> on_boundary, bool space_test,
+                     bool neighbours_always) const {
     std::vector<std::uint32_t>& scratch = s.tris;
     const Vec3 to = to_float_grid(wanted);
     if (!star_gathered) star(moved, scratch);
@@ -818,9 +819,10 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
             if (tv[i] == moved) p[i] = to;
         if (turned(before, normal_of(p[0], p[1], p[2]), p[0], p[1], p[2])) return true;
     }
-    if (!flat || (space_test && guarded())) {
-        // The moved triangles, for the tests in the mesh (a fan too bent to judge by projection:
-        // against their neighbours) and in space.
+    const bool neighbours = !flat || neighbours_always;
+    if (neighbours || (space_test && guarded())) {
+        // The moved triangles, for the tests in the mesh (a fan too bent to judge by projection, or
+        // one the caller wants tested all the same: against their neighbours) and in space.
         std::array<std::uint32_t, 3> made[max_fan_triangles];
         Vec3 pts[max_fan_triangles][3];
         if (scratch.size() > max_fan_triangles) return true;
@@ -831,7 +833,7 @@ bool WarpMesh::folds(std::uint32_t moved, const Vec3& wanted, std::uint32_t skip
             for (int i = 0; i < 3; ++i) pts[n][i] = made[n][i] == moved ? to : pos(made[n][i]);
             ++n;
         }
-        if (!flat && crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
+        if (neighbours && crosses_neighbours(made, pts, n, scratch.data(), scratch.size(), s)) return true;
         if (space_test && !clear_in_space(made, pts, n, scratch.data(), scratch.size(), s)) return true;
     }
     // A border vertex whose fan's two ends p and n are joined by an edge of another triangle is a

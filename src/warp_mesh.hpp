@@ -392,10 +392,12 @@ public:
     /// `star_gathered`: s.tris holds star(moved) already; `on_boundary`: whether `moved` is a boundary
     /// vertex, when the caller knows.
     /// `space_test`: also clear_in_space for the moved triangles (a caller testing them together
-    /// with others turns it off).
+    /// with others turns it off). `neighbours_always`: the moved triangles are tested against their
+    /// neighbours (crosses_neighbours) even when the fan is flat enough to be judged by projection,
+    /// which sees no other sheet near it (the repair pass's moves: docs/warping.md, Finding 8).
     bool folds(std::uint32_t moved, const Vec3& to, std::uint32_t skip, WarpScratch& s,
                bool star_gathered = false, std::optional<bool> on_boundary = std::nullopt,
-               bool space_test = true) const;
+               bool space_test = true, bool neighbours_always = false) const;
 
     /// Guards the cells (guard_cell_key) `keys` (sorted, each once): from now on every change whose
     /// new triangles reach one is also tested against the live triangles there (clear_in_space),

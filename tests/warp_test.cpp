@@ -835,30 +835,45 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
     EXPECT_GE(removals, 22u);
 }
 
-// Volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, makes a
-// crossing early and then cannot repair the triangles around it (docs/warping.md, Finding 9): the
-// four of 10 800 such volumes (400 seeds) where the plain warp misses the bound since flattenings
-// keep clear of the triangles beyond the apex's fan. The warp sees the triangles it left over the
-// bound and checks for crossings, and the pipeline warps again guarded around them, which meets it.
+// Volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, made a
+// crossing early and then could not repair the triangles around it (docs/warping.md, Finding 9):
+// the four of 10 800 such volumes (400 seeds) where the plain warp missed the bound. Each crossing
+// came from a repair move whose fan was flat; since such moves are tested against the triangles
+// around them (Finding 8), the plain warp meets the bound on all four, once and unchecked. The
+// second look itself is shown on an mc33 noise volume whose first warp still misses: the warp sees
+// the triangles it left over the bound and checks for crossings, and the pipeline warps again
+// guarded around them, which meets it.
 TEST(Warp, AWarpThatMissesTheBoundRunsAgainWithTheCheck) {
     for (const auto [levels, passes, seed] :
          {std::array<int, 3>{3, 1, 169}, std::array<int, 3>{3, 2, 252}, std::array<int, 3>{4, 2, 259},
           std::array<int, 3>{12, 1, 138}}) {
         const Volume v = rough_lattice_volume(levels, passes, seed);
         const Outcome plain = extract_and_warp(v, 0.0);
-        EXPECT_TRUE(plain.after.B_max > 1.5 || plain.after.shortest_edge < 0.4)
-            << "seed " << seed; // needs the rerun
-        EXPECT_GT(plain.stats.over_bound_left, 0u) << "seed " << seed;
-
+        EXPECT_LE(plain.after.B_max, 1.5) << "seed " << seed;
+        EXPECT_GE(plain.after.shortest_edge, 0.4) << "seed " << seed;
+        EXPECT_EQ(plain.stats.over_bound_left, 0u) << "seed " << seed;
         const PipelineResult r = mesh_isosurface(v, PipelineOptions{});
-        EXPECT_TRUE(r.warp.checked_for_bound) << "seed " << seed;
-        EXPECT_TRUE(r.warp.intersections_checked) << "seed " << seed;
-        EXPECT_GE(r.warp.rounds, 2u) << "seed " << seed;
-        EXPECT_EQ(r.warp.over_bound_left, 0u) << "seed " << seed;
-        EXPECT_EQ(r.warp.crossing_pairs, 0u) << "seed " << seed;
-        EXPECT_LE(r.quality.B_max, 1.5) << "seed " << seed;
-        EXPECT_GE(r.quality.shortest_edge, 0.4) << "seed " << seed;
+        EXPECT_FALSE(r.warp.checked_for_bound) << "seed " << seed;
+        EXPECT_EQ(r.warp.rounds, 1u) << "seed " << seed;
         EXPECT_TRUE(r.quality.manifold && r.quality.oriented) << "seed " << seed;
+    }
+    {
+        const Volume noise = white_noise(1427, {14, 13, 10});
+        const Outcome plain = extract_and_warp(noise, 0.0, Topology::mc33);
+        EXPECT_TRUE(plain.after.B_max > 1.5 || plain.after.shortest_edge < 0.4); // needs the rerun
+        EXPECT_GT(plain.stats.over_bound_left, 0u);
+        EXPECT_TRUE(plain.stats.checked_for_bound);
+        PipelineOptions o;
+        o.extract.topology = Topology::mc33;
+        const PipelineResult r = mesh_isosurface(noise, o);
+        EXPECT_TRUE(r.warp.checked_for_bound);
+        EXPECT_TRUE(r.warp.intersections_checked);
+        EXPECT_GE(r.warp.rounds, 2u);
+        EXPECT_EQ(r.warp.over_bound_left, 0u);
+        EXPECT_EQ(r.warp.crossing_pairs, 0u);
+        EXPECT_LE(r.quality.B_max, 1.5);
+        EXPECT_GE(r.quality.shortest_edge, 0.4);
+        EXPECT_TRUE(r.quality.manifold && r.quality.oriented);
     }
     // The other volume of Finding 9 (levels 6, passes 2, seed 64) now meets the bound with the plain
     // warp, since a flattening keeps clear of the triangles beyond its apex's fan (Finding 6). It

@@ -428,6 +428,22 @@ TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
     EXPECT_LE(r.quality.B_max, 1.5);
 }
 
+// Rough volumes of the campaign (bench/rough_campaign.cpp) where a move of the repair pass used to
+// push a triangle into another sheet: the moved fan was flat, so only its projection was judged.
+// Repair moves are now tested against the triangles around the fan whatever its shape (Finding 8).
+TEST_F(SelfIntersection, RepairMovesKeepClearOfNearbySheets) {
+    const int cases[][3] = {{0, 0, 26}, {0, 1, 10}, {3, 0, 27}, {5, 0, 20}, {6, 1, 30}, {8, 1, 15}};
+    for (const auto& c : cases) {
+        const PipelineResult r = mesh_isosurface(rough_lattice_volume(c[0], c[1], c[2]), PipelineOptions{});
+        const std::string what = "levels " + std::to_string(c[0]) + " passes " + std::to_string(c[1]) +
+                                 " seed " + std::to_string(c[2]);
+        EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
+        EXPECT_LE(r.quality.B_max, 1.5) << what;
+        EXPECT_GE(r.quality.shortest_edge, 0.4) << what;
+        EXPECT_GT(r.warp.repair_moves, 0u) << what;
+    }
+}
+
 // Noise rounded to halves, many samples exactly at iso: Marching Cubes itself puts vertices on grid
 // corners there, and two triangles of neighbouring cubes can have the two diagonals of one face as
 // sides, which cross. No change of the warp makes such a crossing, so no check of a change sees it;
