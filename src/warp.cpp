@@ -5,7 +5,8 @@
 //                        as a serial sweep of the even slabs, then the odd ones;
 //   altitudes          - flatten triangles whose altitude to the longest edge is below eta (paper 2.2);
 //   final_short_edges  - collapse the short edges the altitude pass left, shortest first (paper 2.3);
-//   repair             - flip, collapse or move where a triangle is still over the bound B > 1.5.
+//   repair             - flip, collapse or move where a triangle is still over the bound B > 1.5;
+//                        then part_crossed_diagonals sets apart sheets touching across a grid face.
 // The last three run in z slabs of eight edge caps (Slabs below), the even slabs at once and then the
 // odd ones, so the mesh is the same for any thread count.
 #include "warpcubes/warp.hpp"
