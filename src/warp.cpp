@@ -1078,7 +1078,8 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             if (c == 2 && settled()) break;
             const double after = m.star_badness(star, v, candidates[c], epsilon, limit(before));
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
-            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot), true, true))
+            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot), /*space_test=*/true,
+                        /*neighbours_always=*/true))
                 continue;
             consider(Op::move, before, after, slot, candidates[c]);
         }
@@ -1098,7 +1099,9 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                 if (norm(q - m.original_pos(v)) > 0.5) continue;
                 const double after = m.star_badness(star, v, q, epsilon, limit(before));
                 if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                if (m.folds(v, q, detail::no_vertex, s, true, false, true, true)) continue;
+                if (m.folds(v, q, detail::no_vertex, s, true, false, /*space_test=*/true,
+                            /*neighbours_always=*/true))
+                    continue;
                 consider(Op::move, before, after, slot, q);
             }
         }
@@ -1275,7 +1278,7 @@ template <class Apart>
 bool nudge_apart(WarpMesh& m, std::uint32_t v, const Vec3* directions, int count, double epsilon,
                  WarpScratch& s, std::vector<std::uint32_t>& star, Apart&& apart) {
     m.star(v, star);
-    if (star.empty() || m.is_boundary_vertex(v, star, s.tmp)) return false;
+    if (m.is_boundary_vertex(v, star, s.tmp)) return false;
     const double allowed = std::max(m.star_badness(star, v, m.pos(v), epsilon), bound_b);
     for (double step : {0.05, 0.1, 0.15, 0.25}) {
         for (int d = 0; d < count; ++d) {

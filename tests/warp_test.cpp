@@ -837,9 +837,10 @@ TEST(Warp, Mc33VerticesInNarrowTunnelsAreRemoved) {
 
 // Volumes of the rough campaign (noise rounded to a lattice) where the warp, unchecked, made a
 // crossing early and then could not repair the triangles around it (docs/warping.md, Finding 9):
-// the four of 10 800 such volumes (400 seeds) where the plain warp missed the bound. Each crossing
-// came from a repair move whose fan was flat; since such moves are tested against the triangles
-// around them (Finding 8), the plain warp meets the bound on all four, once and unchecked. The
+// the four of 10 800 such volumes (400 seeds) where the plain warp missed the bound. Since repair
+// moves are tested against the triangles around them however flat their fan (Finding 8), the plain
+// warp meets the bound on all four, once and unchecked (with the moves judged as before, it misses
+// on all four again). The
 // second look itself is shown on an mc33 noise volume whose first warp still misses: the warp sees
 // the triangles it left over the bound and checks for crossings, and the pipeline warps again
 // guarded around them, which meets it.
