@@ -26,10 +26,20 @@ struct CliRun {
     std::string out, err;
 };
 
+// The folders for the CLI's captured output and for the files the tests write; removed at exit.
+const fs::path& capture_dir() {
+    static const warpcubes::testing::TempDir dir;
+    return dir.path();
+}
+
+const fs::path& files_dir() {
+    static const warpcubes::testing::TempDir dir;
+    return dir.path();
+}
+
 CliRun run(const std::string& args) {
     static int counter = 0;
-    const fs::path dir = fs::temp_directory_path() / ("warpcubes_cli_" + std::to_string(::getpid()));
-    fs::create_directories(dir);
+    const fs::path& dir = capture_dir();
     const fs::path out = dir / ("out" + std::to_string(counter)),
                    err = dir / ("err" + std::to_string(counter++));
     const std::string command =
@@ -46,11 +56,7 @@ CliRun run(const std::string& args) {
     return r;
 }
 
-fs::path scratch(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("warpcubes_cli_files_" + std::to_string(::getpid()));
-    fs::create_directories(dir);
-    return dir / name;
-}
+fs::path scratch(const std::string& name) { return files_dir() / name; }
 
 std::string read_text(const fs::path& p) {
     std::ifstream in(p);

@@ -29,6 +29,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     static const std::filesystem::path dir = [] {
         auto d = std::filesystem::temp_directory_path() / ("warpcubes_fuzz_" + std::to_string(::getpid()));
         std::filesystem::create_directories(d);
+        std::atexit([] {
+            std::error_code ec;
+            std::filesystem::remove_all(
+                std::filesystem::temp_directory_path(ec) / ("warpcubes_fuzz_" + std::to_string(::getpid())), ec);
+        });
         return d;
     }();
     const std::string what = warpcubes::fuzz::check_read_input(*harness, dir, data, size);

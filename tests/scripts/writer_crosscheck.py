@@ -222,8 +222,11 @@ def parse_glb(path, label):
 
 
 def main():
-    cli = sys.argv[1]
-    tmp = tempfile.mkdtemp(prefix="warpcubes_writers_")
+    with tempfile.TemporaryDirectory(prefix="warpcubes_writers_") as tmp:
+        return check_writers(sys.argv[1], tmp)
+
+
+def check_writers(cli, tmp):
     common = ["extract", "--field", "torus:24", "--no-warp", "--normals"]
     run(cli, *common, "--quality-attribute", "-o", os.path.join(tmp, "q.ply"))
     run(cli, *common, "--quality-attribute", "--ascii", "-o", os.path.join(tmp, "qa.ply"))
