@@ -56,7 +56,9 @@ CliRun run(const std::string& args) {
     return r;
 }
 
-fs::path scratch(const std::string& name) { return files_dir() / name; }
+fs::path scratch(const std::string& name) {
+    return files_dir() / name;
+}
 
 std::string read_text(const fs::path& p) {
     std::ifstream in(p);

@@ -31,8 +31,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         std::filesystem::create_directories(d);
         std::atexit([] {
             std::error_code ec;
-            std::filesystem::remove_all(
-                std::filesystem::temp_directory_path(ec) / ("warpcubes_fuzz_" + std::to_string(::getpid())), ec);
+            std::filesystem::remove_all(std::filesystem::temp_directory_path(ec) /
+                                            ("warpcubes_fuzz_" + std::to_string(::getpid())),
+                                        ec);
         });
         return d;
     }();
