@@ -54,12 +54,13 @@ void write_npy(const std::string& path, const Volume& v) {
 int main(int argc, char** argv) {
     const int seeds = argc > 1 ? std::atoi(argv[1]) : 40;
     const bool mc33 = argc > 2 && std::strcmp(argv[2], "mc33") == 0;
-    bool check = false, rewarp = true, count_crossings = false;
+    bool check = false, rewarp = true, count_crossings = false, close_check = true;
     std::string dump;
     int only[3] = {-1, -1, -1};
     for (int i = 3; i < argc; ++i) {
         if (std::strcmp(argv[i], "--check-intersections") == 0) check = true;
         if (std::strcmp(argv[i], "--no-rewarp") == 0) rewarp = false;
+        if (std::strcmp(argv[i], "--no-close-sheet-check") == 0) close_check = false;
         if (std::strcmp(argv[i], "--count-crossings") == 0) count_crossings = true;
         if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc &&
             std::sscanf(argv[++i], "%d,%d,%d", &only[0], &only[1], &only[2]) != 3)
@@ -84,6 +85,7 @@ int main(int argc, char** argv) {
                 o.extract.threads = 2;
                 o.warp_options.check_intersections = check;
                 o.warp_options.rewarp_over_bound = rewarp;
+                o.warp_options.check_close_sheets = close_check;
                 const PipelineResult r = mesh_isosurface(volume, o);
                 const QualityReport& q = r.quality;
                 ++total;

@@ -108,6 +108,7 @@ Surface extract_surface(const Volume& volume, const SurfaceOptions& options) {
         warp.eta = options.eta;
         warp.threads = options.threads;
         warp.check_intersections = options.check_intersections;
+        warp.check_close_sheets = options.check_close_sheets;
         WarpStats stats;
         warp_mesh_until_clear(mesh, volume.dims(), warp, &stats,
                               [&] { return marching_cubes(volume, extract); });

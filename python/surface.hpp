@@ -26,6 +26,8 @@ struct SurfaceOptions {
     /// Look for triangles of the warped mesh that meet, and warp again guarded where there are some
     /// (warp_mesh_until_clear).
     bool check_intersections = false;
+    /// WarpOptions::check_close_sheets.
+    bool check_close_sheets = true;
 };
 
 /// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.

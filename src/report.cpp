@@ -652,6 +652,22 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.raw("</tr><tr>");
         h.element("td", "largest vertex displacement (voxel)");
         h.number_cell("warp.max_displacement", json_double9(w.max_displacement), show(w.max_displacement));
+        if (w.close_sheets_checked) {
+            struct Row {
+                const char *key, *label;
+                std::uint64_t value;
+            };
+            const Row rows[] = {
+                {"close_sheet_places", "places where sheets come close", w.close_sheet_places},
+                {"close_sheet_triangles", "triangles checked near them", w.close_sheet_triangles},
+                {"close_sheet_pairs", "pairs of those that met (warped again)", w.close_sheet_pairs},
+            };
+            for (const Row& row : rows) {
+                h.raw("</tr><tr>");
+                h.element("td", row.label);
+                h.number_cell(std::string("warp.") + row.key, u64(row.value), u64(row.value));
+            }
+        }
         if (w.intersections_checked) {
             struct Row {
                 const char *key, *label;

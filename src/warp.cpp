@@ -21,6 +21,7 @@
 #include <tuple>
 #include <vector>
 
+#include "close_sheets.hpp"
 #include "parallel.hpp"
 #include "triangle_intersection.hpp"
 #include "warp_mesh.hpp"
@@ -79,11 +80,17 @@ std::string warp_stats_to_json(const WarpStats& st, const WarpOptions& options) 
     if (st.intersections_checked)
         j += ", \"crossing_pairs\": " + u(st.crossing_pairs) + ", \"untangled\": " + u(st.untangled) +
              ", \"checked_for_bound\": " + std::string(st.checked_for_bound ? "true" : "false");
+    if (st.close_sheets_checked)
+        j += ", \"close_sheet_places\": " + u(st.close_sheet_places) +
+             ", \"close_sheet_triangles\": " + u(st.close_sheet_triangles) +
+             ", \"close_sheet_pairs\": " + u(st.close_sheet_pairs);
     j += ", \"over_bound_left\": " + u(st.over_bound_left);
     j += ", \"timings_s\": {\"short_edges\": " + num(st.short_edges_s) +
          ", \"altitudes\": " + num(st.altitudes_s) +
          ", \"final_short_edges\": " + num(st.final_short_edges_s) + ", \"repair\": " + num(st.repair_s) +
-         (st.intersections_checked ? ", \"intersection_check\": " + num(st.check_s) : std::string()) + "}}";
+         (st.intersections_checked || st.close_sheets_checked ? ", \"intersection_check\": " + num(st.check_s)
+                                                              : std::string()) +
+         "}}";
     return j;
 }
 
@@ -1468,6 +1475,11 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
         m.guard(std::move(keys), options.guard_everywhere, options.threads);
     }
     double t0 = seconds_now();
+    // Where sheets come close, found on the mesh as Marching Cubes made it (checked after the warp).
+    CloseSheets close;
+    if (options.check_close_sheets && !options.check_intersections) close = find_close_sheets(m, grid_dims);
+    const double close_s = seconds_now() - t0;
+    t0 = seconds_now();
     const CornerResult corners = short_edge_pass(m, options.epsilon, grid_dims, options.threads);
     st.clusters = corners.clusters;
     st.clusters_refused = corners.refused;
@@ -1515,16 +1527,8 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     // warp_mesh_until_clear warps again guarded around them.
     st.checked_for_bound =
         !options.check_intersections && options.rewarp_over_bound && st.over_bound_left > 0;
-    if (options.check_intersections || st.checked_for_bound) {
-        t0 = seconds_now();
-        constexpr std::size_t keep = 1000;
-        SelfIntersections found = m.crossings(options.threads, keep);
-        st.untangled = 0;
-        if (found.pairs > 0 && m.guarded()) {
-            if (scratch.empty()) scratch.resize(1);
-            st.untangled = untangle(m, found.listed, options.epsilon, scratch[0]);
-            if (st.untangled > 0) found = m.crossings(options.threads, keep);
-        }
+    constexpr std::size_t keep = 1000;
+    auto record = [&](const SelfIntersections& found) {
         st.intersections_checked = true;
         st.crossing_pairs = found.pairs;
         st.crossings.clear();
@@ -1541,7 +1545,32 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
                 }
             st.crossings.push_back(b);
         }
+    };
+    if (options.check_intersections || st.checked_for_bound) {
+        t0 = seconds_now();
+        SelfIntersections found = m.crossings(options.threads, keep);
+        st.untangled = 0;
+        if (found.pairs > 0 && m.guarded()) {
+            if (scratch.empty()) scratch.resize(1);
+            st.untangled = untangle(m, found.listed, options.epsilon, scratch[0]);
+            if (st.untangled > 0) found = m.crossings(options.threads, keep);
+        }
+        record(found);
         st.check_s = seconds_now() - t0;
+    } else if (options.check_close_sheets) {
+        // The whole mesh unchecked: the places where sheets come close are checked, and any crossing
+        // found there makes warp_mesh_until_clear warp again as after the whole check.
+        t0 = seconds_now();
+        st.close_sheets_checked = true;
+        st.close_sheet_places = close.places;
+        if (close.places > 0) {
+            const std::vector<std::uint32_t> near = triangles_near(m, close, options.threads);
+            st.close_sheet_triangles = near.size();
+            const SelfIntersections found = m.crossings_among(near, options.threads, keep);
+            st.close_sheet_pairs = found.pairs;
+            if (found.pairs > 0) record(found);
+        }
+        st.check_s = close_s + seconds_now() - t0;
     }
     st.max_displacement = m.max_displacement(options.threads);
     m.write(mesh, options.threads);
@@ -1580,12 +1609,18 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
     warp_mesh(mesh, dims, warp, &st);
     unsigned rounds = 1;
     // Each warp again starts from a new Marching Cubes mesh, and the stats are the last warp's.
+    // What the first warp's check where sheets come close found stays in the stats.
+    const WarpStats first = st;
     auto warp_again = [&](const WarpOptions& options) {
         const bool for_bound = st.checked_for_bound;
         st = WarpStats{};
         mesh = extract_again();
         warp_mesh(mesh, dims, options, &st);
         st.checked_for_bound = st.checked_for_bound || for_bound;
+        st.close_sheets_checked = first.close_sheets_checked;
+        st.close_sheet_places = first.close_sheet_places;
+        st.close_sheet_triangles = first.close_sheet_triangles;
+        st.close_sheet_pairs = first.close_sheet_pairs;
         st.rounds = ++rounds;
     };
     // Checked because asked to, or because the warp left triangles over the bound (warp_mesh).

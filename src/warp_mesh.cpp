@@ -1455,6 +1455,18 @@ SelfIntersections WarpMesh::crossings(unsigned threads, std::size_t keep) const 
     return find_crossings(pos_.data(), vertex_count(), tri_.data(), triangle_count(), threads, keep);
 }
 
+SelfIntersections WarpMesh::crossings_among(const std::vector<std::uint32_t>& among, unsigned threads,
+                                            std::size_t keep) const {
+    std::vector<std::uint32_t> tris(3 * among.size());
+    for (std::size_t i = 0; i < among.size(); ++i)
+        for (int k = 0; k < 3; ++k) tris[3 * i + k] = tri_[3 * std::size_t(among[i]) + k];
+    SelfIntersections found =
+        find_crossings(pos_.data(), vertex_count(), tris.data(), among.size(), threads, keep);
+    // Back to this mesh's ids: the map is increasing, so the pairs stay in order.
+    for (TrianglePair& p : found.listed) p.first = among[p.first], p.second = among[p.second];
+    return found;
+}
+
 bool WarpMesh::move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const {
     if (guard_keys_.empty()) return true;
     std::array<std::uint32_t, 3> made[max_fan_triangles];

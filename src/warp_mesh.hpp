@@ -257,6 +257,11 @@ public:
     std::uint64_t grid_edge(std::uint32_t v) const {
         return on_grid_edge(v) ? grid_edge_[v] & key_mask_ : no_grid_edge;
     }
+    /// The grid edge v started on, whether or not it is still there (no_grid_edge for one that
+    /// started off grid edges).
+    std::uint64_t original_grid_edge(std::uint32_t v) const {
+        return started_off_grid_edges(v) ? no_grid_edge : grid_edge_[v] & key_mask_;
+    }
     /// Marks v as moved off its grid edge (the edge stays known, for original_pos).
     void leave_grid_edge(std::uint32_t v) { grid_edge_[v] |= left_bit; }
     /// Bit a set when p lies on a face of the volume across axis a. The faces are the planes of the
@@ -428,6 +433,9 @@ public:
     /// The pairs of live triangles that meet (find_self_intersections over the mesh as it is; ids
     /// are this mesh's).
     SelfIntersections crossings(unsigned threads, std::size_t keep) const;
+    /// The same among the live triangles `among` only (ids in increasing order).
+    SelfIntersections crossings_among(const std::vector<std::uint32_t>& among, unsigned threads,
+                                      std::size_t keep) const;
     /// clear_in_space for moving v to `to` (its star as it is now).
     bool move_clear_in_space(std::uint32_t v, const Vec3& to, WarpScratch& s) const;
 

@@ -286,8 +286,10 @@ TEST(Cli, WarpedMc33OverTheBoundSaysSoAndClassicMeetsIt) {
     EXPECT_EQ(classic.out.find("--topology classic met the bound"), std::string::npos) << classic.out;
     EXPECT_EQ(classic.out.find("left triangles over the bound"), std::string::npos) << classic.out;
     // Seed 1427: the first mc33 warp misses the bound, and the guarded warp after the check meets it
-    // (unless --no-rewarp).
-    const CliRun once = run("extract " + write_noise(1427) + " --topology mc33 --no-rewarp");
+    // (unless --no-rewarp; and without --no-close-sheet-check the check where sheets come close
+    // finds crossings there and warps again guarded anyway).
+    const CliRun once =
+        run("extract " + write_noise(1427) + " --topology mc33 --no-rewarp --no-close-sheet-check");
     ASSERT_EQ(once.status, 0) << once.err;
     EXPECT_NE(once.out.find("bound B <= 1.5: NOT met"), std::string::npos) << once.out;
     EXPECT_EQ(once.out.find("left triangles over the bound"), std::string::npos) << once.out;

@@ -57,6 +57,9 @@ extract options:
                            takes about as long as the warp; a rerun as long as the whole job)
   --no-rewarp              where the warp leaves triangles over the bound, do not check it and
                            warp again guarded around crossings (done by default: docs/warping.md)
+  --no-close-sheet-check   do not check the warped mesh for triangles that meet where two sheets
+                           of the surface come close, nor warp again guarded around any found
+                           (done by default; it costs little where there are few such places)
   --epsilon E              shortest edge kept by warping, grid units (default 0.4)
   --eta H                  smallest altitude kept by warping, grid units (default 0.35)
   --normals                write per-vertex normals from the field gradient
@@ -125,6 +128,7 @@ struct ExtractArgs {
     Topology topology = Topology::classic;
     bool check_intersections = false;
     bool rewarp_over_bound = true;
+    bool check_close_sheets = true;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -162,6 +166,8 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.check_intersections = true;
         else if (arg == "--no-rewarp")
             a.rewarp_over_bound = false;
+        else if (arg == "--no-close-sheet-check")
+            a.check_close_sheets = false;
         else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
             if (!(a.epsilon > 0 && a.epsilon < 0.5))
@@ -334,6 +340,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.warp_options.eta = a.eta;
     options.warp_options.check_intersections = a.check_intersections;
     options.warp_options.rewarp_over_bound = a.rewarp_over_bound;
+    options.warp_options.check_close_sheets = a.check_close_sheets;
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     double range_s = -1; // the scan for the default iso, when there is one
@@ -418,6 +425,11 @@ int run_extract(const std::vector<std::string>& args) {
                                                    " touching face diagonals set apart"
                                              : std::string())
                       << "\n";
+            if (w.close_sheets_checked && w.close_sheet_places > 0)
+                std::cout << "sheets come close at " << w.close_sheet_places
+                          << " places: " << w.close_sheet_triangles << " triangles near them checked, "
+                          << w.close_sheet_pairs << " pairs met"
+                          << (w.close_sheet_pairs > 0 ? " (warped again, guarded around them)" : "") << "\n";
             if (w.checked_for_bound)
                 std::cout << "the first warp left triangles over the bound: checked for self-intersections "
                              "(their usual cause), and warped again guarded around any found\n";

@@ -39,6 +39,12 @@ struct WarpOptions {
     /// then blocked the repairs; WarpStats::checked_for_bound), and warp_mesh_until_clear warps again
     /// guarded around them. It costs nothing where the bound is met.
     bool rewarp_over_bound = true;
+    /// Where two pieces of the surface come close (two crossings of one grid line a few samples
+    /// apart: a second sheet, a fold, a thin feature), check the warped mesh there for pairs of
+    /// triangles that meet, as check_intersections does everywhere; where it finds any,
+    /// warp_mesh_until_clear warps again guarded around them. It costs little on surfaces with
+    /// few such places (the warp's sheets can only be pushed through each other there).
+    bool check_close_sheets = true;
     /// Boxes where every change the warp makes is also tested against the triangles near it in
     /// space, whatever the mesh joins them to: there no change makes two triangles meet. (Elsewhere
     /// the checks look at the mesh around a change only: a sheet of the surface passing close by
@@ -110,6 +116,14 @@ struct WarpStats {
     /// Whether the check ran although not asked for, because the warp left triangles over the bound
     /// (WarpOptions::rewarp_over_bound).
     bool checked_for_bound = false;
+    /// Where sheets come close (WarpOptions::check_close_sheets, when the whole mesh was not
+    /// checked): the places found (pairs of crossings of one grid line close together), the
+    /// triangles checked near them, and the pairs of those that met (then intersections_checked
+    /// is set, with crossing_pairs and crossings as for the whole mesh).
+    std::uint64_t close_sheet_places = 0;
+    std::uint64_t close_sheet_triangles = 0;
+    std::uint64_t close_sheet_pairs = 0;
+    bool close_sheets_checked = false;
     /// Warps run: 1, plus the ones mesh_isosurface ran again, guarded where crossings were found.
     unsigned rounds = 1;
 };

@@ -407,8 +407,9 @@ TEST_F(SelfIntersection, GuardedWarpLeavesNoCrossingsOnRoughInputs) {
 
 // A real MRI where the warp alone used to leave crossings: Colin27 (mricron-data) at the skin, iso 50
 // (4 pairs until 2026-12-21: a flattening laid an apex's fan onto a triangle beyond it, where the
-// surface lies in a grid plane; docs/warping.md, Finding 6). By default the warped mesh is free of
-// them, and the check finds none, so no second warp runs.
+// surface lies in a grid plane; docs/warping.md, Finding 6). The warp alone (without the check
+// where sheets come close, which would warp again around a crossing) leaves none, and the check of
+// the whole mesh finds none, so no second warp runs.
 TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
     const char* const ch2 = "/usr/share/mricron/templates/ch2.nii.gz";
     if (std::FILE* f = std::fopen(ch2, "rb"))
@@ -418,6 +419,7 @@ TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
     const Volume v = read_volume(ch2);
     PipelineOptions o;
     o.extract.iso = 50;
+    o.warp_options.check_close_sheets = false;
     const PipelineResult plain = mesh_isosurface(v, o);
     EXPECT_LE(plain.quality.B_max, 1.5);
     EXPECT_TRUE(free_of_self_intersections(plain.mesh));
@@ -434,7 +436,11 @@ TEST_F(SelfIntersection, WarpOfTheColin27SkinHasNoCrossings) {
 TEST_F(SelfIntersection, RepairMovesKeepClearOfNearbySheets) {
     const int cases[][3] = {{0, 0, 26}, {0, 1, 10}, {3, 0, 27}, {5, 0, 20}, {6, 1, 30}, {8, 1, 15}};
     for (const auto& c : cases) {
-        const PipelineResult r = mesh_isosurface(rough_lattice_volume(c[0], c[1], c[2]), PipelineOptions{});
+        // The warp's own tests only: not the check where sheets come close, which would mend a
+        // crossing they let through.
+        PipelineOptions o;
+        o.warp_options.check_close_sheets = false;
+        const PipelineResult r = mesh_isosurface(rough_lattice_volume(c[0], c[1], c[2]), o);
         const std::string what = "levels " + std::to_string(c[0]) + " passes " + std::to_string(c[1]) +
                                  " seed " + std::to_string(c[2]);
         EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
@@ -442,6 +448,35 @@ TEST_F(SelfIntersection, RepairMovesKeepClearOfNearbySheets) {
         EXPECT_GE(r.quality.shortest_edge, 0.4) << what;
         EXPECT_GT(r.warp.repair_moves, 0u) << what;
     }
+}
+
+// The rough volumes of the campaign (bench/rough_campaign.cpp, 40 seeds) whose warp still pushed a
+// triangle through another sheet: every change was judged by the mesh around it, and a sheet passing
+// close by but joined elsewhere went unseen. The places where sheets come close are now checked
+// after the warp, and where triangles meet there the warp runs again guarded around them
+// (WarpOptions::check_close_sheets). Without that check, some of these cross.
+TEST_F(SelfIntersection, WarpChecksWhereSheetsComeCloseAndWarpsAgainAroundCrossings) {
+    const int cases[][3] = {{2, 0, 18}, {3, 0, 3},  {3, 1, 9},  {4, 0, 32},  {4, 2, 6},
+                            {5, 0, 40}, {5, 1, 38}, {6, 1, 12}, {8, 0, 12},  {8, 1, 8},
+                            {8, 1, 32}, {8, 2, 40}, {12, 1, 7}, {12, 2, 19}, {12, 2, 31}};
+    int crossing_unchecked = 0, found_by_check = 0;
+    for (const auto& c : cases) {
+        const Volume v = rough_lattice_volume(c[0], c[1], c[2]);
+        const std::string what = "levels " + std::to_string(c[0]) + " passes " + std::to_string(c[1]) +
+                                 " seed " + std::to_string(c[2]);
+        const PipelineResult r = mesh_isosurface(v, PipelineOptions{});
+        EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
+        EXPECT_LE(r.quality.B_max, 1.5) << what;
+        EXPECT_GE(r.quality.shortest_edge, 0.4) << what;
+        EXPECT_TRUE(r.warp.close_sheets_checked) << what;
+        EXPECT_GT(r.warp.close_sheet_places, 0u) << what;
+        found_by_check += r.warp.close_sheet_pairs > 0 && r.warp.rounds > 1;
+        PipelineOptions unchecked;
+        unchecked.warp_options.check_close_sheets = false;
+        crossing_unchecked += !free_of_self_intersections(mesh_isosurface(v, unchecked).mesh);
+    }
+    EXPECT_GT(crossing_unchecked, 0); // else this tests nothing
+    EXPECT_EQ(found_by_check, crossing_unchecked);
 }
 
 // Noise rounded to halves, many samples exactly at iso: Marching Cubes itself puts vertices on grid
@@ -460,6 +495,7 @@ TEST_F(SelfIntersection, WarpSetsApartFaceDiagonalsThatCrossAtIso) {
         for (bool check : {false, true}) {
             PipelineOptions o;
             o.warp_options.check_intersections = check;
+            o.warp_options.check_close_sheets = false; // the warp's own parting, not a second warp
             const PipelineResult r = mesh_isosurface(v, o);
             EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what << (check ? ", checked" : "");
             EXPECT_EQ(r.warp.crossing_pairs, 0u) << what;

@@ -180,15 +180,17 @@ class SelfIntersections(unittest.TestCase):
             warpcubes.self_intersections(verts, np.array([[0, 1, 2], [3, 4, 9]]))
 
     def test_check_intersections_leaves_none_on_rough_volumes(self):
-        # Seeds 9 and 11 keep 5 and 3 crossing pairs after the warp alone (2026-12-21).
+        # Seeds 9 and 11 keep 5 and 3 crossing pairs after the warp alone (2026-12-21); the check
+        # where sheets come close (on by default) and the whole check both leave none.
         crossed = 0
         for seed in (9, 11):
             v = blurred_noise(seed)
-            verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0)
+            verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0, check_close_sheets=False)
             crossed += len(warpcubes.self_intersections(verts, faces)) > 0
-            verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0, check_intersections=True)
-            self.assertEqual(len(warpcubes.self_intersections(verts, faces)), 0, seed)
-            self.assertLessEqual(warpcubes.quality(verts, faces)["b_max"], 1.5)
+            for options in ({}, {"check_intersections": True}):
+                verts, faces, _, _ = warpcubes.marching_cubes(v, 0.0, **options)
+                self.assertEqual(len(warpcubes.self_intersections(verts, faces)), 0, (seed, options))
+                self.assertLessEqual(warpcubes.quality(verts, faces)["b_max"], 1.5)
         self.assertGreater(crossed, 0)  # else this tests nothing
 
 

@@ -1,0 +1,121 @@
+#include "close_sheets.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "parallel.hpp"
+
+namespace warpcubes::detail {
+
+bool CloseSheets::near(const Vec3& p) const {
+    std::size_t b[3];
+    for (int a = 0; a < 3; ++a) {
+        const double c = std::floor(p[a] / double(close_sheet_block));
+        // Outside the grid (or NaN): the nearest block.
+        b[a] = !(c > 0) ? 0 : c >= double(blocks[a]) ? blocks[a] - 1 : std::size_t(c);
+    }
+    return marked[b[0] + blocks[0] * (b[1] + blocks[1] * b[2])] != 0;
+}
+
+CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3>& grid_dims) {
+    CloseSheets close;
+    const std::size_t nx = grid_dims[0], ny = grid_dims[1], nz = grid_dims[2];
+    for (int a = 0; a < 3; ++a)
+        close.blocks[a] =
+            std::max<std::size_t>(1, (grid_dims[a] + close_sheet_block - 1) / close_sheet_block);
+    const std::size_t bx = close.blocks[0], by = close.blocks[1], bz = close.blocks[2];
+    std::vector<std::uint8_t> hit(bx * by * bz, 0);
+    auto mark = [&](std::size_t i, std::size_t j, std::size_t k) {
+        hit[i / close_sheet_block + bx * (j / close_sheet_block + by * (k / close_sheet_block))] = 1;
+    };
+    // The last crossing seen on each line: along x per row of the layer (its i), along y per column
+    // of the layer (its j), along z per column of the grid (its k), each with the layer it was seen
+    // in (+1; 0 = none yet).
+    struct Last {
+        std::uint32_t layer = 0, at = 0, vertex = 0;
+    };
+    // Along the line through both, unless the surface runs nearly along it there: a line that
+    // grazes a smooth surface crosses it twice close together, a place no second sheet makes.
+    std::vector<std::uint32_t> star;
+    auto across = [&](std::uint32_t v, unsigned axis) {
+        m.star(v, star);
+        Vec3 normal{0, 0, 0};
+        for (std::uint32_t t : star) {
+            const auto tv = m.tri(t);
+            normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
+        }
+        return std::abs(normal[axis]) >= close_sheet_min_cos * norm(normal);
+    };
+    std::vector<Last> along_x(ny), along_y(nx), along_z(nx * ny);
+    const std::uint64_t no = no_grid_edge;
+    // The row of the vertex before: in Marching Cubes' order most vertices are in the same row as
+    // the one before, and their (j, k) need no division.
+    std::uint64_t row_start = 0;
+    std::size_t j = 0, k = nz;
+    for (std::uint32_t v = 0, n = std::uint32_t(m.vertex_count()); v < n; ++v) {
+        const std::uint64_t edge = m.original_grid_edge(v);
+        if (edge == no) continue;
+        const std::uint64_t sample = edge / 3;
+        const unsigned axis = unsigned(edge - 3 * sample);
+        if (!(sample >= row_start && sample - row_start < nx)) {
+            const std::uint64_t row = sample / nx;
+            row_start = row * nx, j = row % ny, k = row / ny;
+        }
+        const std::size_t i = sample - row_start;
+        if (k >= nz) continue; // not of this grid
+        const std::uint32_t layer = std::uint32_t(k + 1);
+        Last* last = nullptr;
+        std::uint32_t at = 0;
+        bool same_line = false;
+        if (axis == 0) {
+            last = &along_x[j], at = std::uint32_t(i), same_line = last->layer == layer;
+        } else if (axis == 1) {
+            last = &along_y[i], at = std::uint32_t(j), same_line = last->layer == layer;
+        } else {
+            last = &along_z[i + nx * j], at = std::uint32_t(k), same_line = last->layer != 0;
+        }
+        if (same_line && at - last->at <= close_sheet_samples && at >= last->at && across(v, axis) &&
+            across(last->vertex, axis)) {
+            ++close.places;
+            mark(i, j, k);
+            std::size_t p[3] = {i, j, k};
+            p[axis] = last->at;
+            mark(p[0], p[1], p[2]);
+        }
+        last->layer = layer, last->at = at, last->vertex = v;
+    }
+    // Each marked block and the 26 around it (one axis at a time).
+    close.marked = hit;
+    const std::size_t stride[3] = {1, bx, bx * by};
+    for (int a = 0; a < 3; ++a) {
+        std::vector<std::uint8_t>& from = a % 2 == 0 ? close.marked : hit;
+        std::vector<std::uint8_t>& to = a % 2 == 0 ? hit : close.marked;
+        for (std::size_t z = 0; z < bz; ++z)
+            for (std::size_t y = 0; y < by; ++y)
+                for (std::size_t x = 0; x < bx; ++x) {
+                    const std::size_t c = x + bx * (y + by * z), at[3] = {x, y, z};
+                    std::uint8_t f = from[c];
+                    if (at[a] > 0) f |= from[c - stride[a]];
+                    if (at[a] + 1 < close.blocks[a]) f |= from[c + stride[a]];
+                    to[c] = f;
+                }
+    }
+    close.marked.swap(hit); // three passes: the result is in hit
+    return close;
+}
+
+std::vector<std::uint32_t> triangles_near(const WarpMesh& m, const CloseSheets& close, unsigned threads) {
+    const std::size_t n = m.triangle_count();
+    const unsigned workers = resolve_threads(threads);
+    std::vector<std::vector<std::uint32_t>> part(workers);
+    parallel_ranges(n, workers, [&](std::size_t w, std::size_t begin, std::size_t end) {
+        for (std::size_t t = begin; t < end; ++t)
+            if (m.alive(std::uint32_t(t)) && close.near(m.pos(m.tri(std::uint32_t(t))[0])))
+                part[w].push_back(std::uint32_t(t));
+    });
+    std::vector<std::uint32_t> out;
+    for (const auto& p : part) out.insert(out.end(), p.begin(), p.end());
+    return out;
+}
+
+} // namespace warpcubes::detail
