@@ -7,6 +7,8 @@
 //   final_short_edges  - collapse the short edges the altitude pass left, shortest first (paper 2.3);
 //   repair             - flip, collapse or move where a triangle is still over the bound B > 1.5;
 //                        then part_crossed_diagonals sets apart sheets touching across a grid face.
+// After them, unless the whole mesh is checked: the triangles where sheets come close (found before
+// the passes, src/close_sheets.cpp) are checked for pairs that meet, for warp_mesh_until_clear.
 // The last three run in z slabs of eight edge caps (Slabs below), the even slabs at once and then the
 // odd ones, so the mesh is the same for any thread count.
 #include "warpcubes/warp.hpp"
