@@ -214,9 +214,13 @@ int run_child(const std::string& npy, double iso, bool warp, bool resident, unsi
         stages += text;
     }
     if (r.warped) {
-        char text[128];
-        std::snprintf(text, sizeof text, " (corners %.2f, altitudes %.2f, final %.2f, repair %.2f)",
-                      r.warp.short_edges_s, r.warp.altitudes_s, r.warp.final_short_edges_s, r.warp.repair_s);
+        char check[32] = "";
+        if (r.warp.intersections_checked || r.warp.close_sheets_checked)
+            std::snprintf(check, sizeof check, ", check %.2f", r.warp.check_s);
+        char text[160];
+        std::snprintf(text, sizeof text, " (corners %.2f, altitudes %.2f, final %.2f, repair %.2f%s)",
+                      r.warp.short_edges_s, r.warp.altitudes_s, r.warp.final_short_edges_s, r.warp.repair_s,
+                      check);
         // Put the passes right after the warp time.
         const std::size_t at = stages.find("warp ");
         const std::size_t end = stages.find(',', at);
