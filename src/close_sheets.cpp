@@ -28,11 +28,15 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
     auto mark = [&](std::size_t i, std::size_t j, std::size_t k) {
         hit[i / close_sheet_block + bx * (j / close_sheet_block + by * (k / close_sheet_block))] = 1;
     };
-    // The last crossing seen on each line: along x per row of the layer (its i), along y per column
-    // of the layer (its j), along z per column of the grid (its k), each with the layer it was seen
-    // in (+1; 0 = none yet).
+    // The last crossing seen on each line, and its vertex: along x per row of the layer (its i), along
+    // y per column of the layer (its j), each with the layer it was seen in (+1; 0 = none yet), and
+    // along z per column of the grid (its k).
     struct Last {
         std::uint32_t layer = 0, at = 0, vertex = 0;
+    };
+    // Along z (a table of nx * ny, the largest: 8 MiB for a 1024^2 layer) the layer is `at` itself.
+    struct LastZ {
+        std::uint32_t at = ~std::uint32_t{0}, vertex = 0; // at: none yet
     };
     // Along the line through both, unless the surface runs nearly along it there: a line that
     // grazes a smooth surface crosses it twice close together, a place no second sheet makes.
@@ -44,13 +48,15 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
             const auto tv = m.tri(t);
             normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
         }
-        return std::abs(normal[axis]) >= close_sheet_min_cos * norm(normal);
+        const double length = norm(normal);
+        return length > 0 && std::abs(normal[axis]) >= close_sheet_min_cos * length;
     };
-    std::vector<Last> along_x(ny), along_y(nx), along_z(nx * ny);
+    std::vector<Last> along_x(ny), along_y(nx);
+    std::vector<LastZ> along_z(nx * ny);
     const std::uint64_t no = no_grid_edge;
     // The row of the vertex before: in Marching Cubes' order most vertices are in the same row as
     // the one before, and their (j, k) need no division.
-    std::uint64_t row_start = 0;
+    std::uint64_t row_start = ~std::uint64_t{0}; // none yet
     std::size_t j = 0, k = nz;
     for (std::uint32_t v = 0, n = std::uint32_t(m.vertex_count()); v < n; ++v) {
         const std::uint64_t edge = m.original_grid_edge(v);
@@ -64,25 +70,27 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
         const std::size_t i = sample - row_start;
         if (k >= nz) continue; // not of this grid
         const std::uint32_t layer = std::uint32_t(k + 1);
-        Last* last = nullptr;
-        std::uint32_t at = 0;
+        std::uint32_t at = 0, before = 0, other = 0;
         bool same_line = false;
-        if (axis == 0) {
-            last = &along_x[j], at = std::uint32_t(i), same_line = last->layer == layer;
-        } else if (axis == 1) {
-            last = &along_y[i], at = std::uint32_t(j), same_line = last->layer == layer;
+        if (axis < 2) {
+            Last& last = axis == 0 ? along_x[j] : along_y[i];
+            at = std::uint32_t(axis == 0 ? i : j);
+            same_line = last.layer == layer, before = last.at, other = last.vertex;
+            last.layer = layer, last.at = at, last.vertex = v;
         } else {
-            last = &along_z[i + nx * j], at = std::uint32_t(k), same_line = last->layer != 0;
+            LastZ& last = along_z[i + nx * j];
+            at = std::uint32_t(k);
+            same_line = last.at != ~std::uint32_t{0}, before = last.at, other = last.vertex;
+            last.at = at, last.vertex = v;
         }
-        if (same_line && at - last->at <= close_sheet_samples && at >= last->at && across(v, axis) &&
-            across(last->vertex, axis)) {
+        if (same_line && at >= before && at - before <= close_sheet_samples && across(v, axis) &&
+            across(other, axis)) {
             ++close.places;
             mark(i, j, k);
             std::size_t p[3] = {i, j, k};
-            p[axis] = last->at;
+            p[axis] = before;
             mark(p[0], p[1], p[2]);
         }
-        last->layer = layer, last->at = at, last->vertex = v;
     }
     // Each marked block and the 26 around it (one axis at a time).
     close.marked = hit;

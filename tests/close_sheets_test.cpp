@@ -22,30 +22,43 @@ detail::CloseSheets close_sheets_of(const Volume& v, double iso) {
     return detail::find_close_sheets(m, v.dims());
 }
 
+// Pairs of sign changes (value >= 0 or not) at most close_sheet_samples apart, one after the other,
+// on the grid lines along `axis`, counted from the samples.
+std::uint64_t close_pairs_along(const Volume& v, int axis) {
+    const auto d = v.dims();
+    const float* s = static_cast<const float*>(v.data());
+    const int u = (axis + 1) % 3, w = (axis + 2) % 3;
+    std::uint64_t pairs = 0;
+    for (std::size_t b = 0; b < d[std::size_t(w)]; ++b)
+        for (std::size_t a = 0; a < d[std::size_t(u)]; ++a) {
+            long last = -100;
+            for (std::size_t t = 0; t + 1 < d[std::size_t(axis)]; ++t) {
+                auto inside = [&](std::size_t along) {
+                    std::size_t p[3];
+                    p[axis] = along, p[u] = a, p[w] = b;
+                    return s[p[0] + d[0] * (p[1] + d[1] * p[2])] >= 0;
+                };
+                if (inside(t) == inside(t + 1)) continue;
+                pairs += long(t) - last <= long(detail::close_sheet_samples);
+                last = long(t);
+            }
+        }
+    return pairs;
+}
+
 // A slab 2.5 voxels thick, tilted so that its normal is within 25 degrees of z: every z line
 // through it crosses both faces about 2.7 samples apart, and no x or y line crosses both within
-// four samples (nor at an angle steep enough). Counted here from the samples: the z lines with two
-// sign changes at most four samples apart.
+// four samples (nor at an angle steep enough). The places are the z lines with two sign changes at
+// most four samples apart, counted from the samples.
 TEST(CloseSheets, EveryLineThroughAThinSlabIsAPlace) {
     const double n[3] = {0.3, 0.2, std::sqrt(1 - 0.3 * 0.3 - 0.2 * 0.2)};
     const Volume v = float_volume({40, 40, 80}, [&](double x, double y, double z) {
         const double d = n[0] * (x - 19.6) + n[1] * (y - 20.3) + n[2] * (z - 40.2);
         return 1.25 - std::abs(d);
     });
-    const float* s = static_cast<const float*>(v.data());
-    std::uint64_t expected = 0;
-    for (std::size_t j = 0; j < 40; ++j)
-        for (std::size_t i = 0; i < 40; ++i) {
-            int last = -100;
-            for (int k = 0; k + 1 < 80; ++k) {
-                const bool a = s[i + 40 * (j + 40 * std::size_t(k))] >= 0,
-                           b = s[i + 40 * (j + 40 * std::size_t(k + 1))] >= 0;
-                if (a == b) continue;
-                expected += k - last <= int(detail::close_sheet_samples);
-                last = k;
-            }
-        }
+    const std::uint64_t expected = close_pairs_along(v, 2);
     ASSERT_GT(expected, 1000u);
+    EXPECT_EQ(close_pairs_along(v, 0) + close_pairs_along(v, 1), 0u);
     const detail::CloseSheets close = close_sheets_of(v, 0.0);
     EXPECT_EQ(close.places, expected);
     // Near the slab, and far from it: it lies within z = 30..51 (blocks 3-6 of 8 samples), and the
@@ -55,27 +68,27 @@ TEST(CloseSheets, EveryLineThroughAThinSlabIsAPlace) {
     EXPECT_FALSE(close.near({20, 20, 76}));
 }
 
+// The same across x, next to the volume's first sample: the x lines of the first row of the first
+// layer count too.
+TEST(CloseSheets, AThinSlabAtTheGridsCornerIsFoundOnEveryLine) {
+    const double n[3] = {std::sqrt(1 - 0.2 * 0.2 - 0.25 * 0.25), 0.2, 0.25};
+    const Volume v = float_volume({24, 16, 12}, [&](double x, double y, double z) {
+        const double d = n[0] * (x - 4.1) + n[1] * (y - 8.2) + n[2] * (z - 6.3);
+        return 1.25 - std::abs(d);
+    });
+    const std::uint64_t expected = close_pairs_along(v, 0);
+    ASSERT_EQ(expected, 16u * 12u);
+    EXPECT_EQ(close_sheets_of(v, 0.0).places, expected);
+}
+
 // A line that grazes a smooth surface crosses it twice close together; such places are not
 // sheets coming close, and a sphere (the lines at its poles and equator graze it) has none.
 TEST(CloseSheets, ASmoothSphereHasNone) {
-    std::uint64_t grazing = 0;
     const Volume v = float_volume({64, 64, 64}, [](double x, double y, double z) {
         return 24.0 - std::sqrt((x - 31.7) * (x - 31.7) + (y - 32.2) * (y - 32.2) + (z - 31.9) * (z - 31.9));
     });
-    // The grazing lines are there to be told apart: x lines with two crossings within four samples.
-    const float* s = static_cast<const float*>(v.data());
-    for (std::size_t k = 0; k < 64; ++k)
-        for (std::size_t j = 0; j < 64; ++j) {
-            int last = -100;
-            for (int i = 0; i + 1 < 64; ++i) {
-                const bool a = s[std::size_t(i) + 64 * (j + 64 * k)] >= 0,
-                           b = s[std::size_t(i) + 1 + 64 * (j + 64 * k)] >= 0;
-                if (a == b) continue;
-                grazing += i - last <= int(detail::close_sheet_samples);
-                last = i;
-            }
-        }
-    ASSERT_GT(grazing, 0u);
+    // The grazing lines are there to be told apart: lines with two crossings within four samples.
+    ASSERT_GT(close_pairs_along(v, 0) + close_pairs_along(v, 1) + close_pairs_along(v, 2), 0u);
     const detail::CloseSheets close = close_sheets_of(v, 0.0);
     EXPECT_EQ(close.places, 0u);
     EXPECT_FALSE(close.near({32, 32, 32}));
