@@ -8,6 +8,7 @@
 namespace warpcubes::detail {
 
 bool CloseSheets::near(const Vec3& p) const {
+    if (marked.empty()) return false;
     std::size_t b[3];
     for (int a = 0; a < 3; ++a) {
         const double c = std::floor(p[a] / double(close_sheet_block));
@@ -92,6 +93,7 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
             mark(p[0], p[1], p[2]);
         }
     }
+    if (close.places == 0) return close; // nothing near: no block table is kept through the warp
     // Each marked block and the 26 around it (one axis at a time).
     close.marked = hit;
     const std::size_t stride[3] = {1, bx, bx * by};

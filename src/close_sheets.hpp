@@ -29,7 +29,7 @@ inline constexpr double close_sheet_min_cos = 0.5;
 /// of the two, and the blocks around it.
 struct CloseSheets {
     std::array<std::size_t, 3> blocks{0, 0, 0};
-    std::vector<std::uint8_t> marked; // per block, x fastest
+    std::vector<std::uint8_t> marked; // per block, x fastest (empty where there are no places)
     /// Pairs of close crossings found.
     std::uint64_t places = 0;
     /// Whether position p (grid units) lies in a marked block.
