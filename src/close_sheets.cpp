@@ -18,17 +18,14 @@ bool CloseSheets::near(const Vec3& p) const {
     return marked[b[0] + blocks[0] * (b[1] + blocks[1] * b[2])] != 0;
 }
 
-CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3>& grid_dims) {
+CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3>& grid_dims,
+                              unsigned threads) {
     CloseSheets close;
     const std::size_t nx = grid_dims[0], ny = grid_dims[1], nz = grid_dims[2];
     for (int a = 0; a < 3; ++a)
         close.blocks[a] =
             std::max<std::size_t>(1, (grid_dims[a] + close_sheet_block - 1) / close_sheet_block);
     const std::size_t bx = close.blocks[0], by = close.blocks[1], bz = close.blocks[2];
-    std::vector<std::uint8_t> hit(bx * by * bz, 0);
-    auto mark = [&](std::size_t i, std::size_t j, std::size_t k) {
-        hit[i / close_sheet_block + bx * (j / close_sheet_block + by * (k / close_sheet_block))] = 1;
-    };
     // The last crossing seen on each line, and its vertex: along x per row of the layer (its i), along
     // y per column of the layer (its j), each with the layer it was seen in (+1; 0 = none yet), and
     // along z per column of the grid (its k).
@@ -39,60 +36,83 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
     struct LastZ {
         std::uint32_t at = ~std::uint32_t{0}, vertex = 0; // at: none yet
     };
-    // Along the line through both, unless the surface runs nearly along it there: a line that
-    // grazes a smooth surface crosses it twice close together, a place no second sheet makes.
-    std::vector<std::uint32_t> star;
-    auto across = [&](std::uint32_t v, unsigned axis) {
-        m.star(v, star);
-        Vec3 normal{0, 0, 0};
-        for (std::uint32_t t : star) {
-            const auto tv = m.tri(t);
-            normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
-        }
-        const double length = norm(normal);
-        return length > 0 && std::abs(normal[axis]) >= close_sheet_min_cos * length;
+    // Two sweeps over the vertices, on two threads where there are: the lines along x and y (their
+    // tables are a row and a column), and those along z. Each marks its own blocks.
+    struct Sweep {
+        std::vector<std::uint8_t> hit;
+        std::uint64_t places = 0;
     };
-    std::vector<Last> along_x(ny), along_y(nx);
-    std::vector<LastZ> along_z(nx * ny);
-    const std::uint64_t no = no_grid_edge;
-    // The row of the vertex before: in Marching Cubes' order most vertices are in the same row as
-    // the one before, and their (j, k) need no division.
-    std::uint64_t row_start = ~std::uint64_t{0}; // none yet
-    std::size_t j = 0, k = nz;
-    for (std::uint32_t v = 0, n = std::uint32_t(m.vertex_count()); v < n; ++v) {
-        const std::uint64_t edge = m.original_grid_edge(v);
-        if (edge == no) continue;
-        const std::uint64_t sample = edge / 3;
-        const unsigned axis = unsigned(edge - 3 * sample);
-        if (!(sample >= row_start && sample - row_start < nx)) {
-            const std::uint64_t row = sample / nx;
-            row_start = row * nx, j = row % ny, k = row / ny;
+    Sweep sweeps[2];
+    auto sweep = [&](bool along_z_lines, Sweep& out) {
+        out.hit.assign(bx * by * bz, 0);
+        auto mark = [&](std::size_t i, std::size_t j, std::size_t k) {
+            out.hit[i / close_sheet_block + bx * (j / close_sheet_block + by * (k / close_sheet_block))] = 1;
+        };
+        // Along the line through both, unless the surface runs nearly along it there: a line that
+        // grazes a smooth surface crosses it twice close together, a place no second sheet makes.
+        std::vector<std::uint32_t> star;
+        auto across = [&](std::uint32_t v, unsigned axis) {
+            m.star(v, star);
+            Vec3 normal{0, 0, 0};
+            for (std::uint32_t t : star) {
+                const auto tv = m.tri(t);
+                normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
+            }
+            // No direction (a star of triangles without area, at samples exactly at iso, where
+            // sheets do touch): counted.
+            const double length = norm(normal);
+            return !(length > 0) || std::abs(normal[axis]) >= close_sheet_min_cos * length;
+        };
+        std::vector<Last> along_x(along_z_lines ? 0 : ny), along_y(along_z_lines ? 0 : nx);
+        std::vector<LastZ> along_z(along_z_lines ? nx * ny : 0);
+        const std::uint64_t no = no_grid_edge;
+        // The row of the vertex before: in Marching Cubes' order most vertices are in the same row
+        // as the one before, and their (j, k) need no division.
+        std::uint64_t row_start = ~std::uint64_t{0}; // none yet
+        std::size_t j = 0, k = nz;
+        for (std::uint32_t v = 0, n = std::uint32_t(m.vertex_count()); v < n; ++v) {
+            const std::uint64_t edge = m.original_grid_edge(v);
+            if (edge == no) continue;
+            const std::uint64_t sample = edge / 3;
+            const unsigned axis = unsigned(edge - 3 * sample);
+            if ((axis == 2) != along_z_lines) continue;
+            if (!(sample >= row_start && sample - row_start < nx)) {
+                const std::uint64_t row = sample / nx;
+                row_start = row * nx, j = row % ny, k = row / ny;
+            }
+            const std::size_t i = sample - row_start;
+            if (k >= nz) continue; // not of this grid
+            std::uint32_t at = 0, before = 0, other = 0;
+            bool same_line = false;
+            if (axis < 2) {
+                const std::uint32_t layer = std::uint32_t(k + 1);
+                Last& last = axis == 0 ? along_x[j] : along_y[i];
+                at = std::uint32_t(axis == 0 ? i : j);
+                same_line = last.layer == layer, before = last.at, other = last.vertex;
+                last.layer = layer, last.at = at, last.vertex = v;
+            } else {
+                LastZ& last = along_z[i + nx * j];
+                at = std::uint32_t(k);
+                same_line = last.at != ~std::uint32_t{0}, before = last.at, other = last.vertex;
+                last.at = at, last.vertex = v;
+            }
+            if (same_line && at >= before && at - before <= close_sheet_samples && across(v, axis) &&
+                across(other, axis)) {
+                ++out.places;
+                mark(i, j, k);
+                std::size_t p[3] = {i, j, k};
+                p[axis] = before;
+                mark(p[0], p[1], p[2]);
+            }
         }
-        const std::size_t i = sample - row_start;
-        if (k >= nz) continue; // not of this grid
-        const std::uint32_t layer = std::uint32_t(k + 1);
-        std::uint32_t at = 0, before = 0, other = 0;
-        bool same_line = false;
-        if (axis < 2) {
-            Last& last = axis == 0 ? along_x[j] : along_y[i];
-            at = std::uint32_t(axis == 0 ? i : j);
-            same_line = last.layer == layer, before = last.at, other = last.vertex;
-            last.layer = layer, last.at = at, last.vertex = v;
-        } else {
-            LastZ& last = along_z[i + nx * j];
-            at = std::uint32_t(k);
-            same_line = last.at != ~std::uint32_t{0}, before = last.at, other = last.vertex;
-            last.at = at, last.vertex = v;
-        }
-        if (same_line && at >= before && at - before <= close_sheet_samples && across(v, axis) &&
-            across(other, axis)) {
-            ++close.places;
-            mark(i, j, k);
-            std::size_t p[3] = {i, j, k};
-            p[axis] = before;
-            mark(p[0], p[1], p[2]);
-        }
-    }
+    };
+    parallel_for(2, threads, [&](std::size_t s0, std::size_t s1) {
+        for (std::size_t s = s0; s < s1; ++s) sweep(s == 1, sweeps[s]);
+    });
+    close.places = sweeps[0].places + sweeps[1].places;
+    std::vector<std::uint8_t>& hit = sweeps[0].hit;
+    for (std::size_t c = 0; c < hit.size(); ++c) hit[c] |= sweeps[1].hit[c];
+    sweeps[1].hit = {};
     if (close.places == 0) return close; // nothing near: no block table is kept through the warp
     // Each marked block and the 26 around it (one axis at a time).
     close.marked = hit;

@@ -39,8 +39,10 @@ struct CloseSheets {
 /// Finds the close sheets of the surface as Marching Cubes made it (to be called before the warp
 /// changes it), from its vertices' grid edges; those off grid edges are not looked at. Exact for
 /// vertices in Marching Cubes' order (by grid edge within each z layer, layers in order); for
-/// another order some places may be missed.
-CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3>& grid_dims);
+/// another order some places may be missed. On two threads where `threads` allows (the lines along
+/// x and y, and those along z); the same for any count.
+CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3>& grid_dims,
+                              unsigned threads = 1);
 
 /// The live triangles whose first vertex lies in a marked block, in id order.
 std::vector<std::uint32_t> triangles_near(const WarpMesh& m, const CloseSheets& close, unsigned threads);

@@ -1479,7 +1479,8 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
     double t0 = seconds_now();
     // Where sheets come close, found on the mesh as Marching Cubes made it (checked after the warp).
     CloseSheets close;
-    if (options.check_close_sheets && !options.check_intersections) close = find_close_sheets(m, grid_dims);
+    if (options.check_close_sheets && !options.check_intersections)
+        close = find_close_sheets(m, grid_dims, options.threads);
     const double close_s = seconds_now() - t0;
     t0 = seconds_now();
     const CornerResult corners = short_edge_pass(m, options.epsilon, grid_dims, options.threads);
