@@ -471,6 +471,18 @@ TEST_F(SelfIntersection, WarpChecksWhereSheetsComeCloseAndWarpsAgainAroundCrossi
         EXPECT_TRUE(r.warp.close_sheets_checked) << what;
         EXPECT_GT(r.warp.close_sheet_places, 0u) << what;
         found_by_check += r.warp.close_sheet_pairs > 0 && r.warp.rounds > 1;
+        if (found_by_check == 1 && r.warp.rounds > 1) {
+            // The places, the check and the warps after it do not depend on the thread count.
+            for (unsigned threads : {1u, 3u}) {
+                PipelineOptions o;
+                o.extract.threads = o.warp_options.threads = threads;
+                const PipelineResult same = mesh_isosurface(v, o);
+                EXPECT_EQ(same.warp.close_sheet_places, r.warp.close_sheet_places) << what;
+                EXPECT_TRUE(same.mesh.positions == r.mesh.positions &&
+                            same.mesh.triangles == r.mesh.triangles)
+                    << what << ", " << threads << " threads";
+            }
+        }
         PipelineOptions unchecked;
         unchecked.warp_options.check_close_sheets = false;
         crossing_unchecked += !free_of_self_intersections(mesh_isosurface(v, unchecked).mesh);
