@@ -1628,10 +1628,15 @@ void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_di
     };
     // Checked because asked to, or because the warp left triangles over the bound (warp_mesh).
     if (!extract_again || !st.intersections_checked || st.crossing_pairs == 0) return;
+    // Found by the check where sheets come close, which nobody asked for, on a large mesh: the two
+    // rounds guarded in boxes only, not the one guarded everywhere (about 28 times the warp; every
+    // campaign volume so far was clear after the first round).
+    const bool unasked = !warp.check_intersections && !st.checked_for_bound;
+    const unsigned rounds_most = unasked && mesh.triangle_count() > guard_everywhere_unasked_most ? 2 : 3;
     warp.check_intersections = true; // each round counts what it leaves
     std::vector<GridBox> found;
     std::uint64_t over = over_bound_count(mesh, warp.epsilon);
-    for (unsigned guarded = 0; st.crossing_pairs > 0 && guarded < 3; ++guarded) {
+    for (unsigned guarded = 0; st.crossing_pairs > 0 && guarded < rounds_most; ++guarded) {
         const WarpOptions kept = warp;
         const std::uint64_t pairs_before = st.crossing_pairs;
         found.insert(found.end(), st.crossings.begin(), st.crossings.end());

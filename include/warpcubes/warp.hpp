@@ -136,14 +136,21 @@ struct WarpStats {
 void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const WarpOptions& options = {},
                WarpStats* stats = nullptr);
 
+/// The largest warped mesh (triangles) that warp_mesh_until_clear warps again guarded everywhere
+/// when crossings were found by the check where sheets come close alone.
+inline constexpr std::size_t guard_everywhere_unasked_most = 1'000'000;
+
 /// warp_mesh, and with options.check_intersections the rounds that mesh_isosurface runs: where the
 /// warped mesh has triangles that meet, `extract_again` gives the Marching Cubes mesh anew and it is
 /// warped again, guarded in space around the crossings (WarpOptions::guarded): 4 voxels beyond them,
 /// then 8, then everywhere, as long as each round leaves fewer crossings and no more triangles over
 /// the bound (otherwise the round before is the result). Without the check, the same where the warp
 /// leaves triangles over the bound (it is then checked: stats->checked_for_bound), unless
-/// options.rewarp_over_bound is false. stats->rounds counts the warps; the other stats are the last
-/// warp's. Without `extract_again`, this is warp_mesh.
+/// options.rewarp_over_bound is false, and where the check where sheets come close found pairs
+/// (options.check_close_sheets; then, on a warped mesh of more than guard_everywhere_unasked_most
+/// triangles, the rounds guarded in boxes only, not everywhere).
+/// stats->rounds counts the warps; the other stats are the last warp's, but for the close-sheet
+/// counts, which are the first warp's. Without `extract_again`, this is warp_mesh.
 void warp_mesh_until_clear(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, WarpOptions options,
                            WarpStats* stats, const std::function<Mesh()>& extract_again);
 
