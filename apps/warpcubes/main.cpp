@@ -52,9 +52,10 @@ extract options:
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
-  --check-intersections    look for triangles of the warped mesh that meet; where there are
-                           some, warp again, every change there tested in space (the check
-                           takes about as long as the warp; a rerun as long as the whole job)
+  --check-intersections    look for triangles that meet in the whole warped mesh (by default,
+                           only where sheets come close); where there are some, warp again,
+                           every change there tested in space (the check takes about as long
+                           as the warp; a rerun as long as the whole job)
   --no-rewarp              where the warp leaves triangles over the bound, do not check it and
                            warp again guarded around crossings (done by default: docs/warping.md)
   --no-close-sheet-check   do not check the warped mesh for triangles that meet where two sheets
