@@ -1549,8 +1549,14 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
             st.crossings.push_back(b);
         }
     };
+    // The checks take a stage of their own on the progress bar: on a large folded scan they take
+    // seconds after the warp's last pass.
+    auto check_progress = [&](double fraction) {
+        if (options.progress) options.progress("check", fraction);
+    };
     if (options.check_intersections || st.checked_for_bound) {
         t0 = seconds_now();
+        check_progress(0);
         SelfIntersections found = m.crossings(options.threads, keep);
         st.untangled = 0;
         if (found.pairs > 0 && m.guarded()) {
@@ -1560,6 +1566,7 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
         }
         record(found);
         st.check_s = seconds_now() - t0;
+        check_progress(1);
     } else if (options.check_close_sheets) {
         // The whole mesh unchecked: the places where sheets come close are checked, and any crossing
         // found there makes warp_mesh_until_clear warp again as after the whole check.
@@ -1567,11 +1574,13 @@ void warp_mesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, const Wa
         st.close_sheets_checked = true;
         st.close_sheet_places = close.places;
         if (close.places > 0) {
+            check_progress(0);
             const std::vector<std::uint32_t> near = triangles_near(m, close, options.threads);
             st.close_sheet_triangles = near.size();
             const SelfIntersections found = m.crossings_among(near, options.threads, keep);
             st.close_sheet_pairs = found.pairs;
             if (found.pairs > 0) record(found);
+            check_progress(1);
         }
         st.check_s = close_s + seconds_now() - t0;
     }
