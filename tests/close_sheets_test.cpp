@@ -81,6 +81,19 @@ TEST(CloseSheets, AThinSlabAtTheGridsCornerIsFoundOnEveryLine) {
     EXPECT_EQ(close_sheets_of(v, 0.0).places, expected);
 }
 
+// One sample exactly at iso among samples below it: Marching Cubes puts the six vertices around it
+// at the sample itself, in eight triangles without area. Their fans have no direction, and each
+// grid line through the sample, crossed on both sides of it, is a place (where sheets touch).
+TEST(CloseSheets, ASampleAtIsoIsAPlaceOnEachLineThroughIt) {
+    Volume v(ScalarType::u8, {12, 12, 12});
+    auto* s = static_cast<std::uint8_t*>(v.mutable_data());
+    for (std::size_t i = 0; i < v.sample_count(); ++i) s[i] = 0;
+    s[5 + 12 * (5 + 12 * 5)] = 100;
+    const detail::CloseSheets close = close_sheets_of(v, 100.0);
+    EXPECT_EQ(close.places, 3u);
+    EXPECT_TRUE(close.near({5, 5, 5}));
+}
+
 // A line that grazes a smooth surface crosses it twice close together; such places are not
 // sheets coming close, and a sphere (the lines at its poles and equator graze it) has none.
 TEST(CloseSheets, ASmoothSphereHasNone) {
