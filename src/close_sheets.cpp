@@ -53,15 +53,10 @@ CloseSheets find_close_sheets(const WarpMesh& m, const std::array<std::size_t, 3
         std::vector<std::uint32_t> star;
         auto across = [&](std::uint32_t v, unsigned axis) {
             m.star(v, star);
-            Vec3 normal{0, 0, 0};
-            for (std::uint32_t t : star) {
-                const auto tv = m.tri(t);
-                normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
-            }
+            const Vec3 normal = m.star_normal(star);
             // No direction (a star of triangles without area, at samples exactly at iso, where
             // sheets do touch): counted.
-            const double length = norm(normal);
-            return !(length > 0) || std::abs(normal[axis]) >= close_sheet_min_cos * length;
+            return normal == Vec3{0, 0, 0} || std::abs(normal[axis]) >= close_sheet_min_cos;
         };
         std::vector<Last> along_x(along_z_lines ? 0 : ny), along_y(along_z_lines ? 0 : nx);
         std::vector<LastZ> along_z(along_z_lines ? nx * ny : 0);

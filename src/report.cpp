@@ -652,39 +652,30 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.raw("</tr><tr>");
         h.element("td", "largest vertex displacement (voxel)");
         h.number_cell("warp.max_displacement", json_double9(w.max_displacement), show(w.max_displacement));
-        if (w.close_sheets_checked) {
-            struct Row {
-                const char *key, *label;
-                std::uint64_t value;
-            };
-            const Row rows[] = {
-                {"close_sheet_places", "places where sheets come close", w.close_sheet_places},
-                {"close_sheet_triangles", "triangles checked near them", w.close_sheet_triangles},
-                {"close_sheet_pairs", "pairs of those that met (warped again)", w.close_sheet_pairs},
-            };
+        struct Row {
+            const char *key, *label;
+            std::uint64_t value;
+        };
+        auto add_rows = [&](std::initializer_list<Row> rows) {
             for (const Row& row : rows) {
                 h.raw("</tr><tr>");
                 h.element("td", row.label);
                 h.number_cell(std::string("warp.") + row.key, u64(row.value), u64(row.value));
             }
-        }
-        if (w.intersections_checked) {
-            struct Row {
-                const char *key, *label;
-                std::uint64_t value;
-            };
-            const Row rows[] = {
+        };
+        if (w.close_sheets_checked)
+            add_rows({
+                {"close_sheet_places", "places where sheets come close", w.close_sheet_places},
+                {"close_sheet_triangles", "triangles checked near them", w.close_sheet_triangles},
+                {"close_sheet_pairs", "pairs of those that met (warped again)", w.close_sheet_pairs},
+            });
+        if (w.intersections_checked)
+            add_rows({
                 {"crossing_pairs", "pairs of triangles that meet (checked)", w.crossing_pairs},
                 {"rounds", "warps run (guarded after the first)", w.rounds},
                 {"guard_refusals", "changes refused by the guard in space", w.guard_refusals},
                 {"untangled", "crossings set apart by a small move", w.untangled},
-            };
-            for (const Row& row : rows) {
-                h.raw("</tr><tr>");
-                h.element("td", row.label);
-                h.number_cell(std::string("warp.") + row.key, u64(row.value), u64(row.value));
-            }
-        }
+            });
         h.raw("</tr></tbody></table></div></section>\n");
     }
 

@@ -877,17 +877,6 @@ bool border_midpoint(const WarpMesh& m, std::uint32_t v, const std::vector<std::
     return faces != 0;
 }
 
-/// The unit area-weighted normal of the triangles `star` (zero when degenerate).
-Vec3 star_normal(const WarpMesh& m, const std::vector<std::uint32_t>& star) {
-    Vec3 normal{0, 0, 0};
-    for (std::uint32_t t : star) {
-        const auto tv = m.tri(t);
-        normal = normal + cross(m.pos(tv[1]) - m.pos(tv[0]), m.pos(tv[2]) - m.pos(tv[0]));
-    }
-    const double len = norm(normal);
-    return len > 0 ? (1.0 / len) * normal : normal;
-}
-
 /// Moves v toward the centroid of its neighbours within its tangent plane (along the border for a
 /// border vertex, `on_boundary`). `star`: the triangles star(v) gathered.
 bool tangential_centroid(const WarpMesh& m, std::uint32_t v, const std::vector<std::uint32_t>& star,
@@ -1051,7 +1040,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         Vec3 basis[2] = {};
         int dims = 0;
         if (!on_boundary(slot)) {
-            const Vec3 normal = star_normal(m, star);
+            const Vec3 normal = m.star_normal(star);
             const Vec3 axis = std::abs(normal[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
             basis[0] = cross(normal, axis);
             basis[0] = (1.0 / norm(basis[0])) * basis[0];

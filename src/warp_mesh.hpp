@@ -285,6 +285,16 @@ public:
             if (tv[0] == k[j] || tv[1] == k[j] || tv[2] == k[j]) return;
         out.push_back(t);
     }
+    /// The unit area-weighted normal of the live triangles `star` (zero when they have no area).
+    Vec3 star_normal(const std::vector<std::uint32_t>& star) const {
+        Vec3 normal{0, 0, 0};
+        for (std::uint32_t t : star) {
+            const auto tv = tri(t);
+            normal = normal + cross(pos(tv[1]) - pos(tv[0]), pos(tv[2]) - pos(tv[0]));
+        }
+        const double len = norm(normal);
+        return len > 0 ? (1.0 / len) * normal : normal;
+    }
     /// True when some edge at v is used by one triangle only.
     bool is_boundary_vertex(std::uint32_t v, std::vector<std::uint32_t>& scratch) const;
     /// The same, for the `star` that star(v) gathered (the mesh unchanged since).
