@@ -109,10 +109,11 @@ public:
         if (counted_) counted_(MeshSize{vertices, triangle_offset_[nz_]});
         mesh.positions.reserve(3 * vertices);
         if (grid_edges_) mesh.vertex_grid_edge.reserve(vertices);
-        // With grid edges the mesh is to be warped, which appends triangles (a few percent; room for
-        // a quarter more): reserving it now saves the warp a copy. Pages never touched cost nothing.
+        // With grid edges the mesh is to be warped, which appends a few triangles (the new fans of
+        // the repair pass's vertex removals; flips and flattenings reuse the ids they replace):
+        // reserving room now saves the warp a copy. Pages never touched cost nothing.
         const std::size_t triangles = triangle_offset_[nz_];
-        mesh.triangles.reserve(3 * (grid_edges_ ? triangles + triangles / 4 + 16 : triangles));
+        mesh.triangles.reserve(3 * (grid_edges_ ? triangles + triangles / 64 + 65536 : triangles));
         mesh.positions.resize(3 * vertices);
         if (grid_edges_) mesh.vertex_grid_edge.resize(vertices);
         mesh.triangles.resize(3 * triangle_offset_[nz_]);

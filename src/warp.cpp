@@ -644,9 +644,18 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
     const Slabs slabs = make_slabs(m);
     // One sweep over the triangles there are at the start, in id order per slab: those flat at the
     // start, and those a flattening before them (in the same slab) makes flat, as a serial sweep over
-    // all of them would find. Triangles the pass creates are left to the passes after it: re-queuing
-    // them lets one vertex collect an unbounded fan of flattenings.
-    const auto original = static_cast<std::uint32_t>(m.triangle_count());
+    // all of them would find. Triangles the pass makes are left to the passes after it: re-queuing
+    // them lets one vertex collect an unbounded fan of flattenings. A flattening's two new triangles
+    // take the ids of the two it replaces (WarpMesh::replace_pair), so the pass marks them, one bit
+    // per id (each slab marks and reads only triangles no other slab working at once reaches, as for
+    // the mesh itself; atomic because 64 ids share a word).
+    std::vector<std::atomic<std::uint64_t>> made_bits((m.triangle_count() + 63) / 64);
+    auto made = [&](std::uint32_t t) {
+        return (made_bits[t >> 6].load(std::memory_order_relaxed) >> (t & 63)) & 1;
+    };
+    auto mark_made = [&](std::uint32_t t) {
+        made_bits[t >> 6].fetch_or(std::uint64_t{1} << (t & 63), std::memory_order_relaxed);
+    };
     std::vector<std::vector<std::uint64_t>> by_slab(slabs.count);
     gather_by_slab<std::uint64_t>(
         found.items.size(), slabs.count, threads, by_slab, [&](std::size_t i, auto&& push, std::size_t) {
@@ -666,10 +675,11 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
             by_slab[slab] = {};
         }
     });
-    // Room for half as many flattenings again as there are seeds; one that finds none is refused.
-    std::vector<std::size_t> room(slabs.count);
-    for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 3 * seeds[i].size() + 64;
-    std::vector<TriangleRoom> rooms = m.make_rooms(room);
+    // Incidence entries for half as many flattenings again as there are seeds (two each); one that
+    // finds none is refused.
+    std::vector<std::size_t> entries(slabs.count);
+    for (std::size_t i = 0; i < slabs.count; ++i) entries[i] = 3 * seeds[i].size() + 64;
+    std::vector<TriangleRoom> rooms = m.make_rooms(std::vector<std::size_t>(slabs.count, 0), entries);
     struct alignas(64) Counts { // per slab, on its own cache line
         std::uint64_t done = 0, refused = 0;
     };
@@ -693,7 +703,7 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
             if (!first && t <= last) continue;
             first = false;
             last = t;
-            if (!m.alive(t)) continue;
+            if (!m.alive(t) || made(t)) continue;
             if (!slabs.holds(slab, lowest_z(m, t))) {
                 ++counts[slab].refused;
                 continue;
@@ -701,24 +711,27 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
             if (!may_be_flat(m, t, eta)) continue;
             const Altitude alt = altitude(m, t);
             if (!(alt.height < eta)) continue;
-            const std::uint32_t first_new = s.room->next_tri;
-            if (s.room->end_tri - s.room->next_tri < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
+            s.made = {detail::no_vertex, detail::no_vertex}; // a flattening at the border makes none
+            if (s.room->end_entry - s.room->next_entry < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
                 ++counts[slab].refused;
                 continue;
             }
             ++counts[slab].done;
+            const std::array<std::uint32_t, 2> pair = s.made;
+            for (std::uint32_t u : pair)
+                if (u != detail::no_vertex) mark_made(u);
             // The apex moved: its triangles after t may be flat now.
             for (std::uint32_t u : s.tris)
-                if (u > t && u < original) {
+                if (u > t && !made(u)) {
                     later.push_back(u);
                     std::push_heap(later.begin(), later.end(), std::greater<>());
                 }
             // Every triangle the flattening changed or made is around the apex now: those that were
-            // (less t, now dead) and those it made.
+            // (t among them, now the first it made), and the second it made, the triangle across.
             for (std::uint32_t u : s.tris)
                 if (m.alive(u) && may_have_short_edge(m, u, epsilon)) short_edge_triangles[slab].push_back(u);
-            for (std::uint32_t u = first_new; u < s.room->next_tri; ++u)
-                if (may_have_short_edge(m, u, epsilon)) short_edge_triangles[slab].push_back(u);
+            if (pair[1] != detail::no_vertex && may_have_short_edge(m, pair[1], epsilon))
+                short_edge_triangles[slab].push_back(pair[1]);
         }
         s.room = nullptr;
     });
@@ -1163,15 +1176,16 @@ std::uint64_t repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::ve
         if (over_bound(m, t, epsilon)) push(slabs.of(lowest_z(m, t)), t);
     });
     for (int round = 0; round < 16; ++round) {
-        std::vector<std::size_t> room(slabs.count);
-        // Two triangles per seed for flips (about half the changes are flips, so that leaves room
-        // for the follow-ups' flips too; a change that might not find room waits for the next
-        // round), and room for four vertex removals more (each up to removal_link_max - 2
-        // triangles, with three entries each).
+        // Two incidence entries per seed for flips (about half the changes are flips, so that leaves
+        // room for the follow-ups' flips too; a change that might not find room waits for the next
+        // round), and room for four vertex removals more (each up to removal_link_max - 2 new
+        // triangles, with three entries each). A flip's triangles keep the ids of the two it replaces.
         constexpr std::size_t removal_triangles = 4 * (detail::removal_link_max - 2);
         auto limit = [](std::size_t seed_count) { return seed_count + seed_count / 4 + 64; };
-        for (std::size_t i = 0; i < slabs.count; ++i) room[i] = 2 * seeds[i].size() + removal_triangles;
-        std::vector<TriangleRoom> rooms = m.make_rooms(room, 2 * removal_triangles);
+        std::vector<std::size_t> entries(slabs.count);
+        for (std::size_t i = 0; i < slabs.count; ++i) entries[i] = 2 * seeds[i].size() + 3 * removal_triangles;
+        std::vector<TriangleRoom> rooms =
+            m.make_rooms(std::vector<std::size_t>(slabs.count, removal_triangles), entries);
         std::vector<RepairCounts> counts(slabs.count);
         for_each_slab(slabs.count, threads, scratch, [&](std::size_t slab, WarpScratch& s) {
             s.room = &rooms[slab];
@@ -1187,7 +1201,7 @@ std::uint64_t repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::ve
                     continue;
                 }
                 if (!over_bound(m, t, epsilon)) continue;
-                if (s.room->end_tri - s.room->next_tri < 2 || s.room->end_entry - s.room->next_entry < 2) {
+                if (s.room->end_entry - s.room->next_entry < 2) {
                     ++c.left; // no room for a flip
                     c.kept.push_back(t);
                     continue;

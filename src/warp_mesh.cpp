@@ -183,9 +183,9 @@ WarpMesh::WarpMesh(Mesh& mesh, const std::array<std::size_t, 3>& grid_dims, unsi
     tri_ = std::move(mesh.triangles);
     tri_.resize(3 * nt);
     // Room for the triangles the passes make (Marching Cubes leaves it when it records grid edges).
-    if (tri_.capacity() < 3 * (nt + nt / 4 + 16)) {
+    if (tri_.capacity() < 3 * (nt + nt / 64 + 65536)) {
         MeshArray<std::uint32_t> larger;
-        reserve_empty(larger, 3 * (nt + nt / 4 + 16));
+        reserve_empty(larger, 3 * (nt + nt / 64 + 65536));
         larger.assign(tri_.begin(), tri_.end());
         tri_ = std::move(larger);
     }
@@ -936,22 +936,22 @@ bool WarpMesh::crosses_neighbours(const std::array<std::uint32_t, 3>* tris, cons
 void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<std::uint32_t, 3>& n1,
                             const std::array<std::uint32_t, 3>& n2, WarpScratch& s) {
     TriangleRoom& room = *s.room;
-    const std::uint32_t m1 = room.next_tri++, m2 = room.next_tri++;
     const auto tv = tri(t), uv = tri(u);
-    std::uint32_t* p = tri_.data() + 3 * std::size_t(m1);
-    p[0] = n1[0], p[1] = n1[1], p[2] = n1[2], p[3] = n2[0], p[4] = n2[1], p[5] = n2[2];
-    kill(t);
-    kill(u);
+    std::uint32_t* p = tri_.data() + 3 * std::size_t(t);
+    std::uint32_t* q = tri_.data() + 3 * std::size_t(u);
+    p[0] = n1[0], p[1] = n1[1], p[2] = n1[2], q[0] = n2[0], q[1] = n2[1], q[2] = n2[2];
+    s.made = {t, u};
     auto in = [](const std::array<std::uint32_t, 3>& tri, std::uint32_t x) {
         return tri[0] == x || tri[1] == x || tri[2] == x;
     };
-    // The four vertices: t's, and the one of u not on the shared edge.
+    // The four vertices: t's, and the one of u not on the shared edge. Each lists t and u where it
+    // was in them; it must list t where it is in n1 and u where it is in n2.
     const std::uint32_t o = !in(tv, uv[0]) ? uv[0] : !in(tv, uv[1]) ? uv[1] : uv[2];
     for (std::uint32_t x : {tv[0], tv[1], tv[2], o}) {
         std::uint32_t need[2];
         int wanted = 0, taken = 0;
-        if (in(n1, x)) need[wanted++] = m1;
-        if (in(n2, x)) need[wanted++] = m2;
+        if (in(n1, x)) need[wanted++] = t;
+        if (in(n2, x)) need[wanted++] = u;
         const int held = int(in(tv, x)) + int(in(uv, x));
         // x's entries for t and u, each in the list of one vertex of its ring.
         int found = 0;
@@ -970,23 +970,23 @@ void WarpMesh::replace_pair(std::uint32_t t, std::uint32_t u, const std::array<s
         } while (r != x && found < held);
         for (; taken < wanted; ++taken) add_entry(x, need[taken], room);
     }
-    if (guarded()) index_triangle(m1), index_triangle(m2);
+    if (guarded()) index_triangle(t), index_triangle(u);
 }
 
 std::vector<TriangleRoom> WarpMesh::make_rooms(const std::vector<std::size_t>& triangles,
-                                               std::size_t extra_entries) {
-    std::size_t total = 0;
+                                               const std::vector<std::size_t>& entries) {
+    std::size_t total = 0, total_entries = 0;
     for (std::size_t n : triangles) total += n;
+    for (std::size_t n : entries) total_entries += n;
     std::vector<TriangleRoom> rooms(triangles.size());
-    if (triangle_count() + total >= no_vertex ||
-        pool_tri_.size() + total + extra_entries * triangles.size() >= no_vertex)
+    if (triangle_count() + total >= no_vertex || pool_tri_.size() + total_entries >= no_vertex)
         throw std::length_error("warp: too many triangles for 32-bit ids");
     std::size_t t = triangle_count(), e = pool_tri_.size();
     for (std::size_t i = 0; i < triangles.size(); ++i) {
         rooms[i] = {std::uint32_t(t), std::uint32_t(t + triangles[i]), std::uint32_t(e),
-                    std::uint32_t(e + triangles[i] + extra_entries)};
+                    std::uint32_t(e + entries[i])};
         t += triangles[i];
-        e += triangles[i] + extra_entries;
+        e += entries[i];
     }
     // Unused room stays dead triangles (no vertex ids) that no vertex lists.
     tri_.resize(3 * t, no_vertex);

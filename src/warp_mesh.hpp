@@ -82,10 +82,12 @@ inline bool may_exceed_bound(const Vec3& a, const Vec3& b, const Vec3& c, double
 
 inline constexpr std::uint32_t no_vertex = ~std::uint32_t{0};
 
-/// Where the triangles one slab of a pass creates go: a range of triangle ids and of incidence
-/// entries (one per triangle for the pairs of replace_pair, three for a vertex removal's) made for it
-/// before the pass, so that slabs working at once never append to one array and the ids do not depend
-/// on the thread count. One cache line each: the slabs working at once write theirs all the time.
+/// Where the triangles and incidence entries one slab of a pass creates go: a range of triangle ids
+/// (for a vertex removal's new fan: flips and flattenings keep the ids of the two triangles they
+/// replace) and of incidence entries (two for each pair replace_pair makes, three per triangle of a
+/// removal), made for it before the pass, so that slabs working at once never append to one array and
+/// the ids do not depend on the thread count. One cache line each: the slabs working at once write
+/// theirs all the time.
 struct alignas(64) TriangleRoom {
     std::uint32_t next_tri = 0, end_tri = 0;
     std::uint32_t next_entry = 0, end_entry = 0;
@@ -185,6 +187,8 @@ struct alignas(64) WarpScratch {
     EdgeTable edge_table;
     TriangleSet triangle_set;
     TriangleRoom* room = nullptr;
+    /// The ids of the two triangles the last replace_pair made (a flip's or a flattening's).
+    std::array<std::uint32_t, 2> made{0, 0};
     /// Whether check_collapse may decide the topology of a cluster of two or three vertices from its
     /// link alone (link_is_runs), and how often it did; the tests turn it off to compare with the
     /// general test.
@@ -244,11 +248,11 @@ public:
     /// No change may make an edge longer than this (the slab passes rely on it); infinite unless set.
     void set_edge_cap(double cap) { edge_cap_ = cap, edge_cap2_ = cap * cap; }
     double edge_cap() const { return edge_cap_; }
-    /// Makes one room per entry of `triangles` (that many new triangles each, with an incidence entry
-    /// each and `extra_entries` more), in order, after the triangles there are now. Not to be called
-    /// while a pass runs.
+    /// Makes one room per entry of `triangles` (that many new triangle ids, after the triangles there
+    /// are now) and of `entries` (that many incidence entries), in order. Not to be called while a pass
+    /// runs.
     std::vector<TriangleRoom> make_rooms(const std::vector<std::size_t>& triangles,
-                                         std::size_t extra_entries = 0);
+                                         const std::vector<std::size_t>& entries);
     /// Whether vertex v started off grid edges (an MC33 vertex inside a cube, or one of a mesh given
     /// without grid edges).
     bool started_off_grid_edges(std::uint32_t v) const { return (grid_edge_[v] & key_mask_) == key_mask_; }
@@ -461,11 +465,12 @@ private:
     /// around their vertices (other than the `removed` ones they replace), or each other.
     bool crosses_neighbours(const std::array<std::uint32_t, 3>* tris, const Vec3 (*pts)[3], std::size_t count,
                             const std::uint32_t* removed, std::size_t removed_count, WarpScratch& s) const;
-    /// Replaces the live triangles t and u (which share an edge) by two new ones, n1 and n2, over the
-    /// same four vertices, with the next two ids of s.room. The lists around the four vertices keep
-    /// their entries for t and u, pointed at the new triangles (or, where a vertex is in fewer of
-    /// them, at the dead triangle unlisted_), and gain one where a vertex is in more: two entries in
-    /// all, not six.
+    /// Replaces the live triangles t and u (which share an edge) by two new ones over the same four
+    /// vertices: t becomes n1 and u becomes n2 (their ids, in s.made). A new triangle thus keeps the
+    /// place in memory of the one it replaces, beside its neighbours, and the mesh does not grow. The
+    /// lists around the four vertices keep their entries for t and u, pointed at the triangles each
+    /// vertex is in now (or, where a vertex is in fewer of them, at the dead triangle unlisted_), and
+    /// gain one from s.room where a vertex is in more: two entries in all, not six.
     void replace_pair(std::uint32_t t, std::uint32_t u, const std::array<std::uint32_t, 3>& n1,
                       const std::array<std::uint32_t, 3>& n2, WarpScratch& s);
     /// Lists triangle t around vertex x, with an entry from `room`.

@@ -589,7 +589,7 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
     };
     for (int round = 0; round < 6; ++round) {
         const auto live = static_cast<std::uint32_t>(m.triangle_count());
-        std::vector<detail::TriangleRoom> rooms = m.make_rooms({400});
+        std::vector<detail::TriangleRoom> rooms = m.make_rooms({0}, {400});
         s.room = &rooms[0];
         for (int op = 0; op < 200; ++op) {
             const std::uint32_t t = rng() % live;
@@ -777,7 +777,7 @@ TEST(WarpMesh, AFlatteningMayNotLayTheApexFanOntoATriangleBeyondIt) {
         Mesh mesh = mesh_of(points, triangles);
         detail::WarpMesh m(mesh, {4, 4, 4}, 1);
         detail::WarpScratch s;
-        std::vector<detail::TriangleRoom> rooms = m.make_rooms({4});
+        std::vector<detail::TriangleRoom> rooms = m.make_rooms({0}, {4});
         s.room = &rooms[0];
         // The foot of v's altitude onto a-b, in the plane.
         const detail::Vec3 pv = m.pos(v), pa = m.pos(a), pb = m.pos(b), ab = detail::operator-(pa, pb);
