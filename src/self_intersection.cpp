@@ -20,8 +20,11 @@ struct CellGrid {
     double inverse = 1;
     std::array<std::uint32_t, 3> count{1, 1, 1};
     std::uint32_t cell(double x, int axis) const {
-        const double c = std::floor((x - origin[axis]) * inverse);
-        if (!(c > 0)) return 0; // NaN too
+        // floor(c), clamped to [0, count - 1]: below 1 (NaN too) it is 0, and from there on the
+        // conversion's truncation is the floor (without a call to std::floor, which is most of
+        // this function's time where the compiler may not use a rounding instruction).
+        const double c = (x - origin[axis]) * inverse;
+        if (!(c >= 1)) return 0;
         return c >= double(count[axis] - 1) ? count[axis] - 1 : static_cast<std::uint32_t>(c);
     }
 };
