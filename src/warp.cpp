@@ -1183,7 +1183,8 @@ std::uint64_t repair_pass(WarpMesh& m, double epsilon, unsigned threads, std::ve
         constexpr std::size_t removal_triangles = 4 * (detail::removal_link_max - 2);
         auto limit = [](std::size_t seed_count) { return seed_count + seed_count / 4 + 64; };
         std::vector<std::size_t> entries(slabs.count);
-        for (std::size_t i = 0; i < slabs.count; ++i) entries[i] = 2 * seeds[i].size() + 3 * removal_triangles;
+        for (std::size_t i = 0; i < slabs.count; ++i)
+            entries[i] = 2 * seeds[i].size() + 3 * removal_triangles;
         std::vector<TriangleRoom> rooms =
             m.make_rooms(std::vector<std::size_t>(slabs.count, removal_triangles), entries);
         std::vector<RepairCounts> counts(slabs.count);
