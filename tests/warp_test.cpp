@@ -598,11 +598,25 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
             const auto tv = m.tri(t);
             if (op % 3 == 0) {
                 double before = 0, after = 0;
-                if (m.flip_candidate(t, slot, -1.0, 0.4, before, after)) m.apply_flip(t, slot, s), ++flips;
+                if (m.flip_candidate(t, slot, -1.0, 0.4, before, after)) {
+                    m.apply_flip(t, slot, s), ++flips;
+                    // The new pair takes the old pair's ids: t is one of them, and the mesh does not grow.
+                    EXPECT_EQ(s.made[0], t);
+                    EXPECT_TRUE(m.alive(t));
+                    EXPECT_EQ(m.triangle_count(), live);
+                }
             } else if (op % 3 == 1) {
                 // The apex onto the middle of the edge across from it.
                 const detail::Vec3 foot = midpoint(m.pos(tv[(slot + 1) % 3]), m.pos(tv[(slot + 2) % 3]));
-                flattenings += m.try_flatten(t, slot, foot, s);
+                s.made = {detail::no_vertex, detail::no_vertex};
+                if (m.try_flatten(t, slot, foot, s)) {
+                    ++flattenings;
+                    // Inside the mesh (not at its border, where nothing is made) t is the first new one.
+                    if (s.made[0] != detail::no_vertex) {
+                        EXPECT_EQ(s.made[0], t);
+                    }
+                    EXPECT_EQ(m.triangle_count(), live);
+                }
             } else {
                 const std::uint32_t k[2] = {tv[slot], tv[(slot + 1) % 3]};
                 const detail::Vec3 mid = midpoint(m.pos(k[0]), m.pos(k[1]));
