@@ -2,11 +2,15 @@
 // warping phase (and its passes) and the self-intersection check of the warped mesh
 // (find_self_intersections, what --check-intersections adds), for each thread count. Prints a
 // Markdown table.
-//   warpcubes_stage_bench [RES [REPEATS]]      (default 256, best of 3)
+//   warpcubes_stage_bench [RES [REPEATS [FIELD [THREADS]]]]
+// (default 256, best of 3, gyroid and blobs, 1 and 2 threads). One field and one thread count is what
+// an instruction count wants (bench/README.md, "Counting instructions").
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <string>
+#include <vector>
 
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
@@ -17,16 +21,23 @@
 
 using namespace warpcubes;
 
-int main(int argc, char** argv) {
+namespace {
+
+void run(int argc, char** argv) {
     const std::size_t res = argc > 1 ? std::strtoul(argv[1], nullptr, 10) : 256;
     const int repeats = argc > 2 ? std::atoi(argv[2]) : 3;
+    std::vector<std::string> fields = {"gyroid", "blobs"};
+    if (argc > 3) fields = {argv[3]};
+    std::vector<unsigned> thread_counts = {1u, 2u};
+    if (argc > 4) thread_counts = {static_cast<unsigned>(std::strtoul(argv[4], nullptr, 10))};
     std::printf(
         "| field | threads | triangles MC | MC s | warp s | warp / MC | passes: corners, altitudes, final, "
         "repair s | triangles warped | max B | check s | check / warp | pairs |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for (const char* name : {"gyroid", "blobs"}) {
+    for (const std::string& field : fields) {
+        const char* name = field.c_str();
         const Volume volume = make_field(name, res);
-        for (unsigned threads : {1u, 2u}) {
+        for (unsigned threads : thread_counts) {
             double best_mc = 1e300, best_warp = 1e300, best_check = 1e300;
             std::uint64_t pairs = 0;
             Mesh plain, warped;
@@ -59,5 +70,16 @@ int main(int argc, char** argv) {
                         best_stats.repair_s, warped.triangle_count(), q.B_max, best_check,
                         best_check / best_warp, static_cast<unsigned long long>(pairs));
         }
+    }
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    try {
+        run(argc, argv);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "warpcubes_stage_bench: %s\n", e.what());
+        return 2;
     }
 }
