@@ -711,13 +711,12 @@ void altitude_pass(WarpMesh& m, double eta, double epsilon, unsigned threads,
             if (!may_be_flat(m, t, eta)) continue;
             const Altitude alt = altitude(m, t);
             if (!(alt.height < eta)) continue;
-            s.made = {detail::no_vertex, detail::no_vertex}; // a flattening at the border makes none
             if (s.room->end_entry - s.room->next_entry < 2 || !m.try_flatten(t, alt.apex, alt.foot, s)) {
                 ++counts[slab].refused;
                 continue;
             }
             ++counts[slab].done;
-            const std::array<std::uint32_t, 2> pair = s.made;
+            const std::array<std::uint32_t, 2> pair = s.made; // none for a flattening at the border
             for (std::uint32_t u : pair)
                 if (u != detail::no_vertex) mark_made(u);
             // The apex moved: its triangles after t may be flat now.

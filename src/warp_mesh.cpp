@@ -1004,6 +1004,7 @@ bool WarpMesh::try_flatten(std::uint32_t t, int apex_slot, const Vec3& wanted, W
         // a-b is on the border: v joins the border, which it may only do if it is not on it yet.
         if (is_boundary_vertex(v, s.tmp) || folds(v, foot, t, s)) return false;
         kill(t);
+        s.made = {no_vertex, no_vertex}; // t goes, and nothing is made in its place
         set_pos(v, foot);
         leave_grid_edge(v);
         return true;

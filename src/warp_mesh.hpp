@@ -187,7 +187,8 @@ struct alignas(64) WarpScratch {
     EdgeTable edge_table;
     TriangleSet triangle_set;
     TriangleRoom* room = nullptr;
-    /// The ids of the two triangles the last replace_pair made (a flip's or a flattening's).
+    /// The ids of the two triangles the last flip or flattening made (replace_pair; no_vertex for a
+    /// flattening at the border, which makes none).
     std::array<std::uint32_t, 2> made{0, 0};
     /// Whether check_collapse may decide the topology of a cluster of two or three vertices from its
     /// link alone (link_is_runs), and how often it did; the tests turn it off to compare with the
@@ -362,7 +363,7 @@ public:
     /// Flattens triangle t (apex v over its longest edge a-b) by moving v to `foot` on a-b and
     /// splitting the triangle across a-b. Returns false (and changes nothing) when that would
     /// break the manifold or fold a triangle. On success s.tris holds the triangles that were
-    /// around the apex.
+    /// around the apex, and s.made the two it made (t and the triangle across; none at the border).
     bool try_flatten(std::uint32_t t, int apex_slot, const Vec3& foot, WarpScratch& s);
     /// Whether the edge of triangle t at `slot` can be flipped (interior, new edge absent, the two
     /// triangles within the normal cosine, no fold); gives the worst badness before and after.

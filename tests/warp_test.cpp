@@ -608,7 +608,6 @@ TEST(WarpMesh, StarsStayExactThroughFlipsFlatteningsAndCollapses) {
             } else if (op % 3 == 1) {
                 // The apex onto the middle of the edge across from it.
                 const detail::Vec3 foot = midpoint(m.pos(tv[(slot + 1) % 3]), m.pos(tv[(slot + 2) % 3]));
-                s.made = {detail::no_vertex, detail::no_vertex};
                 if (m.try_flatten(t, slot, foot, s)) {
                     ++flattenings;
                     // Inside the mesh (not at its border, where nothing is made) t is the first new one.
