@@ -993,6 +993,35 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             worst_known[slot] = m.star_badness(star_of(slot), tv[slot], m.pos(tv[slot]), epsilon);
         return worst_known[slot];
     };
+    // Considers moving the vertex at `slot` (its star in s.tris) to the best of `count` points: the
+    // one of least badness after that folds nothing, the first of them on a tie. The fold test,
+    // which costs far more than the badness, runs in order of badness and stops at the first point
+    // that passes it: the same point a test of every candidate in turn would take.
+    struct Candidate {
+        double after;
+        int index;
+    };
+    auto move_to_best = [&](int slot, double before, const Vec3* points, int count, bool boundary) {
+        const std::uint32_t v = tv[slot];
+        Candidate better[34];
+        int kept = 0;
+        const detail::BadnessLimit l = limit(before);
+        for (int c = 0; c < count && kept < 34; ++c) {
+            const double after = m.star_badness(s.tris, v, points[c], epsilon, l);
+            if (!(after < before) || (op != Op::none && after > best_after)) continue;
+            better[kept++] = {after, c};
+        }
+        std::stable_sort(better, better + kept,
+                         [](const Candidate& a, const Candidate& b) { return a.after < b.after; });
+        for (int i = 0; i < kept; ++i) {
+            const Vec3& q = points[better[i].index];
+            if (m.folds(v, q, detail::no_vertex, s, true, boundary, /*space_test=*/true,
+                        /*neighbours_always=*/true))
+                continue;
+            consider(Op::move, before, better[i].after, slot, q);
+            return;
+        }
+    };
     // Flips first, the longest edge's first (the usual cure of a triangle with a wide angle): the
     // first that brings the two triangles within the bound is taken.
     int by_length[3] = {0, 1, 2};
@@ -1084,15 +1113,9 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
             }
         }
         s.tris = star; // for the fold tests
-        for (int c = 0; c < n; ++c) {
-            if (c == 2 && settled()) break;
-            const double after = m.star_badness(star, v, candidates[c], epsilon, limit(before));
-            if (!(after < before) || (op != Op::none && after > best_after)) continue;
-            if (m.folds(v, candidates[c], detail::no_vertex, s, true, on_boundary(slot), /*space_test=*/true,
-                        /*neighbours_always=*/true))
-                continue;
-            consider(Op::move, before, after, slot, candidates[c]);
-        }
+        // The centroid and the half-way point first (either may settle it), then the rings.
+        move_to_best(slot, before, candidates, 2, on_boundary(slot));
+        if (!settled()) move_to_best(slot, before, candidates + 2, n - 2, on_boundary(slot));
     }
     // Then: a vertex step along a grid axis, staying within half a voxel of where Marching Cubes
     // put it (for surfaces too rough for a tangent plane to mean much, such as noise).
@@ -1102,19 +1125,16 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         const std::vector<std::uint32_t>& star = star_of(slot);
         const double before = worst_around(slot);
         s.tris = star; // for the fold tests
+        Vec3 steps[24];
+        int n = 0;
         for (double step : {0.1, 0.2, 0.3, 0.4}) {
             for (int axis = 0; axis < 6; ++axis) {
                 Vec3 q = m.pos(v);
                 q[axis / 2] += axis % 2 ? -step : step;
-                if (norm(q - m.original_pos(v)) > 0.5) continue;
-                const double after = m.star_badness(star, v, q, epsilon, limit(before));
-                if (!(after < before) || (op != Op::none && after > best_after)) continue;
-                if (m.folds(v, q, detail::no_vertex, s, true, false, /*space_test=*/true,
-                            /*neighbours_always=*/true))
-                    continue;
-                consider(Op::move, before, after, slot, q);
+                if (norm(q - m.original_pos(v)) <= 0.5) steps[n++] = q;
             }
         }
+        move_to_best(slot, before, steps, n, false);
     }
     // Last resort: a flip between triangles up to 60 degrees apart.
     for (int slot = 0; slot < 3 && op == Op::none; ++slot) try_flip(slot, 0.5);
