@@ -4,13 +4,13 @@
 // and the guarantee measured by measure_quality: B <= 1.5, every edge at least epsilon, manifold
 // and oriented; with --check-intersections also the pairs of triangles that still meet.
 //   warpcubes_rough_campaign [SEEDS [classic|mc33 [--check-intersections] [--no-rewarp]
-//                            [--count-crossings] [--dump DIR] [--only L,P,S]]]
-// (--only: just the volume of levels L, passes P, seed S; --no-rewarp: the warp alone, not checked and
-// warped again where it misses the bound; --count-crossings: the mesh as made without the check is
-// searched for triangles that meet (find_self_intersections), and a volume with any counts as failing:
-// what a run without --check-intersections hands out.)
-// Prints one line per failing volume (and, with --dump, writes it to DIR as .npy) and a summary, with
-// the failing volumes per family.
+//                            [--count-crossings] [--dump DIR] [--only L,P,S] [--first-seed F]]]
+// (--first-seed: seeds F .. F + SEEDS - 1 of each family instead of 1 .. SEEDS, for a run that adds
+// volumes no run before it saw; --only: just the volume of levels L, passes P, seed S; --no-rewarp: the warp
+// alone, not checked and warped again where it misses the bound; --count-crossings: the mesh as made without
+// the check is searched for triangles that meet (find_self_intersections), and a volume with any counts as
+// failing: what a run without --check-intersections hands out.) Prints one line per failing volume (and, with
+// --dump, writes it to DIR as .npy) and a summary, with the failing volumes per family.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -57,7 +57,9 @@ int main(int argc, char** argv) {
     bool check = false, rewarp = true, count_crossings = false, close_check = true;
     std::string dump;
     int only[3] = {-1, -1, -1};
+    int first_seed = 1;
     for (int i = 3; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--first-seed") == 0 && i + 1 < argc) first_seed = std::atoi(argv[++i]);
         if (std::strcmp(argv[i], "--check-intersections") == 0) check = true;
         if (std::strcmp(argv[i], "--no-rewarp") == 0) rewarp = false;
         if (std::strcmp(argv[i], "--no-close-sheet-check") == 0) close_check = false;
@@ -76,7 +78,7 @@ int main(int argc, char** argv) {
         for (int passes : {0, 1, 2}) {
             int family_failing = 0, family_crossing = 0;
             std::uint64_t family_pairs = 0;
-            for (int seed = 1; seed <= seeds; ++seed) {
+            for (int seed = first_seed; seed < first_seed + seeds; ++seed) {
                 if (only[0] >= 0 && (levels != only[0] || passes != only[1] || seed != only[2])) continue;
                 const Volume volume = testing::rough_lattice_volume(levels, passes, seed);
                 const auto dims = volume.dims();
