@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "warpcubes/error.hpp"
+#include "warpcubes/pad_volume.hpp"
 #include "warpcubes/warp.hpp"
 
 namespace warpcubes::python {
@@ -94,7 +95,13 @@ void reverse_coordinates(MeshArray<float>& xyz) {
     for (std::size_t i = 0; i + 2 < xyz.size(); i += 3) std::swap(xyz[i], xyz[i + 2]);
 }
 
-Surface extract_surface(const Volume& volume, const SurfaceOptions& options) {
+Surface extract_surface(const Volume& input, const SurfaceOptions& options) {
+    // With close_border, everything below reads the padded copy, whose sample (i, j, k) is the
+    // input's (i - 1, j - 1, k - 1): the positions are shifted back at the end.
+    const Volume padded =
+        options.close_border ? pad_with_outside(input, options.level, options.threads) : Volume();
+    const Volume& volume = options.close_border ? padded : input;
+    const double shift = options.close_border ? 1.0 : 0.0;
     ExtractOptions extract;
     extract.iso = options.level;
     extract.topology = options.topology;
@@ -133,7 +140,7 @@ Surface extract_surface(const Volume& volume, const SurfaceOptions& options) {
     }
     surface.verts = std::move(mesh.positions);
     for (std::size_t i = 0; i < surface.verts.size(); ++i)
-        surface.verts[i] = static_cast<float>(double(surface.verts[i]) * options.spacing[i % 3]);
+        surface.verts[i] = static_cast<float>((double(surface.verts[i]) - shift) * options.spacing[i % 3]);
     return surface;
 }
 

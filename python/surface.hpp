@@ -28,6 +28,9 @@ struct SurfaceOptions {
     bool check_intersections = false;
     /// WarpOptions::check_close_sheets.
     bool check_close_sheets = true;
+    /// Mesh the volume padded with samples outside (pad_with_outside): closed where the surface
+    /// met the border, capped half a sample outside the faces.
+    bool close_border = false;
 };
 
 /// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.

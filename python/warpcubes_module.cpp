@@ -68,7 +68,7 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
                             bool warp, double epsilon, double eta, const std::string& gradient_direction,
                             int step_size, bool allow_degenerate, const std::string& method,
                             const py::object& mask, const std::string& topology, int threads,
-                            bool check_intersections, bool check_close_sheets) {
+                            bool check_intersections, bool check_close_sheets, bool close_border) {
     if (!mask.is_none()) throw py::value_error("mask: not supported by warpcubes (pass mask=None)");
     if (method != "lewiner" && method != "lorensen")
         throw py::value_error("method: expected 'lewiner' or 'lorensen', got '" + method + "'");
@@ -108,6 +108,7 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     options.threads = static_cast<unsigned>(threads);
     options.check_intersections = check_intersections;
     options.check_close_sheets = check_close_sheets;
+    options.close_border = close_border;
 
     std::array<double, 2> range;
     {
@@ -277,6 +278,7 @@ PYBIND11_MODULE(warpcubes, m) {
           py::arg("step_size") = 1, py::arg("allow_degenerate") = false, py::arg("method") = "lewiner",
           py::arg("mask") = py::none(), py::arg("topology") = "classic", py::arg("threads") = 0,
           py::arg("check_intersections") = false, py::arg("check_close_sheets") = true,
+          py::arg("close_border") = false,
           R"doc(Isosurface of a 3-d array, as skimage.measure.marching_cubes returns it.
 
 Returns (verts, faces, normals, values): verts (V, 3) float32, array index order times spacing;
@@ -291,7 +293,9 @@ check_intersections=True looks for triangles of the warped mesh that meet and, w
 some, warps again with every change there tested in space (the check takes about as long as the
 warp; see warpcubes.self_intersections). check_close_sheets=True (the default) does that
 check only where two sheets of the surface come close (two crossings of a grid line a few
-samples apart), which costs little on most surfaces. The GIL is released
+samples apart), which costs little on most surfaces. close_border=True closes the surface where
+it meets the array's border: it is capped half a sample outside the array (verts may then lie
+half a sample below 0 or past the last index), so the mesh is closed. The GIL is released
 while meshing. Raises ValueError for bad input.)doc");
     m.def("self_intersections", &self_intersections_py, py::arg("verts"), py::arg("faces"), py::kw_only(),
           py::arg("threads") = 0,

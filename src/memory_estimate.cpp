@@ -20,6 +20,14 @@ MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options
     using C = MemoryCosts;
     MemoryEstimate e;
     e.volume_bytes = volume.byte_size();
+    if (options.close_border) {
+        // The padded copy the job meshes (pad_with_outside): f32, or f64 for 32-bit integers and f64.
+        const auto& d = volume.dims();
+        const ScalarType t = volume.type();
+        const double sample = t == ScalarType::u32 || t == ScalarType::i32 || t == ScalarType::f64 ? 8 : 4;
+        e.volume_bytes +=
+            static_cast<std::uint64_t>(double(d[0] + 2) * double(d[1] + 2) * double(d[2] + 2) * sample);
+    }
     e.vertices = static_cast<std::uint64_t>(std::ceil(vertices));
     e.triangles = static_cast<std::uint64_t>(std::ceil(triangles));
     // The costs were measured with about 2 triangles per vertex: fewer are not counted as cheaper.

@@ -3,6 +3,9 @@
 #include <chrono>
 #include <functional>
 
+#include "warpcubes/error.hpp"
+#include "warpcubes/pad_volume.hpp"
+
 namespace warpcubes {
 
 double seconds_now() {
@@ -88,6 +91,22 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
 } // namespace
 
 PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& options) {
+    if (options.close_border) {
+        // The padded copy, meshed as any volume (its normals too: across a cap the gradient is the
+        // one across the face); the mesh comes out in the same world coordinates.
+        const double t0 = seconds_now();
+        const Volume padded = pad_with_outside(volume, options.extract.iso, options.extract.threads);
+        const double pad_s = seconds_now() - t0;
+        PipelineOptions inner = options;
+        inner.close_border = false;
+        PipelineResult result = mesh_isosurface(padded, inner);
+        result.timings.insert(result.timings.begin(), {"pad", pad_s});
+        // The quality reports' worst triangles in the volume's own grid, not the padded one.
+        for (QualityReport* q : {&result.quality, &result.quality_before_warp})
+            if (q->triangles > 0)
+                for (double& c : q->worst_centroid) c -= 1.0;
+        return result;
+    }
     PipelineResult result;
     ExtractOptions extract = options.extract;
     extract.compute_normals = false;
@@ -109,6 +128,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
 
 PipelineResult mesh_isosurface(const BlockVolume& volume, const PipelineOptions& options,
                                BlockStats* block_stats) {
+    if (options.close_border)
+        throw InputError("closing the surface at the border is not supported for block volumes (OpenVDB)");
     PipelineResult result;
     if (options.progress) options.progress("extract", 0);
     const double t0 = seconds_now();

@@ -436,6 +436,7 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
     j += "  \"origin\": " + triple(info.origin) + ",\n";
     j += "  \"iso\": " + json_double(options.extract.iso) + ",\n";
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
+    j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
     j += "  \"vertices\": " + std::to_string(result.mesh.vertex_count()) + ",\n";
     j += "  \"triangles\": " + std::to_string(result.mesh.triangle_count()) + ",\n";

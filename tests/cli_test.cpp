@@ -124,8 +124,8 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
     warpcubes::testing::write_file(
         volume.string(),
         header + std::string(static_cast<const char*>(gyroid.data()), n * n * n * sizeof(float)));
-    for (const std::string& args :
-         {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1"}) {
+    for (const std::string& args : {volume.string(), volume.string() + " --no-warp",
+                                    volume.string() + " --iso 0.1", volume.string() + " --close-border"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
                              stats.string() + " --quiet");
         ASSERT_EQ(r.status, 0) << r.err;
@@ -153,7 +153,35 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         auto has = [&](const char* key) { return std::find(keys.begin(), keys.end(), key) != keys.end(); };
         EXPECT_EQ(has("quality_before_warp"), args.find("--no-warp") == std::string::npos) << timings;
         EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos) << timings;
+        EXPECT_EQ(has("pad"), args.find("--close-border") != std::string::npos) << timings;
     }
+}
+
+// --close-border: the gyroid meets every face of its volume, and comes out closed, in the bound, as
+// `warpcubes quality` finds in the file; not for OpenVDB input (one line, exit 2).
+TEST(Cli, CloseBorderClosesTheSurfaceAtTheVolumesFaces) {
+    const fs::path mesh = scratch("closed.ply"), stats = scratch("closed.json");
+    const CliRun open = run("extract --field gyroid:40 -o " + mesh.string() + " --quiet");
+    ASSERT_EQ(open.status, 0) << open.err;
+    EXPECT_GT(json_number(run("quality " + mesh.string() + " --json").out, "boundary_edges"), 0);
+    const CliRun r =
+        run("extract --field gyroid:40 --close-border -o " + mesh.string() + " --stats " + stats.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("closed at the border"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("bound B <= 1.5: met"), std::string::npos) << r.out;
+    EXPECT_NE(read_text(stats).find("\"close_border\": true"), std::string::npos);
+    const CliRun q = run("quality " + mesh.string() + " --json");
+    ASSERT_EQ(q.status, 0) << q.err;
+    EXPECT_EQ(json_number(q.out, "boundary_edges"), 0);
+    EXPECT_EQ(json_number(q.out, "non_manifold_edges"), 0);
+    EXPECT_EQ(json_number(q.out, "inconsistently_oriented_edges"), 0);
+    EXPECT_LE(json_number(q.out, "b_max"), 1.5);
+    const CliRun vdb =
+        run("extract " + scratch("none.vdb").string() + " --close-border -o " + scratch("none.ply").string());
+    EXPECT_EQ(vdb.status, 2);
+    EXPECT_EQ(std::count(vdb.err.begin(), vdb.err.end(), '\n'), 1) << vdb.err;
+    EXPECT_NE(vdb.err.find("--close-border"), std::string::npos) << vdb.err;
+    EXPECT_FALSE(fs::exists(scratch("none.ply")));
 }
 
 TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCodePaths) {

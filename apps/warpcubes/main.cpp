@@ -52,6 +52,9 @@ extract options:
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
+  --close-border           close the surface where it meets the volume's border, with caps on
+                           the volume's faces, so that every mesh is closed (meshes a padded
+                           f32 copy of the volume, f64 for 32-bit integers and f64; not .vdb)
   --check-intersections    look for triangles that meet in the whole warped mesh (by default,
                            only where sheets come close); where there are some, warp again,
                            every change there tested in space (the check takes about as long
@@ -130,6 +133,7 @@ struct ExtractArgs {
     bool check_intersections = false;
     bool rewarp_over_bound = true;
     bool check_close_sheets = true;
+    bool close_border = false;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -169,6 +173,8 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.rewarp_over_bound = false;
         else if (arg == "--no-close-sheet-check")
             a.check_close_sheets = false;
+        else if (arg == "--close-border")
+            a.close_border = true;
         else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
             if (!(a.epsilon > 0 && a.epsilon < 0.5))
@@ -267,6 +273,7 @@ void check_memory(const ExtractArgs& a, const std::string& what, const Volume& v
     PipelineOptions job;
     job.warp = options.warp;
     job.measure = options.measure;
+    job.close_border = options.close_border;
     job.extract.compute_normals = options.extract.compute_normals;
     options.extract.counted = [&a, what, &volume, available, job](const MeshSize& size) {
         refuse_over_limit(a, what, estimate_memory(volume, size, job).total_bytes, available);
@@ -317,6 +324,7 @@ int run_extract(const std::vector<std::string>& args) {
         volume = read_raw(a.input, a.raw_options);
     } else if (is_block_volume_path(a.input)) {
         if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
+        if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
         blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
         volume = read_volume(a.input, a.read_options);
@@ -334,6 +342,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.extract.compute_normals = a.normals;
     options.extract.threads = a.threads;
     options.warp = a.warp;
+    options.close_border = a.close_border;
     // The quality is only printed or written to the stats: a --quiet run without --stats skips it
     // (it costs about as much memory as the mesh itself).
     options.measure = !a.quiet || !a.stats.empty() || !a.report.empty();
@@ -407,7 +416,8 @@ int run_extract(const std::vector<std::string>& args) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << dims[0] << "x" << dims[1]
                   << "x" << dims[2] << " " << (blocks ? "sparse" : scalar_name(volume.type())) << ", iso "
                   << options.extract.iso << ", topology "
-                  << (a.topology == Topology::mc33 ? "mc33" : "classic") << "\n";
+                  << (a.topology == Topology::mc33 ? "mc33" : "classic")
+                  << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {
             const WarpStats& w = result.warp;
             std::uint64_t clusters = 0;

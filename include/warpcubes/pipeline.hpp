@@ -30,6 +30,11 @@ struct PipelineOptions {
     ProgressCallback progress;
     /// List up to this many triangles of the result whose B (grid units) exceeds 1.5, in index order.
     std::size_t list_over_bound = 0;
+    /// Close the surface where it meets the volume's border: mesh a copy of the volume padded with
+    /// samples outside (pad_with_outside), so that the mesh is closed, capped on the volume's faces.
+    /// The copy is f32 (f64 for 32-bit integers and f64) and costs its memory for the job's length.
+    /// Normals at the caps are the faces' own. Not for block volumes (InputError).
+    bool close_border = false;
 };
 
 /// A triangle of the result over the bound B <= 1.5.

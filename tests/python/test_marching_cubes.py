@@ -299,6 +299,28 @@ class Warping(unittest.TestCase):
                     radius = np.linalg.norm(verts - [8.6, 10.1, 12.4], axis=1)
                     self.assertLess(np.abs(radius - 7.3).max(), 0.5)
 
+    def test_close_border_caps_a_ball_cut_by_the_arrays_faces(self):
+        x, y, z = np.meshgrid(*[np.arange(n, dtype=np.float64) for n in SHAPE], indexing="ij")
+        field = 8.0 - np.sqrt((x - 2.6) ** 2 + (y - 10.1) ** 2 + (z - 12.4) ** 2)  # cut by the face x = 0
+        spacing = (0.5, 1.0, 2.0)
+        for order in ("C", "F"):
+            with self.subTest(order=order):
+                open_verts, open_faces, *_ = warpcubes.marching_cubes(in_order(field, order), 0.0, spacing=spacing)
+                self.assertFalse(warpcubes.quality(open_verts, open_faces)["closed"])
+                verts, faces, normals, values = warpcubes.marching_cubes(
+                    in_order(field, order), 0.0, spacing=spacing, close_border=True)
+                edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+                unique, counts = np.unique(edges, axis=0, return_counts=True)
+                self.assertTrue((counts == 2).all())  # closed
+                self.assertEqual(len(np.unique(faces)) - len(unique) + len(faces), 2)  # a sphere's Euler characteristic
+                index = verts / np.asarray(spacing)
+                self.assertLessEqual(mc.triangle_b(index, faces).max(), 1.5)
+                # Within the array but for the cap, half a sample before x = 0.
+                self.assertGreaterEqual(index.min(), -0.5 - 1e-6)
+                self.assertAlmostEqual(index[:, 0].min(), -0.5, delta=0.05)
+                self.assertEqual(len(normals), len(verts))
+                self.assertEqual(len(values), len(verts))
+
     def test_threads_do_not_change_the_mesh(self):
         field = mc.smooth_field(SHAPE, seed=24)
         one = warpcubes.marching_cubes(field, 0.1, threads=1)

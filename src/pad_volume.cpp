@@ -1,0 +1,84 @@
+#include "warpcubes/pad_volume.hpp"
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <type_traits>
+
+#include "parallel.hpp"
+#include "warpcubes/error.hpp"
+
+namespace warpcubes {
+
+Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
+    if (!std::isfinite(iso))
+        throw InputError("closing the surface at the border needs a finite iso value, not " +
+                         std::to_string(iso));
+    const auto& d = volume.dims();
+    const std::array<std::size_t, 3> padded_dims{d[0] + 2, d[1] + 2, d[2] + 2};
+    const ScalarType type = volume.type();
+    const bool wide = type == ScalarType::u32 || type == ScalarType::i32 || type == ScalarType::f64;
+    Volume padded(wide ? ScalarType::f64 : ScalarType::f32, padded_dims);
+    for (int a = 0; a < 3; ++a) padded.origin[a] = volume.origin[a] - volume.spacing[a];
+    padded.spacing = volume.spacing;
+    padded.description = volume.description;
+    auto fill = [&](auto* out) {
+        using Out = std::remove_pointer_t<decltype(out)>;
+        // Below iso in the padded type (the largest value of it below iso, where iso itself is one).
+        Out below = static_cast<Out>(iso);
+        while (!(double(below) < iso)) below = std::nextafter(below, -std::numeric_limits<Out>::infinity());
+        // The sample beside a face sample of value x: outside, and crossed half-way from x when x is inside.
+        auto beside = [&](Out x) -> Out {
+            if (!(double(x) >= iso)) return x; // outside (NaN included): a copy
+            const Out mirror = static_cast<Out>(2.0 * iso - double(x));
+            return double(mirror) < iso ? mirror : below;
+        };
+        const std::size_t px = padded_dims[0], py = padded_dims[1], pz = padded_dims[2];
+        if (d[0] == 0 || d[1] == 0 || d[2] == 0) {
+            for (std::size_t n = 0; n < px * py * pz; ++n) out[n] = below;
+            return;
+        }
+        auto at = [&](std::size_t i, std::size_t j, std::size_t k) -> Out& {
+            return out[i + px * (j + py * k)];
+        };
+        visit_samples(volume, [&](const auto* in) {
+            auto sample = [&](std::size_t i, std::size_t j, std::size_t k) {
+                return static_cast<Out>(in[i + d[0] * (j + d[1] * k)]);
+            };
+            // Each layer of the padded volume on its own: first all of it outside, then the input's
+            // layer copied in (inner layers), then the samples beside the input's faces.
+            detail::parallel_for(pz, threads, [&](std::size_t k0, std::size_t k1) {
+                for (std::size_t k = k0; k < k1; ++k) {
+                    for (std::size_t n = 0; n < px * py; ++n) out[px * py * k + n] = below;
+                    if (k == 0 || k + 1 == pz) {
+                        // Beside the input's first or last layer.
+                        const std::size_t from = k == 0 ? 0 : d[2] - 1;
+                        for (std::size_t j = 0; j < d[1]; ++j)
+                            for (std::size_t i = 0; i < d[0]; ++i)
+                                at(i + 1, j + 1, k) = beside(sample(i, j, from));
+                        continue;
+                    }
+                    for (std::size_t j = 0; j < d[1]; ++j) {
+                        Out* row = &at(1, j + 1, k);
+                        for (std::size_t i = 0; i < d[0]; ++i) row[i] = sample(i, j, k - 1);
+                        at(0, j + 1, k) = beside(row[0]);
+                        at(px - 1, j + 1, k) = beside(row[d[0] - 1]);
+                    }
+                    for (std::size_t i = 0; i < d[0]; ++i) {
+                        at(i + 1, 0, k) = beside(at(i + 1, 1, k));
+                        at(i + 1, py - 1, k) = beside(at(i + 1, py - 2, k));
+                    }
+                }
+            });
+        });
+    };
+    if (padded.sample_count() > 0) {
+        if (wide)
+            fill(static_cast<double*>(padded.mutable_data()));
+        else
+            fill(static_cast<float*>(padded.mutable_data()));
+    }
+    return padded;
+}
+
+} // namespace warpcubes
