@@ -31,9 +31,10 @@ struct PipelineOptions {
     /// List up to this many triangles of the result whose B (grid units) exceeds 1.5, in index order.
     std::size_t list_over_bound = 0;
     /// Close the surface where it meets the volume's border: mesh a copy of the volume padded with
-    /// samples outside (pad_with_outside), so that the mesh is closed, capped on the volume's faces.
-    /// The copy is f32 (f64 for 32-bit integers and f64) and costs its memory for the job's length.
-    /// Normals at the caps are the faces' own. Not for block volumes (InputError).
+    /// samples outside (pad_with_outside), so that the mesh is closed, capped half a sample outside
+    /// the volume's faces; normals (when asked for) come from the copy. The copy is f32 (f64 for
+    /// 32-bit integers and f64) and costs its memory for the job's length. The quality reports'
+    /// worst triangles are given in the volume's own grid. Not for block volumes (InputError).
     bool close_border = false;
 };
 
