@@ -57,8 +57,9 @@ struct MemoryEstimate {
 };
 
 /// Estimates the peak memory of mesh_isosurface() on `volume` (which is already in memory) plus
-/// writing the result, for what `options` ask (warping, quality measurement, normals). Costs one
-/// pass over the samples (count_crossed_edges).
+/// writing the result, for what `options` ask (warping, quality measurement, normals, the padded
+/// copy of close_border, counted in volume_bytes). Costs one pass over the samples
+/// (count_crossed_edges; the caps' crossings are not counted).
 MemoryEstimate estimate_memory(const Volume& volume, const PipelineOptions& options);
 
 /// The same estimate from the mesh size Marching Cubes counted (ExtractOptions::counted): no pass of
