@@ -500,6 +500,9 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     h.raw("</table><table class=\"info\">");
     info_number_row(h, "iso value", "iso", json_double(options.extract.iso), show(options.extract.iso, 9));
     info_row(h, "topology", topology_name(options.extract.topology));
+    info_row(h, "at the volume's border",
+             options.close_border ? "closed, capped half a sample outside the faces (--close-border)"
+                                  : "open");
     info_row(h, "warping", result.warped ? "on" : "off (--no-warp)");
     if (result.warped) {
         info_row(h, "epsilon (shortest edge kept)", show(options.warp_options.epsilon) + " voxel");
