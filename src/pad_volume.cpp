@@ -2,11 +2,13 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 #include <type_traits>
 
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
+#include "warpcubes/mesh.hpp"
 
 namespace warpcubes {
 
@@ -18,10 +20,12 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
     const std::array<std::size_t, 3> padded_dims{d[0] + 2, d[1] + 2, d[2] + 2};
     const ScalarType type = volume.type();
     const bool wide = type == ScalarType::u32 || type == ScalarType::i32 || type == ScalarType::f64;
-    Volume padded(wide ? ScalarType::f64 : ScalarType::f32, padded_dims);
-    for (int a = 0; a < 3; ++a) padded.origin[a] = volume.origin[a] - volume.spacing[a];
-    padded.spacing = volume.spacing;
-    padded.description = volume.description;
+    const ScalarType padded_type = wide ? ScalarType::f64 : ScalarType::f32;
+    // Every sample is written below, on all threads (their pages fault in there): no zero fill first.
+    const std::size_t count = padded_dims[0] * padded_dims[1] * padded_dims[2];
+    const std::size_t bytes = count * scalar_size(padded_type);
+    std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes]);
+    detail::advise_huge_pages(storage.get(), bytes);
     auto fill = [&](auto* out) {
         using Out = std::remove_pointer_t<decltype(out)>;
         // Below iso in the padded type (the largest value of it below iso, where iso itself is one).
@@ -45,6 +49,7 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
             auto sample = [&](std::size_t i, std::size_t j, std::size_t k) {
                 return static_cast<Out>(in[i + d[0] * (j + d[1] * k)]);
             };
+            auto input_row = [&](std::size_t j, std::size_t k) { return in + d[0] * (j + d[1] * k); };
             // Each layer of the padded volume on its own: first all of it outside, then the input's
             // layer copied in (inner layers), then the samples beside the input's faces.
             detail::parallel_for(pz, threads, [&](std::size_t k0, std::size_t k1) {
@@ -60,7 +65,8 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
                     }
                     for (std::size_t j = 0; j < d[1]; ++j) {
                         Out* row = &at(1, j + 1, k);
-                        for (std::size_t i = 0; i < d[0]; ++i) row[i] = sample(i, j, k - 1);
+                        const auto* src = input_row(j, k - 1);
+                        for (std::size_t i = 0; i < d[0]; ++i) row[i] = static_cast<Out>(src[i]);
                         at(0, j + 1, k) = beside(row[0]);
                         at(px - 1, j + 1, k) = beside(row[d[0] - 1]);
                     }
@@ -72,12 +78,14 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
             });
         });
     };
-    if (padded.sample_count() > 0) {
-        if (wide)
-            fill(static_cast<double*>(padded.mutable_data()));
-        else
-            fill(static_cast<float*>(padded.mutable_data()));
-    }
+    if (wide)
+        fill(reinterpret_cast<double*>(storage.get()));
+    else
+        fill(reinterpret_cast<float*>(storage.get()));
+    Volume padded = Volume::view(padded_type, padded_dims, storage.get(), storage);
+    for (int a = 0; a < 3; ++a) padded.origin[a] = volume.origin[a] - volume.spacing[a];
+    padded.spacing = volume.spacing;
+    padded.description = volume.description;
     return padded;
 }
 

@@ -96,6 +96,8 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
         // one across the face); the mesh comes out in the same world coordinates.
         const double t0 = seconds_now();
         const Volume padded = pad_with_outside(volume, options.extract.iso, options.extract.threads);
+        // Nothing reads the volume itself again: a mapped file's pages need not stay resident.
+        volume.release_resident_pages();
         const double pad_s = seconds_now() - t0;
         PipelineOptions inner = options;
         inner.close_border = false;
