@@ -28,7 +28,9 @@ fi
 # The InVesalius project is a gzipped tar; its matrix.dat holds the CT in int16 Hounsfield units.
 if [ -f "$ct" ] && tar -xzf "$ct" -C "$work" --strip-components=1 --wildcards '*/matrix.dat' 2>/dev/null; then
     printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 256 256 108\nspacings: 0.9570312 0.9570312 1.5\nendian: little\nencoding: raw\ndata file: matrix.dat\n' >"$work/ct.nhdr"
-    cases+=("ct-bone|$work/ct.nhdr --iso 226" "ct-skin|$work/ct.nhdr --iso -400")
+    # The head is cut by the scan's first and last slices: open there, closed with --close-border.
+    cases+=("ct-bone|$work/ct.nhdr --iso 226" "ct-skin|$work/ct.nhdr --iso -400"
+            "ct-skin-closed|$work/ct.nhdr --iso -400 --close-border")
 fi
 # VolPack's example brain: a 62-byte header, then 128x128x84 u8 samples.
 if [ -f "$den" ]; then
@@ -68,6 +70,8 @@ if q["zero_area"]: problems.append(f"{q['zero_area']} zero-area triangles")
 if q["non_manifold_edges"] or q["non_manifold_vertices"]: problems.append("not manifold")
 if q["inconsistently_oriented_edges"]: problems.append("orientation")
 if b["boundary_edges"] == 0 and q["boundary_edges"]: problems.append("opened a closed surface")
+if sys.argv[2].endswith("-closed") and (not s["close_border"] or q["boundary_edges"] or b["boundary_edges"]):
+    problems.append("not closed at the border")
 if q["euler_characteristic"] != b["euler_characteristic"] - w["bubbles_euler"]: problems.append("Euler characteristic")
 if s["triangles"] < (100 if s["dims"][0] * s["dims"][1] * s["dims"][2] < 10000 else 10000): problems.append("too few triangles")
 print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s["spacing"], f"{s['triangles']} triangles",
