@@ -302,6 +302,24 @@ TEST_F(SelfIntersection, WarpedBuiltInFields) {
     }
 }
 
+// Closed at the border (PipelineOptions::close_border): the caps half a sample outside the faces
+// meet the surface's walls along the border, where neither a cap nor a wall may cross the other.
+// The built-in fields (the gyroid, tangle and blobs meet every face) and white noise 12^3.
+TEST_F(SelfIntersection, ClosedAtTheBorder) {
+    auto check = [&](const Volume& v, double iso, const std::string& what) {
+        PipelineOptions o;
+        o.extract.iso = iso;
+        o.close_border = true;
+        const PipelineResult r = mesh_isosurface(v, o);
+        EXPECT_EQ(r.quality.boundary_edges, 0u) << what;
+        EXPECT_LE(r.quality.B_max, 1.5) << what;
+        EXPECT_TRUE(free_of_self_intersections(r.mesh)) << what;
+    };
+    for (const char* name : analytic_fields) check(make_field(name, 40), field_iso(name), name);
+    for (std::uint64_t seed = 1; seed <= 6; ++seed)
+        check(white_noise(seed, {12, 12, 12}), 0.0, "noise seed " + std::to_string(seed));
+}
+
 // Real MRI and CT scans from Debian packages (skipped when they are not installed): snapping
 // methods produce thousands of intersecting pairs on such data; the warp must produce none.
 TEST_F(SelfIntersection, WarpedRealScans) {
