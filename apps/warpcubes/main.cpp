@@ -52,8 +52,8 @@ extract options:
   --topology classic|mc33  classic (default): crack-free 256-case table, one vertex per crossed
                            grid edge; mc33: Chernyaev's Marching Cubes 33 (trilinear topology)
   --no-warp                plain Marching Cubes (no short-edge/short-altitude warping)
-  --close-border           close the surface where it meets the volume's border, with caps on
-                           the volume's faces, so that every mesh is closed (meshes a padded
+  --close-border           close the surface where it meets the volume's border: capped half
+                           a sample outside the faces, every mesh is closed (meshes a padded
                            f32 copy of the volume, f64 for 32-bit integers and f64; not .vdb)
   --check-intersections    look for triangles that meet in the whole warped mesh (by default,
                            only where sheets come close); where there are some, warp again,
