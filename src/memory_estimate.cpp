@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "warpcubes/extract.hpp"
+#include "warpcubes/pad_volume.hpp"
 
 namespace warpcubes {
 
@@ -23,8 +24,7 @@ MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options
     if (options.close_border) {
         // The padded copy the job meshes (pad_with_outside): f32, or f64 for 32-bit integers and f64.
         const auto& d = volume.dims();
-        const ScalarType t = volume.type();
-        const double sample = t == ScalarType::u32 || t == ScalarType::i32 || t == ScalarType::f64 ? 8 : 4;
+        const double sample = double(scalar_size(padded_type(volume.type())));
         e.volume_bytes +=
             static_cast<std::uint64_t>(double(d[0] + 2) * double(d[1] + 2) * double(d[2] + 2) * sample);
     }

@@ -12,18 +12,21 @@
 
 namespace warpcubes {
 
+ScalarType padded_type(ScalarType type) {
+    return type == ScalarType::u32 || type == ScalarType::i32 || type == ScalarType::f64 ? ScalarType::f64
+                                                                                         : ScalarType::f32;
+}
+
 Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
     if (!std::isfinite(iso))
         throw InputError("closing the surface at the border needs a finite iso value, not " +
                          std::to_string(iso));
     const auto& d = volume.dims();
     const std::array<std::size_t, 3> padded_dims{d[0] + 2, d[1] + 2, d[2] + 2};
-    const ScalarType type = volume.type();
-    const bool wide = type == ScalarType::u32 || type == ScalarType::i32 || type == ScalarType::f64;
-    const ScalarType padded_type = wide ? ScalarType::f64 : ScalarType::f32;
-    // Every sample is written below, on all threads (their pages fault in there): no zero fill first.
+    const ScalarType type = padded_type(volume.type());
+    // Every sample is written below, once, on all threads (their pages fault in there): no zero fill.
     const std::size_t count = padded_dims[0] * padded_dims[1] * padded_dims[2];
-    const std::size_t bytes = count * scalar_size(padded_type);
+    const std::size_t bytes = count * scalar_size(type);
     std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes]);
     detail::advise_huge_pages(storage.get(), bytes);
     auto fill = [&](auto* out) {
@@ -46,21 +49,20 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
             return out[i + px * (j + py * k)];
         };
         visit_samples(volume, [&](const auto* in) {
-            auto sample = [&](std::size_t i, std::size_t j, std::size_t k) {
-                return static_cast<Out>(in[i + d[0] * (j + d[1] * k)]);
-            };
             auto input_row = [&](std::size_t j, std::size_t k) { return in + d[0] * (j + d[1] * k); };
-            // Each layer of the padded volume on its own: first all of it outside, then the input's
-            // layer copied in (inner layers), then the samples beside the input's faces.
+            // Each layer of the padded volume on its own. The first and the last: outside, but beside
+            // the input's first and last layers. The others: the input's layer, framed by the samples
+            // beside its faces, with outside samples at the frame's four corners.
             detail::parallel_for(pz, threads, [&](std::size_t k0, std::size_t k1) {
                 for (std::size_t k = k0; k < k1; ++k) {
-                    for (std::size_t n = 0; n < px * py; ++n) out[px * py * k + n] = below;
                     if (k == 0 || k + 1 == pz) {
-                        // Beside the input's first or last layer.
+                        for (std::size_t n = 0; n < px * py; ++n) out[px * py * k + n] = below;
                         const std::size_t from = k == 0 ? 0 : d[2] - 1;
-                        for (std::size_t j = 0; j < d[1]; ++j)
+                        for (std::size_t j = 0; j < d[1]; ++j) {
+                            const auto* src = input_row(j, from);
                             for (std::size_t i = 0; i < d[0]; ++i)
-                                at(i + 1, j + 1, k) = beside(sample(i, j, from));
+                                at(i + 1, j + 1, k) = beside(static_cast<Out>(src[i]));
+                        }
                         continue;
                     }
                     for (std::size_t j = 0; j < d[1]; ++j) {
@@ -74,15 +76,16 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
                         at(i + 1, 0, k) = beside(at(i + 1, 1, k));
                         at(i + 1, py - 1, k) = beside(at(i + 1, py - 2, k));
                     }
+                    at(0, 0, k) = at(px - 1, 0, k) = at(0, py - 1, k) = at(px - 1, py - 1, k) = below;
                 }
             });
         });
     };
-    if (wide)
+    if (type == ScalarType::f64)
         fill(reinterpret_cast<double*>(storage.get()));
     else
         fill(reinterpret_cast<float*>(storage.get()));
-    Volume padded = Volume::view(padded_type, padded_dims, storage.get(), storage);
+    Volume padded = Volume::view(type, padded_dims, storage.get(), storage);
     for (int a = 0; a < 3; ++a) padded.origin[a] = volume.origin[a] - volume.spacing[a];
     padded.spacing = volume.spacing;
     padded.description = volume.description;

@@ -1001,12 +1001,13 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
         double after;
         int index;
     };
+    constexpr int most_points = 2 + 32; // the tangential candidates: centroid, half-way, four rings of 8
     auto move_to_best = [&](int slot, double before, const Vec3* points, int count, bool boundary) {
         const std::uint32_t v = tv[slot];
-        Candidate better[34];
+        Candidate better[most_points];
         int kept = 0;
         const detail::BadnessLimit l = limit(before);
-        for (int c = 0; c < count && kept < 34; ++c) {
+        for (int c = 0; c < count && kept < most_points; ++c) {
             const double after = m.star_badness(s.tris, v, points[c], epsilon, l);
             if (!(after < before) || (op != Op::none && after > best_after)) continue;
             better[kept++] = {after, c};
@@ -1097,7 +1098,7 @@ bool repair_triangle(WarpMesh& m, std::uint32_t t, double epsilon, WarpScratch& 
                 if (dims == 2) break;
             }
         }
-        Vec3 candidates[2 + 32];
+        Vec3 candidates[most_points];
         int n = 0;
         candidates[n++] = centroid;
         candidates[n++] = m.pos(v) + 0.5 * (centroid - m.pos(v));

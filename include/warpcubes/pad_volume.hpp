@@ -18,4 +18,8 @@ namespace warpcubes {
 /// InputError for a NaN or infinite iso.
 Volume pad_with_outside(const Volume& volume, double iso, unsigned threads = 0);
 
+/// The sample type of pad_with_outside's copy of a volume of `type`: f64 for u32, i32 and f64, f32
+/// for the others.
+ScalarType padded_type(ScalarType type);
+
 } // namespace warpcubes
