@@ -122,6 +122,7 @@ Surface extract_surface(const Volume& input, const SurfaceOptions& options) {
         surface.crossing_pairs = stats.crossing_pairs;
         surface.rounds = stats.rounds;
     }
+    if (options.components.active()) remove_small_components(mesh, options.components, options.threads);
     if (mesh.vertex_count() > std::size_t(std::numeric_limits<std::int32_t>::max()))
         throw RuntimeError("the mesh has more vertices than int32 faces can index");
     if (!options.allow_degenerate) remove_degenerate_faces(mesh.positions, mesh.triangles);

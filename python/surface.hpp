@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "warpcubes/extract.hpp"
+#include "warpcubes/remove_small_components.hpp"
 #include "warpcubes/volume.hpp"
 
 namespace warpcubes::python {
@@ -31,6 +32,8 @@ struct SurfaceOptions {
     /// Mesh the volume padded with samples outside (pad_with_outside): closed where the surface
     /// met the border, capped half a sample outside the faces.
     bool close_border = false;
+    /// Components of the result to keep (remove_small_components), after the warp.
+    ComponentFilter components;
 };
 
 /// Flat arrays, three floats per vertex and three indices per face, in the volume's axis order.

@@ -68,7 +68,8 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
                             bool warp, double epsilon, double eta, const std::string& gradient_direction,
                             int step_size, bool allow_degenerate, const std::string& method,
                             const py::object& mask, const std::string& topology, int threads,
-                            bool check_intersections, bool check_close_sheets, bool close_border) {
+                            bool check_intersections, bool check_close_sheets, bool close_border,
+                            bool largest_component, long long min_component) {
     if (!mask.is_none()) throw py::value_error("mask: not supported by warpcubes (pass mask=None)");
     if (method != "lewiner" && method != "lorensen")
         throw py::value_error("method: expected 'lewiner' or 'lorensen', got '" + method + "'");
@@ -80,6 +81,7 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
         throw py::value_error("topology: expected 'classic' or 'mc33', got '" + topology + "'");
     if (step_size < 1) throw py::value_error("step_size: must be at least 1");
     if (threads < 0 || threads > 1024) throw py::value_error("threads: expected 0 (all) to 1024");
+    if (min_component < 0) throw py::value_error("min_component: expected a count of triangles >= 0");
     if (!(epsilon > 0 && epsilon < 0.5))
         throw py::value_error("epsilon: expected a value in (0, 0.5) grid units");
     if (!(eta > 0 && eta < 1)) throw py::value_error("eta: expected a value in (0, 1) grid units");
@@ -109,6 +111,8 @@ py::tuple marching_cubes_py(const py::object& volume, std::optional<double> leve
     options.check_intersections = check_intersections;
     options.check_close_sheets = check_close_sheets;
     options.close_border = close_border;
+    options.components.largest_only = largest_component;
+    options.components.min_triangles = static_cast<std::uint64_t>(min_component);
 
     std::array<double, 2> range;
     {
@@ -278,7 +282,7 @@ PYBIND11_MODULE(warpcubes, m) {
           py::arg("step_size") = 1, py::arg("allow_degenerate") = false, py::arg("method") = "lewiner",
           py::arg("mask") = py::none(), py::arg("topology") = "classic", py::arg("threads") = 0,
           py::arg("check_intersections") = false, py::arg("check_close_sheets") = true,
-          py::arg("close_border") = false,
+          py::arg("close_border") = false, py::arg("largest_component") = false, py::arg("min_component") = 0,
           R"doc(Isosurface of a 3-d array, as skimage.measure.marching_cubes returns it.
 
 Returns (verts, faces, normals, values): verts (V, 3) float32, array index order times spacing;
@@ -295,8 +299,9 @@ warp; see warpcubes.self_intersections). check_close_sheets=True (the default) d
 check only where two sheets of the surface come close (two crossings of a grid line a few
 samples apart), which costs little on most surfaces. close_border=True closes the surface where
 it meets the array's border: it is capped half a sample outside the array (verts may then lie
-half a sample below 0 or past the last index), so the mesh is closed. The GIL is released
-while meshing. Raises ValueError for bad input.)doc");
+half a sample below 0 or past the last index), so the mesh is closed. largest_component=True
+keeps only the piece with the most faces (pieces join through shared vertices); min_component=N
+drops every piece of fewer than N faces. The GIL is released while meshing. Raises ValueError for bad input.)doc");
     m.def("self_intersections", &self_intersections_py, py::arg("verts"), py::arg("faces"), py::kw_only(),
           py::arg("threads") = 0,
           "Pairs of triangles of a mesh that meet other than in shared vertices (the library's "

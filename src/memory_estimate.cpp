@@ -37,6 +37,8 @@ MemoryEstimate estimate_for(const Volume& volume, const PipelineOptions& options
                        : vertices * C::mesh_bytes_per_vertex + triangles * C::mesh_bytes_per_triangle;
     if (!options.warp && options.measure)
         bytes += vertices * C::quality_bytes_per_vertex + triangles * C::quality_bytes_per_triangle;
+    if (!options.warp && !options.measure && options.components.active())
+        bytes += vertices * C::components_bytes_per_vertex;
     if (options.extract.compute_normals) bytes += vertices * C::normals_bytes_per_vertex;
     e.mesh_bytes = static_cast<std::uint64_t>(bytes);
     e.total_bytes = e.volume_bytes + e.mesh_bytes + static_cast<std::uint64_t>(C::fixed_bytes);

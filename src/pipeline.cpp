@@ -40,6 +40,13 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
         result.timings.emplace_back("warp", t0 - t1);
         t1 = t0;
     }
+    if (options.components.active()) {
+        report("components", 0);
+        result.components = remove_small_components(result.mesh, options.components, extract.threads);
+        t0 = seconds_now();
+        result.timings.emplace_back("components", t0 - t1);
+        t1 = t0;
+    }
     if (options.measure) {
         report("quality", 0);
         result.quality = measure_quality(result.mesh, extract.threads);

@@ -438,6 +438,16 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
     j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
+    if (options.components.active()) {
+        const ComponentCounts& c = result.components;
+        j += std::string("  \"components\": {\"largest_only\": ") +
+             (options.components.largest_only ? "true" : "false") +
+             ", \"min_triangles\": " + std::to_string(options.components.min_triangles) +
+             ", \"found\": " + std::to_string(c.components) + ", \"kept\": " + std::to_string(c.kept) +
+             ", \"largest_triangles\": " + std::to_string(c.largest_triangles) +
+             ", \"triangles_removed\": " + std::to_string(c.triangles_removed) +
+             ", \"vertices_removed\": " + std::to_string(c.vertices_removed) + "},\n";
+    }
     j += "  \"vertices\": " + std::to_string(result.mesh.vertex_count()) + ",\n";
     j += "  \"triangles\": " + std::to_string(result.mesh.triangle_count()) + ",\n";
     j += "  \"timings_s\": {\"read\": " + json_double(info.read_s);
@@ -504,6 +514,18 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
              options.close_border ? "closed, capped half a sample outside the faces (--close-border)"
                                   : "open");
     info_row(h, "warping", result.warped ? "on" : "off (--no-warp)");
+    if (options.components.active()) {
+        const ComponentCounts& c = result.components;
+        std::string kept =
+            options.components.largest_only
+                ? "the largest"
+                : "those of " + std::to_string(options.components.min_triangles) + " triangles or more";
+        if (options.components.largest_only && options.components.min_triangles > 1)
+            kept += " if of " + std::to_string(options.components.min_triangles) + " triangles or more";
+        info_row(h, "pieces kept",
+                 kept + ": " + std::to_string(c.kept) + " of " + std::to_string(c.components) + " (" +
+                     std::to_string(c.triangles_removed) + " triangles removed)");
+    }
     if (result.warped) {
         info_row(h, "epsilon (shortest edge kept)", show(options.warp_options.epsilon) + " voxel");
         info_row(h, "eta (smallest altitude kept)", show(options.warp_options.eta) + " voxel");

@@ -184,6 +184,44 @@ TEST(Cli, CloseBorderClosesTheSurfaceAtTheVolumesFaces) {
     EXPECT_FALSE(fs::exists(scratch("none.ply")));
 }
 
+TEST(Cli, LargestComponentKeepsOnePiece) {
+    const fs::path mesh = scratch("largest.ply"), stats = scratch("largest.json");
+    const CliRun all = run("extract --field blobs:96 -o " + mesh.string() + " --quiet");
+    ASSERT_EQ(all.status, 0) << all.err;
+    const double pieces = json_number(run("quality " + mesh.string() + " --json").out, "components");
+    ASSERT_GT(pieces, 1) << "the field must have pieces to drop";
+    const CliRun r = run("extract --field blobs:96 --largest-component -o " + mesh.string() + " --stats " +
+                         stats.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("pieces: 1 of " + std::to_string(int(pieces)) + " kept (the largest)"),
+              std::string::npos)
+        << r.out;
+    const std::string json = read_text(stats);
+    EXPECT_NE(json.find("\"components\": {\"largest_only\": true"), std::string::npos) << json;
+    EXPECT_EQ(json_number(json, "kept"), 1);
+    EXPECT_NE(json.find("\"components\": "), std::string::npos);
+    const CliRun q = run("quality " + mesh.string() + " --json");
+    ASSERT_EQ(q.status, 0) << q.err;
+    EXPECT_EQ(json_number(q.out, "components"), 1);
+    EXPECT_EQ(json_number(q.out, "triangles"), json_number(json, "largest_triangles"));
+    EXPECT_LE(json_number(q.out, "b_max"), 1.5);
+    // --min-component above every piece's size leaves an empty mesh; a size of 0 or not a number is
+    // refused before any work.
+    const CliRun none = run("extract --field blobs:96 --min-component 100000000 -o " + mesh.string() +
+                            " --stats " + stats.string() + " --quiet");
+    ASSERT_EQ(none.status, 0) << none.err;
+    EXPECT_EQ(json_number(read_text(stats), "triangles_removed"),
+              json_number(json, "triangles_removed") + json_number(json, "largest_triangles"));
+    for (const char* bad : {"0", "x", "-3"}) {
+        const CliRun b = run(std::string("extract --field blobs:16 --min-component ") + bad + " -o " +
+                             scratch("bad_min.ply").string());
+        EXPECT_EQ(b.status, 2) << bad;
+        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
+        EXPECT_NE(b.err.find("--min-component"), std::string::npos) << b.err;
+        EXPECT_FALSE(fs::exists(scratch("bad_min.ply")));
+    }
+}
+
 TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCodePaths) {
     for (const char* topology : {"classic", "mc33"}) {
         for (const char* field : {"blobs:40", "gyroid:30", "marschner-lobb:33", "tangle:41"}) {

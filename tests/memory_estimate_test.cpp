@@ -74,6 +74,24 @@ TEST(MemoryEstimate, VertexCountIsTheCrossedEdgeCountAndBoundsTheRealMesh) {
     }
 }
 
+TEST(MemoryEstimate, DroppingComponentsCostsOnlyWhereNothingDearerRuns) {
+    const Volume v = make_field_from_spec("blobs:40", 0);
+    PipelineOptions plain;
+    plain.extract.iso = field_iso("blobs:40");
+    plain.warp = false;
+    plain.measure = false;
+    PipelineOptions filtered = plain;
+    filtered.components.largest_only = true;
+    const MemoryEstimate a = estimate_memory(v, plain), b = estimate_memory(v, filtered);
+    EXPECT_EQ(b.mesh_bytes - a.mesh_bytes,
+              static_cast<std::uint64_t>(double(a.vertices) * MemoryCosts::components_bytes_per_vertex));
+    // After a warp or beside the quality measurement, its scratch is the smaller.
+    for (PipelineOptions* o : {&plain, &filtered}) o->measure = true;
+    EXPECT_EQ(estimate_memory(v, plain).total_bytes, estimate_memory(v, filtered).total_bytes);
+    for (PipelineOptions* o : {&plain, &filtered}) o->warp = true;
+    EXPECT_EQ(estimate_memory(v, plain).total_bytes, estimate_memory(v, filtered).total_bytes);
+}
+
 namespace {
 
 #if defined(__SANITIZE_ADDRESS__)

@@ -112,6 +112,23 @@ TEST(Report, StatsJsonCarriesTheRunsNumbers) {
     EXPECT_EQ(json.substr(json.size() - 3), std::string("}\n}\n").substr(1));
 }
 
+TEST(Report, ComponentsAppearOnlyWhenDropped) {
+    Fixture f = torus(false, "field:torus:20");
+    EXPECT_EQ(run_stats_json(f.info, f.options, f.result).find("\"components\": {"), std::string::npos);
+    EXPECT_EQ(run_report_html(f.info, f.options, f.result).find("pieces kept"), std::string::npos);
+    f.options.components.min_triangles = 40;
+    f.result = mesh_isosurface(f.volume, f.options);
+    const std::string json = run_stats_json(f.info, f.options, f.result);
+    EXPECT_NE(json.find("\"components\": {\"largest_only\": false, \"min_triangles\": 40, \"found\": 1, "
+                        "\"kept\": 1, \"largest_triangles\": " +
+                        std::to_string(f.result.mesh.triangle_count()) +
+                        ", \"triangles_removed\": 0, \"vertices_removed\": 0},"),
+              std::string::npos)
+        << json;
+    const std::string html = run_report_html(f.info, f.options, f.result);
+    EXPECT_NE(html.find("those of 40 triangles or more: 1 of 1 (0 triangles removed)"), std::string::npos);
+}
+
 TEST(ReportCli, WritesTheReportAndRejectsBadRequests) {
     TempDir dir;
     const std::string page = dir.file("r.html");

@@ -55,6 +55,10 @@ extract options:
   --close-border           close the surface where it meets the volume's border: capped half
                            a sample outside the faces, every mesh is closed (meshes a padded
                            f32 copy of the volume, f64 for 32-bit integers and f64; not .vdb)
+  --largest-component      keep only the largest piece of the mesh (most triangles; pieces
+                           join through shared vertices), e.g. a body without the specks of
+                           noise around it
+  --min-component N        drop every piece of fewer than N triangles
   --check-intersections    look for triangles that meet in the whole warped mesh (by default,
                            only where sheets come close); where there are some, warp again,
                            every change there tested in space (the check takes about as long
@@ -134,6 +138,7 @@ struct ExtractArgs {
     bool rewarp_over_bound = true;
     bool check_close_sheets = true;
     bool close_border = false;
+    ComponentFilter components;
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -175,7 +180,13 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.check_close_sheets = false;
         else if (arg == "--close-border")
             a.close_border = true;
-        else if (arg == "--epsilon") {
+        else if (arg == "--largest-component")
+            a.components.largest_only = true;
+        else if (arg == "--min-component") {
+            a.components.min_triangles = parse_size(arg, value());
+            if (a.components.min_triangles < 1)
+                bad_option("--min-component: expected a count of triangles >= 1");
+        } else if (arg == "--epsilon") {
             a.epsilon = parse_double(arg, value());
             if (!(a.epsilon > 0 && a.epsilon < 0.5))
                 bad_option("--epsilon: expected a value in (0, 0.5) grid units");
@@ -274,6 +285,7 @@ void check_memory(const ExtractArgs& a, const std::string& what, const Volume& v
     job.warp = options.warp;
     job.measure = options.measure;
     job.close_border = options.close_border;
+    job.components = options.components;
     job.extract.compute_normals = options.extract.compute_normals;
     options.extract.counted = [&a, what, &volume, available, job](const MeshSize& size) {
         refuse_over_limit(a, what, estimate_memory(volume, size, job).total_bytes, available);
@@ -343,6 +355,7 @@ int run_extract(const std::vector<std::string>& args) {
     options.extract.threads = a.threads;
     options.warp = a.warp;
     options.close_border = a.close_border;
+    options.components = a.components;
     // The quality is only printed or written to the stats: a --quiet run without --stats skips it
     // (it costs about as much memory as the mesh itself).
     options.measure = !a.quiet || !a.stats.empty() || !a.report.empty();
@@ -459,10 +472,19 @@ int run_extract(const std::vector<std::string>& args) {
                 const auto& c = result.crossing_centres[i];
                 std::cout << "  pair " << i << " at (" << c[0] << ", " << c[1] << ", " << c[2] << ")\n";
             }
-            std::cout << "warped, grid units:\n";
-        } else {
-            std::cout << "quality in grid units:\n";
         }
+        if (a.components.active()) {
+            const ComponentCounts& c = result.components;
+            std::cout << "pieces: " << c.kept << " of " << c.components << " kept ("
+                      << (a.components.largest_only ? "the largest" : "")
+                      << (a.components.largest_only && a.components.min_triangles > 1 ? ", " : "")
+                      << (a.components.min_triangles > 1
+                              ? std::to_string(a.components.min_triangles) + " triangles or more"
+                              : std::string())
+                      << "), " << c.triangles_removed << " triangles and " << c.vertices_removed
+                      << " vertices removed\n";
+        }
+        std::cout << (result.warped ? "warped, grid units:\n" : "quality in grid units:\n");
         print_quality_summary(std::cout, result.quality);
         std::cout << (result.quality.B_max <= 1.5 ? "bound B <= 1.5: met" : "bound B <= 1.5: NOT met")
                   << " (measured max B " << std::setprecision(9) << result.quality.B_max

@@ -29,6 +29,10 @@ struct MemoryCosts {
     /// 96-100 bytes per vertex with its ~2 triangles; these give 124).
     static constexpr double warp_bytes_per_vertex = 40.0;
     static constexpr double warp_bytes_per_triangle = 42.0;
+    /// Dropping components (PipelineOptions::components): a component name and a triangle count per
+    /// vertex. Less than the warp's and the quality measurement's scratch, which it runs after, so
+    /// it is only counted in a job with neither.
+    static constexpr double components_bytes_per_vertex = 8.0;
     /// Normals from the gradient, when asked.
     static constexpr double normals_bytes_per_vertex = 16.0;
     /// Triangles per vertex costed at the least (a closed surface has 2; the costs were measured there).

@@ -13,6 +13,7 @@
 #include "warpcubes/mesh_blocks.hpp"
 #include "warpcubes/progress.hpp"
 #include "warpcubes/quality.hpp"
+#include "warpcubes/remove_small_components.hpp"
 #include "warpcubes/volume.hpp"
 #include "warpcubes/warp.hpp"
 
@@ -36,6 +37,9 @@ struct PipelineOptions {
     /// 32-bit integers and f64) and costs its memory for the job's length. The quality reports'
     /// worst triangles are given in the volume's own grid. Not for block volumes (InputError).
     bool close_border = false;
+    /// Drop components of the result (after the warp, before its quality is measured): every one
+    /// but the largest, or those of fewer triangles than a size (remove_small_components).
+    ComponentFilter components;
 };
 
 /// A triangle of the result over the bound B <= 1.5.
@@ -56,6 +60,8 @@ struct PipelineResult {
     QualityReport quality_before_warp;
     bool warped = false;
     WarpStats warp;
+    /// What PipelineOptions::components found and removed (all zero unless it is active).
+    ComponentCounts components;
     /// Quality in world coordinates, measured only when the spacing is not the same on every axis
     /// (the guarantee holds in grid units; stretched cells stretch the triangles).
     bool anisotropic = false;

@@ -321,6 +321,28 @@ class Warping(unittest.TestCase):
                 self.assertEqual(len(normals), len(verts))
                 self.assertEqual(len(values), len(verts))
 
+    def test_largest_component_keeps_the_piece_with_most_faces(self):
+        x, y, z = np.meshgrid(*[np.arange(n, dtype=np.float64) for n in (20, 20, 32)], indexing="ij")
+        big = 6.0 - np.sqrt((x - 9.5) ** 2 + (y - 9.7) ** 2 + (z - 20.2) ** 2)
+        small = 3.0 - np.sqrt((x - 9.3) ** 2 + (y - 9.6) ** 2 + (z - 5.1) ** 2)
+        field = np.maximum(big, small)
+        verts, faces, *_ = warpcubes.marching_cubes(field, 0.0)
+        self.assertEqual(warpcubes.quality(verts, faces)["components"], 2)
+        one, one_faces, normals, values = warpcubes.marching_cubes(field, 0.0, largest_component=True)
+        self.assertEqual(warpcubes.quality(one, one_faces)["components"], 1)
+        self.assertGreater(one[:, 2].min(), 12.0)  # the big ball's
+        self.assertEqual(len(np.unique(one_faces)), len(one))  # no vertex left unused
+        self.assertEqual(len(normals), len(one))
+        self.assertEqual(len(values), len(one))
+        # A size between the two pieces' keeps the same piece; one above both keeps none.
+        small_faces = len(faces) - len(one_faces)
+        kept = warpcubes.marching_cubes(field, 0.0, min_component=small_faces + 1)
+        np.testing.assert_array_equal(kept[1], one_faces)
+        empty = warpcubes.marching_cubes(field, 0.0, min_component=len(faces) + 1)
+        self.assertEqual(len(empty[1]), 0)
+        with self.assertRaises(ValueError):
+            warpcubes.marching_cubes(field, 0.0, min_component=-1)
+
     def test_threads_do_not_change_the_mesh(self):
         field = mc.smooth_field(SHAPE, seed=24)
         one = warpcubes.marching_cubes(field, 0.1, threads=1)

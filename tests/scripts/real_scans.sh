@@ -30,7 +30,8 @@ if [ -f "$ct" ] && tar -xzf "$ct" -C "$work" --strip-components=1 --wildcards '*
     printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 256 256 108\nspacings: 0.9570312 0.9570312 1.5\nendian: little\nencoding: raw\ndata file: matrix.dat\n' >"$work/ct.nhdr"
     # The head is cut by the scan's first and last slices: open there, closed with --close-border.
     cases+=("ct-bone|$work/ct.nhdr --iso 226" "ct-skin|$work/ct.nhdr --iso -400"
-            "ct-skin-closed|$work/ct.nhdr --iso -400 --close-border")
+            "ct-skin-closed|$work/ct.nhdr --iso -400 --close-border"
+            "ct-bone-largest-closed|$work/ct.nhdr --iso 226 --close-border --largest-component")
 fi
 # VolPack's example brain: a 62-byte header, then 128x128x84 u8 samples.
 if [ -f "$den" ]; then
@@ -72,7 +73,11 @@ if q["inconsistently_oriented_edges"]: problems.append("orientation")
 if b["boundary_edges"] == 0 and q["boundary_edges"]: problems.append("opened a closed surface")
 if sys.argv[2].endswith("-closed") and (not s["close_border"] or q["boundary_edges"] or b["boundary_edges"]):
     problems.append("not closed at the border")
-if q["euler_characteristic"] != b["euler_characteristic"] - w["bubbles_euler"]: problems.append("Euler characteristic")
+c = s.get("components")
+if c is None:
+    if q["euler_characteristic"] != b["euler_characteristic"] - w["bubbles_euler"]: problems.append("Euler characteristic")
+elif q["components"] != c["kept"] or (c["largest_only"] and (q["components"] != 1 or q["triangles"] != c["largest_triangles"])):
+    problems.append(f"pieces: {q['components']} left, {c['kept']} of {c['found']} kept")
 if s["triangles"] < (100 if s["dims"][0] * s["dims"][1] * s["dims"][2] < 10000 else 10000): problems.append("too few triangles")
 print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s["spacing"], f"{s['triangles']} triangles",
       f"max B {q['b_max']:.6f} (plain MC {b['b_max']}), min angle {q['min_angle_deg']:.4f}, chi {b['euler_characteristic']} -> {q['euler_characteristic']} ({w['bubbles_dropped']} bubbles)",
