@@ -435,6 +435,13 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
     j += "  \"spacing\": " + triple(info.spacing) + ",\n";
     j += "  \"origin\": " + triple(info.origin) + ",\n";
     j += "  \"iso\": " + json_double(options.extract.iso) + ",\n";
+    if (!info.labels.empty()) {
+        j += "  \"labels\": [";
+        for (std::size_t i = 0; i < info.labels.size(); ++i)
+            j += (i ? ", " : "") + json_double(info.labels[i]);
+        j += "],\n";
+        j += "  \"label_smooth\": " + json_double(info.label_smooth) + ",\n";
+    }
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
     j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
@@ -508,6 +515,17 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         h.raw("</td></tr>");
     }
     h.raw("</table><table class=\"info\">");
+    if (!info.labels.empty()) {
+        std::string labels;
+        for (std::size_t i = 0; i < info.labels.size(); ++i)
+            labels += (i ? ", " : "") + show(info.labels[i], 9);
+        info_row(h, "labels meshed",
+                 labels + " (the boundary of their region: their mask" +
+                     (info.label_smooth > 0
+                          ? ", blurred by a Gaussian of sigma " + show(info.label_smooth) + " samples"
+                          : std::string()) +
+                     ", at iso 0.5)");
+    }
     info_number_row(h, "iso value", "iso", json_double(options.extract.iso), show(options.extract.iso, 9));
     info_row(h, "topology", topology_name(options.extract.topology));
     info_row(h, "at the volume's border",

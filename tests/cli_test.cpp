@@ -125,7 +125,8 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         volume.string(),
         header + std::string(static_cast<const char*>(gyroid.data()), n * n * n * sizeof(float)));
     for (const std::string& args : {volume.string(), volume.string() + " --no-warp",
-                                    volume.string() + " --iso 0.1", volume.string() + " --close-border"}) {
+                                    volume.string() + " --iso 0.1", volume.string() + " --close-border",
+                                    volume.string() + " --label-smooth 2 --label 0 --min-component 5"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
                              stats.string() + " --quiet");
         ASSERT_EQ(r.status, 0) << r.err;
@@ -152,7 +153,10 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         EXPECT_NEAR(sum, total, 0.01 + 0.05 * total) << args << ": " << timings;
         auto has = [&](const char* key) { return std::find(keys.begin(), keys.end(), key) != keys.end(); };
         EXPECT_EQ(has("quality_before_warp"), args.find("--no-warp") == std::string::npos) << timings;
-        EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos) << timings;
+        const bool labelled = args.find("--label") != std::string::npos;
+        EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos && !labelled) << timings;
+        EXPECT_EQ(has("label_mask"), labelled) << timings;
+        EXPECT_EQ(has("components"), args.find("--min-component") != std::string::npos) << timings;
         EXPECT_EQ(has("pad"), args.find("--close-border") != std::string::npos) << timings;
     }
 }
@@ -182,6 +186,59 @@ TEST(Cli, CloseBorderClosesTheSurfaceAtTheVolumesFaces) {
     EXPECT_EQ(std::count(vdb.err.begin(), vdb.err.end(), '\n'), 1) << vdb.err;
     EXPECT_NE(vdb.err.find("--close-border"), std::string::npos) << vdb.err;
     EXPECT_FALSE(fs::exists(scratch("none.ply")));
+}
+
+// --label: a u8 label map with a ball of label 2 in a slab of label 1 (0 elsewhere).
+TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
+    const std::size_t n = 40;
+    std::string samples(n * n * n, '\0');
+    for (std::size_t k = 0, at = 0; k < n; ++k)
+        for (std::size_t j = 0; j < n; ++j)
+            for (std::size_t i = 0; i < n; ++i, ++at) {
+                const double x = double(i) - 19.3, y = double(j) - 20.1, z = double(k) - 19.6;
+                samples[at] = x * x + y * y + z * z <= 11.0 * 11.0 ? 2 : (k > 5 && k < 34 ? 1 : 0);
+            }
+    const fs::path volume = scratch("labels.nrrd"), mesh = scratch("labels.ply"),
+                   stats = scratch("labels.json");
+    warpcubes::testing::write_file(volume.string(), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 40 40 40\n"
+                                                    "spacings: 0.5 0.5 0.8\nencoding: raw\n\n" +
+                                                        samples);
+    const CliRun r =
+        run("extract " + volume.string() + " --label 2 -o " + mesh.string() + " --stats " + stats.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("40x40x40 u8, label 2 (their mask, at iso 0.5)"), std::string::npos) << r.out;
+    EXPECT_NE(read_text(stats).find("\"labels\": [2],"), std::string::npos);
+    CliRun q = run("quality " + mesh.string() + " --json");
+    ASSERT_EQ(q.status, 0) << q.err;
+    EXPECT_EQ(json_number(q.out, "components"), 1);
+    EXPECT_EQ(json_number(q.out, "boundary_edges"), 0);
+    EXPECT_EQ(json_number(q.out, "euler_characteristic"), 2);
+    // Labels 1 and 2 together: the slab with the ball inside it, cut by the volume's sides (its two
+    // faces, open there), or closed there as one box.
+    for (const std::string border : {"", " --close-border"}) {
+        const CliRun both = run("extract " + volume.string() + " --label 1,2 --label-smooth 1.5" + border +
+                                " -o " + mesh.string() + " --stats " + stats.string() + " --quiet");
+        ASSERT_EQ(both.status, 0) << both.err;
+        EXPECT_NE(read_text(stats).find("\"labels\": [1, 2],\n  \"label_smooth\": 1.5,"), std::string::npos);
+        q = run("quality " + mesh.string() + " --json");
+        EXPECT_EQ(json_number(q.out, "components"), border.empty() ? 2 : 1) << border;
+        EXPECT_EQ(json_number(q.out, "boundary_edges") > 0, border.empty()) << border;
+        EXPECT_LE(json_number(q.out, "b_max"), 1.5) << border;
+    }
+    // A label no sample has: an empty mesh and a one-line warning.
+    const CliRun none = run("extract " + volume.string() + " --label 9 -o " + mesh.string() + " --quiet");
+    EXPECT_EQ(none.status, 0) << none.err;
+    EXPECT_EQ(std::count(none.err.begin(), none.err.end(), '\n'), 1) << none.err;
+    EXPECT_NE(none.err.find("no sample has the label 9"), std::string::npos) << none.err;
+    for (const char* bad :
+         {"--label 2 --iso 1", "--label-smooth 1", "--label 2 --label-smooth 0", "--label 2,x"}) {
+        const CliRun b =
+            run("extract " + volume.string() + " " + bad + " -o " + scratch("bad_label.ply").string());
+        EXPECT_EQ(b.status, 2) << bad;
+        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
+        EXPECT_NE(b.err.find("--label"), std::string::npos) << b.err;
+        EXPECT_FALSE(fs::exists(scratch("bad_label.ply")));
+    }
 }
 
 TEST(Cli, LargestComponentKeepsOnePiece) {

@@ -19,6 +19,7 @@
 #include "warpcubes/error.hpp"
 #include "warpcubes/extract.hpp"
 #include "warpcubes/fields.hpp"
+#include "warpcubes/label_mask.hpp"
 #include "warpcubes/memory_estimate.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
@@ -55,6 +56,12 @@ extract options:
   --close-border           close the surface where it meets the volume's border: capped half
                            a sample outside the faces, every mesh is closed (meshes a padded
                            f32 copy of the volume, f64 for 32-bit integers and f64; not .vdb)
+  --label L[,L...]         mesh the region of these labels in a label map (a segmentation):
+                           the boundary of the samples equal to one of them, each crossing
+                           half-way along its grid edge (not with --iso)
+  --label-smooth SIGMA     blur the labels' mask (Gaussian, SIGMA samples) before meshing it:
+                           a smooth surface instead of one along the voxels' faces (thin parts,
+                           under about 2 SIGMA across, shrink or vanish)
   --largest-component      keep only the largest piece of the mesh (most triangles; pieces
                            join through shared vertices), e.g. a body without the specks of
                            noise around it
@@ -139,6 +146,8 @@ struct ExtractArgs {
     bool check_close_sheets = true;
     bool close_border = false;
     ComponentFilter components;
+    std::vector<double> labels; // --label: mesh the region of these labels
+    double label_smooth = 0;    // --label-smooth: the Gaussian blur of their mask, in samples
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -180,7 +189,13 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.check_close_sheets = false;
         else if (arg == "--close-border")
             a.close_border = true;
-        else if (arg == "--largest-component")
+        else if (arg == "--label") {
+            for (const std::string& part : split_commas(value())) a.labels.push_back(parse_double(arg, part));
+        } else if (arg == "--label-smooth") {
+            a.label_smooth = parse_double(arg, value());
+            if (!(a.label_smooth > 0 && a.label_smooth <= 64))
+                bad_option("--label-smooth: expected a standard deviation in (0, 64] samples");
+        } else if (arg == "--largest-component")
             a.components.largest_only = true;
         else if (arg == "--min-component") {
             a.components.min_triangles = parse_size(arg, value());
@@ -251,6 +266,10 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
+    if (a.label_smooth > 0 && a.labels.empty()) bad_option("--label-smooth: smooths the mask of --label L");
+    if (!a.labels.empty() && a.iso)
+        bad_option(
+            "--label: meshes the labels' region at its own iso value; give --label or --iso, not both");
     // Refused now rather than after the work.
     if (!a.output.empty() && !is_mesh_output_format(a.output))
         bad_option(a.output + ": unknown mesh format (use .ply, .obj, .stl, .off, .glb or .vtp)");
@@ -337,11 +356,36 @@ int run_extract(const std::vector<std::string>& args) {
     } else if (is_block_volume_path(a.input)) {
         if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
         if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
+        if (!a.labels.empty()) bad_option(a.input + ": --label is not supported for OpenVDB input");
         blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
         volume = read_volume(a.input, a.read_options);
     }
     const double read_s = seconds_now() - start;
+    // A label map: its labels' region, as a u8 mask that replaces the volume.
+    const ScalarType input_type = volume.type();
+    double mask_s = -1;
+    if (!a.labels.empty()) {
+        const double t = seconds_now();
+        refuse_over_limit(a, a.field.empty() ? a.input : "field " + a.field,
+                          volume.byte_size() +
+                              estimate_volume_memory(volume.sample_count(), a.label_smooth > 0 ? 4 : 1),
+                          available);
+        LabelMaskOptions mask_options;
+        mask_options.smooth_sigma = a.label_smooth;
+        mask_options.threads = a.threads;
+        LabelMask mask = label_mask(volume, a.labels, mask_options);
+        volume = std::move(mask.volume);
+        if (mask.matched == 0) {
+            std::ostringstream text;
+            text << "warpcubes: warning: " << (a.field.empty() ? a.input : "field " + a.field)
+                 << ": no sample has the label";
+            for (std::size_t i = 0; i < a.labels.size(); ++i) text << (i ? ", " : " ") << a.labels[i];
+            text << "; the mesh is empty\n";
+            std::cerr << text.str();
+        }
+        mask_s = seconds_now() - t;
+    }
     // What the reports say about the grid.
     const std::array<std::size_t, 3> dims = blocks ? blocks->source.dims : volume.dims();
     const std::array<double, 3>& spacing = blocks ? blocks->spacing : volume.spacing;
@@ -367,7 +411,9 @@ int run_extract(const std::vector<std::string>& args) {
     if (!a.report.empty()) options.list_over_bound = report_over_bound_rows;
     if (bar) options.progress = [&bar](const char* stage, double fraction) { bar->update(stage, fraction); };
     double range_s = -1; // the scan for the default iso, when there is one
-    if (a.iso) {
+    if (!a.labels.empty()) {
+        options.extract.iso = label_mask_iso;
+    } else if (a.iso) {
         options.extract.iso = *a.iso;
     } else if (!a.field.empty()) {
         options.extract.iso = field_iso(a.field);
@@ -383,6 +429,7 @@ int run_extract(const std::vector<std::string>& args) {
     if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
     if (range_s >= 0) result.timings.insert(result.timings.begin(), {"sample_range", range_s});
+    if (mask_s >= 0) result.timings.insert(result.timings.begin(), {"label_mask", mask_s});
     if (a.iso && result.mesh.empty() && !blocks)
         warn_iso_outside(volume, options.extract.iso, what, a.threads);
 
@@ -410,7 +457,10 @@ int run_extract(const std::vector<std::string>& args) {
         info.origin = origin;
     } else {
         info = run_info(input_name, volume);
+        info.sample_type = scalar_name(input_type); // the input's, not its label mask's
     }
+    info.labels = a.labels;
+    info.label_smooth = a.label_smooth;
     info.output = a.output;
     info.normals = a.normals;
     info.read_s = read_s;
@@ -427,9 +477,17 @@ int run_extract(const std::vector<std::string>& args) {
     }
     if (!a.quiet) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << dims[0] << "x" << dims[1]
-                  << "x" << dims[2] << " " << (blocks ? "sparse" : scalar_name(volume.type())) << ", iso "
-                  << options.extract.iso << ", topology "
-                  << (a.topology == Topology::mc33 ? "mc33" : "classic")
+                  << "x" << dims[2] << " " << (blocks ? "sparse" : scalar_name(input_type));
+        if (!a.labels.empty()) {
+            std::cout << ", label";
+            for (std::size_t i = 0; i < a.labels.size(); ++i) std::cout << (i ? ", " : " ") << a.labels[i];
+            std::cout << " (their mask";
+            if (a.label_smooth > 0) std::cout << ", smoothed by sigma " << a.label_smooth;
+            std::cout << ", at iso " << label_mask_iso << ")";
+        } else {
+            std::cout << ", iso " << options.extract.iso;
+        }
+        std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {
             const WarpStats& w = result.warp;

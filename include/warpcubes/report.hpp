@@ -4,6 +4,7 @@
 #include <array>
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/volume.hpp"
@@ -24,6 +25,10 @@ struct RunInfo {
     /// The mesh file written ("" when none) and whether normals were requested.
     std::string output;
     bool normals = false;
+    /// The labels whose region was meshed (--label; the iso then applies to their mask), or none.
+    std::vector<double> labels;
+    /// The Gaussian blur of their mask (--label-smooth; LabelMaskOptions::smooth_sigma), 0 for none.
+    double label_smooth = 0.0;
     /// Seconds spent reading the input, writing the mesh, and in all.
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };

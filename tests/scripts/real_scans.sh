@@ -9,6 +9,7 @@ work=$2
 rm -rf "$work" && mkdir -p "$work"
 
 ch2=/usr/share/mricron/templates/ch2.nii.gz
+aal=/usr/share/mricron/templates/aal.nii.gz
 itk=/usr/share/doc/insighttoolkit5-examples/examples/Data/KmeansTest_T1UCharRaw.nii.gz
 ct=/usr/share/doc/invesalius-examples/examples/Cranium.inv3
 den=/usr/share/doc/libvolpack1-dev/examples/brainsmall.den
@@ -18,6 +19,12 @@ cases=()
 # ch2 is read as NIfTI directly: its sform gives 1 mm spacing and the origin.
 if [ -f "$ch2" ]; then
     cases+=("ch2-skin|$ch2 --iso 50")
+fi
+# The AAL atlas is a label map (116 regions): the hippocampi, parahippocampal gyri and amygdalae
+# (labels 37-42) as they are, on the voxels' faces, and smoothed.
+if [ -f "$aal" ]; then
+    cases+=("aal-mesial-temporal|$aal --label 37,38,39,40,41,42"
+            "aal-mesial-temporal-smooth|$aal --label 37,38,39,40,41,42 --label-smooth 1")
 fi
 # This T1's sform swaps the y and z axes, which the NIfTI reader refuses (permuted orientation); a
 # detached NRRD header reads the samples in place, in index space with the header's pixdim.
