@@ -1,8 +1,9 @@
 #!/usr/bin/python3
-"""Cross-check: warpcubes --topology classic --no-warp against VTK's vtkFlyingEdges3D.
+"""Cross-check: warpcubes --topology classic --no-warp against VTK's vtkFlyingEdges3D, and
+warpcubes --label L --no-warp against vtkDiscreteFlyingEdges3D.
 
-On seeded random float fields with no sample exactly at iso, both must give the same vertex count
-and the same vertex positions. Exit 77 (skipped) when VTK or numpy is not installed.
+On seeded random float fields with no sample exactly at iso, and on random label maps, both must
+give the same vertex count and the same vertex positions. Exit 77 (skipped) when VTK or numpy is not installed.
 """
 import os
 import subprocess
@@ -56,6 +57,30 @@ def flying_edges(field, iso, spacing, origin):
     return numpy_support.vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64), out.GetNumberOfCells()
 
 
+def discrete_flying_edges(labels, label):
+    image = vtk.vtkImageData()
+    image.SetDimensions(*labels.shape)
+    image.GetPointData().SetScalars(numpy_support.numpy_to_vtk(labels.ravel(order="F"), deep=True))
+    fe = vtk.vtkDiscreteFlyingEdges3D()
+    fe.SetInputData(image)
+    fe.SetValue(0, label)
+    fe.ComputeNormalsOff()
+    fe.ComputeGradientsOff()
+    fe.ComputeScalarsOff()
+    fe.Update()
+    out = fe.GetOutput()
+    return numpy_support.vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64), out.GetNumberOfCells()
+
+
+def same_points(ours, theirs):
+    if len(ours) != len(theirs):
+        return f"vertex count {len(ours)} vs {len(theirs)}"
+    a = ours[np.lexsort(ours.T[::-1])]
+    b = theirs[np.lexsort(theirs.T[::-1])]
+    err = np.abs(a - b).max() if len(a) else 0.0
+    return f"max position difference {err}" if err > 1e-5 else None
+
+
 def main():
     cli = sys.argv[1]
     rng = np.random.default_rng(12345)
@@ -91,6 +116,29 @@ def main():
             else:
                 print(f"trial {trial} {shape} {order}-order: {len(ours)} vertices match "
                       f"(max diff {err:.2e}; VTK triangles {theirs_tris})")
+        # Label maps: --label L meshes what vtkDiscreteFlyingEdges3D makes of label L, vertex for vertex.
+        for trial in range(6):
+            shape = tuple(int(n) for n in rng.integers(8, 24, size=3))
+            labels = rng.integers(0, 4, size=shape).astype(np.uint8)
+            # Clumps: most samples copy their neighbour along the first axis.
+            for i in range(1, shape[0]):
+                keep = rng.random(shape[1:]) < 0.6
+                labels[i][keep] = labels[i - 1][keep]
+            label = int(rng.integers(0, 4))
+            path = os.path.join(tmp, f"labels{trial}.npy")
+            np.save(path, labels)
+            out = os.path.join(tmp, f"labels{trial}.obj")
+            subprocess.run([cli, "extract", path, "--label", str(label), "--no-warp", "-o", out, "--quiet"],
+                           check=True)
+            theirs, theirs_tris = discrete_flying_edges(labels, label)
+            problem = same_points(read_obj_vertices(out), theirs)
+            cases += 1
+            if problem:
+                print(f"label trial {trial} {shape} label {label}: {problem} (vtkDiscreteFlyingEdges3D)")
+                failures += 1
+            else:
+                print(f"label trial {trial} {shape} label {label}: {len(theirs)} vertices match "
+                      f"vtkDiscreteFlyingEdges3D (VTK triangles {theirs_tris})")
     print(f"{cases - failures} passed, {failures} failed")
     sys.exit(1 if failures else 0)
 
