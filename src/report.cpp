@@ -440,8 +440,8 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
         for (std::size_t i = 0; i < info.labels.size(); ++i)
             j += (i ? ", " : "") + json_double(info.labels[i]);
         j += "],\n";
-        j += "  \"label_smooth\": " + json_double(info.label_smooth) + ",\n";
     }
+    if (info.smooth > 0) j += "  \"smooth_sigma\": " + json_double(info.smooth) + ",\n";
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
     j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
@@ -519,13 +519,10 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
         std::string labels;
         for (std::size_t i = 0; i < info.labels.size(); ++i)
             labels += (i ? ", " : "") + show(info.labels[i], 9);
-        info_row(h, "labels meshed",
-                 labels + " (the boundary of their region: their mask" +
-                     (info.label_smooth > 0
-                          ? ", blurred by a Gaussian of sigma " + show(info.label_smooth) + " samples"
-                          : std::string()) +
-                     ", at iso 0.5)");
+        info_row(h, "labels meshed", labels + " (the boundary of their region: their mask at iso 0.5)");
     }
+    if (info.smooth > 0)
+        info_row(h, "smoothed", "Gaussian blur of sigma " + show(info.smooth) + " samples (--smooth)");
     info_number_row(h, "iso value", "iso", json_double(options.extract.iso), show(options.extract.iso, 9));
     info_row(h, "topology", topology_name(options.extract.topology));
     info_row(h, "at the volume's border",

@@ -124,9 +124,9 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
     warpcubes::testing::write_file(
         volume.string(),
         header + std::string(static_cast<const char*>(gyroid.data()), n * n * n * sizeof(float)));
-    for (const std::string& args : {volume.string(), volume.string() + " --no-warp",
-                                    volume.string() + " --iso 0.1", volume.string() + " --close-border",
-                                    volume.string() + " --label-smooth 2 --label 0 --min-component 5"}) {
+    for (const std::string& args :
+         {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1",
+          volume.string() + " --close-border", volume.string() + " --smooth 2 --label 0 --min-component 5"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
                              stats.string() + " --quiet");
         ASSERT_EQ(r.status, 0) << r.err;
@@ -156,6 +156,7 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         const bool labelled = args.find("--label") != std::string::npos;
         EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos && !labelled) << timings;
         EXPECT_EQ(has("label_mask"), labelled) << timings;
+        EXPECT_EQ(has("smooth"), args.find("--smooth") != std::string::npos) << timings;
         EXPECT_EQ(has("components"), args.find("--min-component") != std::string::npos) << timings;
         EXPECT_EQ(has("pad"), args.find("--close-border") != std::string::npos) << timings;
     }
@@ -216,10 +217,10 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     // Labels 1 and 2 together: the slab with the ball inside it, cut by the volume's sides (its two
     // faces, open there), or closed there as one box.
     for (const std::string border : {"", " --close-border"}) {
-        const CliRun both = run("extract " + volume.string() + " --label 1,2 --label-smooth 1.5" + border +
-                                " -o " + mesh.string() + " --stats " + stats.string() + " --quiet");
+        const CliRun both = run("extract " + volume.string() + " --label 1,2 --smooth 1.5" + border + " -o " +
+                                mesh.string() + " --stats " + stats.string() + " --quiet");
         ASSERT_EQ(both.status, 0) << both.err;
-        EXPECT_NE(read_text(stats).find("\"labels\": [1, 2],\n  \"label_smooth\": 1.5,"), std::string::npos);
+        EXPECT_NE(read_text(stats).find("\"labels\": [1, 2],\n  \"smooth_sigma\": 1.5,"), std::string::npos);
         q = run("quality " + mesh.string() + " --json");
         EXPECT_EQ(json_number(q.out, "components"), border.empty() ? 2 : 1) << border;
         EXPECT_EQ(json_number(q.out, "boundary_edges") > 0, border.empty()) << border;
@@ -230,13 +231,14 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     EXPECT_EQ(none.status, 0) << none.err;
     EXPECT_EQ(std::count(none.err.begin(), none.err.end(), '\n'), 1) << none.err;
     EXPECT_NE(none.err.find("no sample has the label 9"), std::string::npos) << none.err;
-    for (const char* bad :
-         {"--label 2 --iso 1", "--label-smooth 1", "--label 2 --label-smooth 0", "--label 2,x"}) {
+    for (const auto& [bad, option] :
+         {std::pair{"--label 2 --iso 1", "--label"}, std::pair{"--label 2 --smooth 0", "--smooth"},
+          std::pair{"--label 2 --smooth 65", "--smooth"}, std::pair{"--label 2,x", "--label"}}) {
         const CliRun b =
             run("extract " + volume.string() + " " + bad + " -o " + scratch("bad_label.ply").string());
         EXPECT_EQ(b.status, 2) << bad;
         EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
-        EXPECT_NE(b.err.find("--label"), std::string::npos) << b.err;
+        EXPECT_NE(b.err.find(option), std::string::npos) << b.err;
         EXPECT_FALSE(fs::exists(scratch("bad_label.ply")));
     }
 }

@@ -16,6 +16,7 @@
 #include "warpcubes/label_mask.hpp"
 #include "warpcubes/pipeline.hpp"
 #include "warpcubes/quality.hpp"
+#include "warpcubes/smooth_volume.hpp"
 
 namespace warpcubes {
 namespace {
@@ -49,9 +50,7 @@ TEST(LabelMask, MarksExactlyTheSamplesWithOneOfTheLabels) {
     for (ScalarType type : types) {
         const Volume v = random_labels(type, {9, 7, 8}, 5);
         const std::vector<double> labels{2, 4, 2.5, 70000, -1e9};
-        LabelMaskOptions options;
-        options.threads = 3;
-        const LabelMask m = label_mask(v, labels, options);
+        const LabelMask m = label_mask(v, labels, 3);
         ASSERT_EQ(m.volume.type(), ScalarType::u8);
         ASSERT_EQ(m.volume.dims(), v.dims());
         EXPECT_EQ(m.volume.spacing, v.spacing);
@@ -66,8 +65,7 @@ TEST(LabelMask, MarksExactlyTheSamplesWithOneOfTheLabels) {
         }
         EXPECT_EQ(m.matched, expected) << scalar_name(type);
         EXPECT_GT(expected, 0u);
-        options.threads = 1;
-        const LabelMask one = label_mask(v, labels, options);
+        const LabelMask one = label_mask(v, labels, 1);
         for (std::size_t n = 0; n < v.sample_count(); ++n) ASSERT_EQ(one.volume.value(n), m.volume.value(n));
     }
     // Labels an integer type cannot hold match nothing.
@@ -76,11 +74,8 @@ TEST(LabelMask, MarksExactlyTheSamplesWithOneOfTheLabels) {
     EXPECT_EQ(label_mask(u8, none).matched, 0u);
     EXPECT_THROW(label_mask(u8, std::vector<double>{}), InputError);
     EXPECT_THROW(label_mask(u8, std::vector<double>{std::nan("")}), InputError);
-    LabelMaskOptions bad;
-    for (double sigma : {-1.0, 65.0, std::nan("")}) {
-        bad.smooth_sigma = sigma;
-        EXPECT_THROW(label_mask(u8, std::vector<double>{1}, bad), InputError) << sigma;
-    }
+    for (double sigma : {-1.0, 0.0, 65.0, std::nan("")})
+        EXPECT_THROW(smooth_volume(u8, sigma), InputError) << sigma;
 }
 
 TEST(LabelMask, ThePlainMasksMeshCrossesEveryEdgeBetweenRegionsHalfWayAndNeedsNoWarp) {
@@ -182,9 +177,7 @@ TEST(LabelMask, ASmoothedBallsMaskGivesASmoothSphereWithinTheBound) {
         o.extract.iso = label_mask_iso;
         o.extract.threads = 2;
         const PipelineResult plain = mesh_isosurface(label_mask(v, labels).volume, o);
-        LabelMaskOptions smooth;
-        smooth.smooth_sigma = 1.0;
-        const PipelineResult smoothed = mesh_isosurface(label_mask(v, labels, smooth).volume, o);
+        const PipelineResult smoothed = mesh_isosurface(smooth_volume(label_mask(v, labels).volume, 1.0), o);
         const SphereFit a = fit_to_sphere(plain.mesh, c, r), b = fit_to_sphere(smoothed.mesh, c, r);
         // The plain mask's surface follows the voxels' faces; the smoothed one the sphere.
         EXPECT_GT(a.mean_normal_angle_deg, 15.0) << "round " << round;
@@ -196,37 +189,6 @@ TEST(LabelMask, ASmoothedBallsMaskGivesASmoothSphereWithinTheBound) {
             EXPECT_TRUE(p->quality.oriented);
             EXPECT_EQ(p->quality.euler_characteristic, 2);
         }
-    }
-}
-
-TEST(LabelMask, TheBlurSpreadsOneSampleAsASeparableGaussianForAnyThreadCount) {
-    Volume v(ScalarType::u8, {15, 13, 17});
-    static_cast<std::uint8_t*>(v.mutable_data())[7 + 15 * (6 + 13 * 8)] = 1;
-    LabelMaskOptions o;
-    o.smooth_sigma = 1.3;
-    o.threads = 1;
-    const std::vector<double> labels{1};
-    const LabelMask one = label_mask(v, labels, o);
-    ASSERT_EQ(one.volume.type(), ScalarType::f32);
-    EXPECT_EQ(one.matched, 1u);
-    auto g = [&](double x) { return std::exp(-0.5 * x * x / (1.3 * 1.3)); };
-    double norm = 0;
-    for (int x = -4; x <= 4; ++x) norm += g(x); // radius ceil(3 sigma) = 4
-    double sum = 0;
-    for (std::size_t k = 0; k < 17; ++k)
-        for (std::size_t j = 0; j < 13; ++j)
-            for (std::size_t i = 0; i < 15; ++i) {
-                const double x = double(i) - 7, y = double(j) - 6, z = double(k) - 8;
-                const bool near = std::abs(x) <= 4 && std::abs(y) <= 4 && std::abs(z) <= 4;
-                const double want = near ? g(x) * g(y) * g(z) / (norm * norm * norm) : 0.0;
-                ASSERT_NEAR(one.volume.value(i, j, k), want, 1e-6) << i << " " << j << " " << k;
-                sum += one.volume.value(i, j, k);
-            }
-    EXPECT_NEAR(sum, 1.0, 1e-5);
-    for (unsigned threads : {2u, 3u, 8u}) {
-        o.threads = threads;
-        const LabelMask m = label_mask(v, labels, o);
-        for (std::size_t n = 0; n < v.sample_count(); ++n) ASSERT_EQ(m.volume.value(n), one.volume.value(n));
     }
 }
 

@@ -27,6 +27,7 @@
 #include "warpcubes/read_volume.hpp"
 #include "warpcubes/report.hpp"
 #include "warpcubes/self_intersection.hpp"
+#include "warpcubes/smooth_volume.hpp"
 #include "warpcubes/write_mesh.hpp"
 
 using namespace warpcubes;
@@ -59,9 +60,10 @@ extract options:
   --label L[,L...]         mesh the region of these labels in a label map (a segmentation):
                            the boundary of the samples equal to one of them, each crossing
                            half-way along its grid edge (not with --iso)
-  --label-smooth SIGMA     blur the labels' mask (Gaussian, SIGMA samples) before meshing it:
-                           a smooth surface instead of one along the voxels' faces (thin parts,
-                           under about 2 SIGMA across, shrink or vanish)
+  --smooth SIGMA           blur the field meshed (with --label, the labels' mask) by a Gaussian
+                           of SIGMA samples first, into an f32 copy: a smooth surface from noisy
+                           samples, or from a label map instead of one along the voxels' faces
+                           (parts thinner than about 2 SIGMA shrink or vanish; not .vdb)
   --largest-component      keep only the largest piece of the mesh (most triangles; pieces
                            join through shared vertices), e.g. a body without the specks of
                            noise around it
@@ -147,7 +149,7 @@ struct ExtractArgs {
     bool close_border = false;
     ComponentFilter components;
     std::vector<double> labels; // --label: mesh the region of these labels
-    double label_smooth = 0;    // --label-smooth: the Gaussian blur of their mask, in samples
+    double smooth = 0;          // --smooth: the Gaussian blur of the field meshed, in samples
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -191,10 +193,10 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.close_border = true;
         else if (arg == "--label") {
             for (const std::string& part : split_commas(value())) a.labels.push_back(parse_double(arg, part));
-        } else if (arg == "--label-smooth") {
-            a.label_smooth = parse_double(arg, value());
-            if (!(a.label_smooth > 0 && a.label_smooth <= 64))
-                bad_option("--label-smooth: expected a standard deviation in (0, 64] samples");
+        } else if (arg == "--smooth") {
+            a.smooth = parse_double(arg, value());
+            if (!(a.smooth > 0 && a.smooth <= 64))
+                bad_option("--smooth: expected a standard deviation in (0, 64] samples");
         } else if (arg == "--largest-component")
             a.components.largest_only = true;
         else if (arg == "--min-component") {
@@ -266,7 +268,6 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
-    if (a.label_smooth > 0 && a.labels.empty()) bad_option("--label-smooth: smooths the mask of --label L");
     if (!a.labels.empty() && a.iso)
         bad_option(
             "--label: meshes the labels' region at its own iso value; give --label or --iso, not both");
@@ -357,34 +358,39 @@ int run_extract(const std::vector<std::string>& args) {
         if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
         if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
         if (!a.labels.empty()) bad_option(a.input + ": --label is not supported for OpenVDB input");
+        if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
         blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
         volume = read_volume(a.input, a.read_options);
     }
     const double read_s = seconds_now() - start;
-    // A label map: its labels' region, as a u8 mask that replaces the volume.
+    // A label map: its labels' region, as a u8 mask that replaces the volume; then the blur of
+    // what is meshed, which replaces it in turn.
     const ScalarType input_type = volume.type();
-    double mask_s = -1;
-    if (!a.labels.empty()) {
+    const std::string what = a.field.empty() ? a.input : "field " + a.field;
+    double mask_s = -1, smooth_s = -1;
+    if (!a.labels.empty() && !blocks) {
         const double t = seconds_now();
-        refuse_over_limit(a, a.field.empty() ? a.input : "field " + a.field,
-                          volume.byte_size() +
-                              estimate_volume_memory(volume.sample_count(), a.label_smooth > 0 ? 4 : 1),
+        refuse_over_limit(a, what, volume.byte_size() + estimate_volume_memory(volume.sample_count(), 1),
                           available);
-        LabelMaskOptions mask_options;
-        mask_options.smooth_sigma = a.label_smooth;
-        mask_options.threads = a.threads;
-        LabelMask mask = label_mask(volume, a.labels, mask_options);
+        LabelMask mask = label_mask(volume, a.labels, a.threads);
         volume = std::move(mask.volume);
         if (mask.matched == 0) {
             std::ostringstream text;
-            text << "warpcubes: warning: " << (a.field.empty() ? a.input : "field " + a.field)
-                 << ": no sample has the label";
+            text << "warpcubes: warning: " << what << ": no sample has the label";
             for (std::size_t i = 0; i < a.labels.size(); ++i) text << (i ? ", " : " ") << a.labels[i];
             text << "; the mesh is empty\n";
             std::cerr << text.str();
         }
         mask_s = seconds_now() - t;
+    }
+    if (a.smooth > 0 && !blocks) {
+        const double t = seconds_now();
+        refuse_over_limit(a, what,
+                          volume.byte_size() + estimate_volume_memory(volume.sample_count(), sizeof(float)),
+                          available);
+        volume = smooth_volume(volume, a.smooth, a.threads);
+        smooth_s = seconds_now() - t;
     }
     // What the reports say about the grid.
     const std::array<std::size_t, 3> dims = blocks ? blocks->source.dims : volume.dims();
@@ -425,10 +431,10 @@ int run_extract(const std::vector<std::string>& args) {
         options.extract.iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
         range_s = seconds_now() - t;
     }
-    const std::string what = a.field.empty() ? a.input : "field " + a.field;
     if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
     if (range_s >= 0) result.timings.insert(result.timings.begin(), {"sample_range", range_s});
+    if (smooth_s >= 0) result.timings.insert(result.timings.begin(), {"smooth", smooth_s});
     if (mask_s >= 0) result.timings.insert(result.timings.begin(), {"label_mask", mask_s});
     if (a.iso && result.mesh.empty() && !blocks)
         warn_iso_outside(volume, options.extract.iso, what, a.threads);
@@ -460,7 +466,7 @@ int run_extract(const std::vector<std::string>& args) {
         info.sample_type = scalar_name(input_type); // the input's, not its label mask's
     }
     info.labels = a.labels;
-    info.label_smooth = a.label_smooth;
+    info.smooth = a.smooth;
     info.output = a.output;
     info.normals = a.normals;
     info.read_s = read_s;
@@ -481,12 +487,11 @@ int run_extract(const std::vector<std::string>& args) {
         if (!a.labels.empty()) {
             std::cout << ", label";
             for (std::size_t i = 0; i < a.labels.size(); ++i) std::cout << (i ? ", " : " ") << a.labels[i];
-            std::cout << " (their mask";
-            if (a.label_smooth > 0) std::cout << ", smoothed by sigma " << a.label_smooth;
-            std::cout << ", at iso " << label_mask_iso << ")";
+            std::cout << " (their mask, at iso " << label_mask_iso << ")";
         } else {
             std::cout << ", iso " << options.extract.iso;
         }
+        if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {

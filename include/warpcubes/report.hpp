@@ -27,8 +27,9 @@ struct RunInfo {
     bool normals = false;
     /// The labels whose region was meshed (--label; the iso then applies to their mask), or none.
     std::vector<double> labels;
-    /// The Gaussian blur of their mask (--label-smooth; LabelMaskOptions::smooth_sigma), 0 for none.
-    double label_smooth = 0.0;
+    /// The sigma, in samples, of the Gaussian blur of the field meshed (--smooth; smooth_volume), 0
+    /// for none.
+    double smooth = 0.0;
     /// Seconds spent reading the input, writing the mesh, and in all.
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };

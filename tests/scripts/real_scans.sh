@@ -24,7 +24,7 @@ fi
 # (labels 37-42) as they are, on the voxels' faces, and smoothed.
 if [ -f "$aal" ]; then
     cases+=("aal-mesial-temporal|$aal --label 37,38,39,40,41,42"
-            "aal-mesial-temporal-smooth|$aal --label 37,38,39,40,41,42 --label-smooth 1")
+            "aal-mesial-temporal-smooth|$aal --label 37,38,39,40,41,42 --smooth 1")
 fi
 # This T1's sform swaps the y and z axes, which the NIfTI reader refuses (permuted orientation); a
 # detached NRRD header reads the samples in place, in index space with the header's pixdim.
@@ -38,7 +38,8 @@ if [ -f "$ct" ] && tar -xzf "$ct" -C "$work" --strip-components=1 --wildcards '*
     # The head is cut by the scan's first and last slices: open there, closed with --close-border.
     cases+=("ct-bone|$work/ct.nhdr --iso 226" "ct-skin|$work/ct.nhdr --iso -400"
             "ct-skin-closed|$work/ct.nhdr --iso -400 --close-border"
-            "ct-bone-largest-closed|$work/ct.nhdr --iso 226 --close-border --largest-component")
+            "ct-bone-largest-closed|$work/ct.nhdr --iso 226 --close-border --largest-component"
+            "ct-skin-smooth|$work/ct.nhdr --iso -400 --smooth 1")
 fi
 # VolPack's example brain: a 62-byte header, then 128x128x84 u8 samples.
 if [ -f "$den" ]; then
