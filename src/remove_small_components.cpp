@@ -121,6 +121,7 @@ ComponentCounts remove_small_components(Mesh& mesh, const ComponentFilter& filte
     for (unsigned w = 1; w < workers; ++w) first[w] = first[w - 1] + kept_in[w - 1];
     const std::size_t kept_vertices = first.back() + kept_in.back();
     for (std::size_t n : kept_parts) counts.kept += n;
+    if (kept_vertices == nv) return counts; // every vertex kept, so every triangle: nothing moves
     detail::parallel_ranges(nv, workers, [&](std::size_t w, std::size_t v0, std::size_t v1) {
         std::size_t next = first[w];
         for (std::size_t v = v0; v < v1; ++v)

@@ -442,6 +442,7 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
         j += "],\n";
     }
     if (info.smooth > 0) j += "  \"smooth_sigma\": " + json_double(info.smooth) + ",\n";
+    if (info.step > 1) j += "  \"step\": " + std::to_string(info.step) + ",\n";
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
     j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
@@ -523,6 +524,9 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     }
     if (info.smooth > 0)
         info_row(h, "smoothed", "Gaussian blur of sigma " + show(info.smooth) + " samples (--smooth)");
+    if (info.step > 1)
+        info_row(h, "grid meshed",
+                 "one sample in " + std::to_string(info.step) + " along each axis (--step)");
     info_number_row(h, "iso value", "iso", json_double(options.extract.iso), show(options.extract.iso, 9));
     info_row(h, "topology", topology_name(options.extract.topology));
     info_row(h, "at the volume's border",

@@ -126,7 +126,8 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         header + std::string(static_cast<const char*>(gyroid.data()), n * n * n * sizeof(float)));
     for (const std::string& args :
          {volume.string(), volume.string() + " --no-warp", volume.string() + " --iso 0.1",
-          volume.string() + " --close-border", volume.string() + " --smooth 2 --label 0 --min-component 5"}) {
+          volume.string() + " --close-border", volume.string() + " --smooth 2 --label 0 --min-component 5",
+          volume.string() + " --step 3"}) {
         const CliRun r = run("extract " + args + " -o " + scratch("sum.ply").string() + " --stats " +
                              stats.string() + " --quiet");
         ASSERT_EQ(r.status, 0) << r.err;
@@ -157,6 +158,10 @@ TEST(Cli, StageTimesAddUpToTheTotal) {
         EXPECT_EQ(has("sample_range"), args.find("--iso") == std::string::npos && !labelled) << timings;
         EXPECT_EQ(has("label_mask"), labelled) << timings;
         EXPECT_EQ(has("smooth"), args.find("--smooth") != std::string::npos) << timings;
+        EXPECT_EQ(has("step"), args.find("--step") != std::string::npos) << timings;
+        if (has("step")) {
+            EXPECT_NE(json.find("\"dims\": [32, 32, 32],"), std::string::npos) << json;
+        }
         EXPECT_EQ(has("components"), args.find("--min-component") != std::string::npos) << timings;
         EXPECT_EQ(has("pad"), args.find("--close-border") != std::string::npos) << timings;
     }
@@ -233,7 +238,8 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     EXPECT_NE(none.err.find("no sample has the label 9"), std::string::npos) << none.err;
     for (const auto& [bad, option] :
          {std::pair{"--label 2 --iso 1", "--label"}, std::pair{"--label 2 --smooth 0", "--smooth"},
-          std::pair{"--label 2 --smooth 65", "--smooth"}, std::pair{"--label 2,x", "--label"}}) {
+          std::pair{"--label 2 --smooth 65", "--smooth"}, std::pair{"--label 2,x", "--label"},
+          std::pair{"--step 0", "--step"}}) {
         const CliRun b =
             run("extract " + volume.string() + " " + bad + " -o " + scratch("bad_label.ply").string());
         EXPECT_EQ(b.status, 2) << bad;

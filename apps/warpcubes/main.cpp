@@ -28,6 +28,7 @@
 #include "warpcubes/report.hpp"
 #include "warpcubes/self_intersection.hpp"
 #include "warpcubes/smooth_volume.hpp"
+#include "warpcubes/subsample_volume.hpp"
 #include "warpcubes/write_mesh.hpp"
 
 using namespace warpcubes;
@@ -64,6 +65,8 @@ extract options:
                            of SIGMA samples first, into an f32 copy: a smooth surface from noisy
                            samples, or from a label map instead of one along the voxels' faces
                            (parts thinner than about 2 SIGMA shrink or vanish; not .vdb)
+  --step N                 mesh every N-th sample along each axis (after --label and --smooth;
+                           spacing N times larger): about N^2 fewer triangles (not .vdb)
   --largest-component      keep only the largest piece of the mesh (most triangles; pieces
                            join through shared vertices), e.g. a body without the specks of
                            noise around it
@@ -150,6 +153,7 @@ struct ExtractArgs {
     ComponentFilter components;
     std::vector<double> labels; // --label: mesh the region of these labels
     double smooth = 0;          // --smooth: the Gaussian blur of the field meshed, in samples
+    std::size_t step = 1;       // --step: every step-th sample along each axis
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
@@ -193,6 +197,9 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.close_border = true;
         else if (arg == "--label") {
             for (const std::string& part : split_commas(value())) a.labels.push_back(parse_double(arg, part));
+        } else if (arg == "--step") {
+            a.step = parse_size(arg, value());
+            if (a.step < 1 || a.step > 1024) bad_option("--step: expected 1 to 1024 samples");
         } else if (arg == "--smooth") {
             a.smooth = parse_double(arg, value());
             if (!(a.smooth > 0 && a.smooth <= 64))
@@ -359,6 +366,7 @@ int run_extract(const std::vector<std::string>& args) {
         if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
         if (!a.labels.empty()) bad_option(a.input + ": --label is not supported for OpenVDB input");
         if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
+        if (a.step > 1) bad_option(a.input + ": --step is not supported for OpenVDB input");
         blocks = read_openvdb(a.input, a.read_options.vdb_grid);
     } else {
         volume = read_volume(a.input, a.read_options);
@@ -391,6 +399,12 @@ int run_extract(const std::vector<std::string>& args) {
                           available);
         volume = smooth_volume(volume, a.smooth, a.threads);
         smooth_s = seconds_now() - t;
+    }
+    double step_s = -1;
+    if (a.step > 1 && !blocks) {
+        const double t = seconds_now();
+        volume = subsample_volume(volume, a.step, a.threads);
+        step_s = seconds_now() - t;
     }
     // What the reports say about the grid.
     const std::array<std::size_t, 3> dims = blocks ? blocks->source.dims : volume.dims();
@@ -434,6 +448,7 @@ int run_extract(const std::vector<std::string>& args) {
     if (!blocks) check_memory(a, what, volume, options, available);
     PipelineResult result = blocks ? mesh_isosurface(*blocks, options) : mesh_isosurface(volume, options);
     if (range_s >= 0) result.timings.insert(result.timings.begin(), {"sample_range", range_s});
+    if (step_s >= 0) result.timings.insert(result.timings.begin(), {"step", step_s});
     if (smooth_s >= 0) result.timings.insert(result.timings.begin(), {"smooth", smooth_s});
     if (mask_s >= 0) result.timings.insert(result.timings.begin(), {"label_mask", mask_s});
     if (a.iso && result.mesh.empty() && !blocks)
@@ -467,6 +482,7 @@ int run_extract(const std::vector<std::string>& args) {
     }
     info.labels = a.labels;
     info.smooth = a.smooth;
+    info.step = a.step;
     info.output = a.output;
     info.normals = a.normals;
     info.read_s = read_s;
@@ -492,6 +508,7 @@ int run_extract(const std::vector<std::string>& args) {
             std::cout << ", iso " << options.extract.iso;
         }
         if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
+        if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {

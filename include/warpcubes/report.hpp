@@ -30,6 +30,8 @@ struct RunInfo {
     /// The sigma, in samples, of the Gaussian blur of the field meshed (--smooth; smooth_volume), 0
     /// for none.
     double smooth = 0.0;
+    /// Every step-th sample meshed (--step; subsample_volume), 1 for all.
+    std::size_t step = 1;
     /// Seconds spent reading the input, writing the mesh, and in all.
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };
