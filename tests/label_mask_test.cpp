@@ -192,5 +192,40 @@ TEST(LabelMask, ASmoothedBallsMaskGivesASmoothSphereWithinTheBound) {
     }
 }
 
+// The guarantee on the input --label --smooth makes: random label maps of clumps, their mask
+// blurred by sigmas from 0.5 to 2 samples, warped.
+TEST(LabelMask, TheWarpMeetsTheBoundOnSmoothedRandomLabelMaps) {
+    std::size_t triangles = 0;
+    for (std::uint64_t seed = 1; seed <= 48; ++seed) {
+        const std::size_t n = 14 + seed % 11;
+        const Volume labels = random_labels(ScalarType::u8, {n, n + seed % 3, n + 2}, 100 + seed);
+        const std::vector<double> chosen{double(seed % 5), double((seed + 2) % 5)};
+        const double sigma = 0.5 + 0.25 * double(seed % 7);
+        Volume v = smooth_volume(
+            label_mask(labels, std::vector<double>(chosen.begin(), chosen.begin() + 1 + seed % 2)).volume,
+            sigma, 2);
+        v.spacing = {1, 1, 1};
+        PipelineOptions o;
+        o.extract.iso = label_mask_iso;
+        o.extract.threads = 2;
+        o.close_border = seed % 4 == 0;
+        const PipelineResult r = mesh_isosurface(v, o);
+        const std::string what = "seed " + std::to_string(seed) + " sigma " + std::to_string(sigma);
+        const QualityReport& q = r.quality;
+        triangles += q.triangles;
+        if (q.triangles == 0) continue;
+        EXPECT_LE(q.B_max, 1.5) << what;
+        EXPECT_GE(q.shortest_edge, 0.4) << what;
+        EXPECT_EQ(q.zero_area, 0u) << what;
+        EXPECT_EQ(q.non_manifold_edges, 0u) << what;
+        EXPECT_EQ(q.non_manifold_vertices, 0u) << what;
+        EXPECT_EQ(q.inconsistently_oriented_edges, 0u) << what;
+        EXPECT_EQ(q.boundary_edges == 0, r.quality_before_warp.boundary_edges == 0) << what;
+        EXPECT_EQ(q.euler_characteristic, r.quality_before_warp.euler_characteristic - r.warp.bubbles_euler)
+            << what;
+    }
+    EXPECT_GT(triangles, 48u * 500u);
+}
+
 } // namespace
 } // namespace warpcubes
