@@ -9,6 +9,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "parallel.hpp"
@@ -43,10 +44,11 @@ void blur_rows(float* data, std::size_t rows, std::size_t nx, const std::vector<
             std::fill_n(line.begin(), radius, row[0]);
             std::copy_n(row, nx, line.begin() + std::ptrdiff_t(radius));
             std::fill_n(line.begin() + std::ptrdiff_t(radius + nx), radius, row[nx - 1]);
-            const float* centre = line.data() + radius;
             for (std::size_t i = 0; i < nx; ++i) {
-                float sum = w[0] * centre[i];
-                for (std::size_t k = 1; k <= radius; ++k) sum += w[k] * (centre[i - k] + centre[i + k]);
+                const float* centre = line.data() + radius + i;
+                float sum = w[0] * centre[0];
+                for (std::size_t k = 1; k <= radius; ++k)
+                    sum += w[k] * (centre[-std::ptrdiff_t(k)] + centre[std::ptrdiff_t(k)]);
                 row[i] = sum;
             }
         }
@@ -106,8 +108,9 @@ Volume smooth_volume(const Volume& volume, double sigma, unsigned threads) {
     if (non_finite.load()) {
         // In f32: a finite sample of a wider type may round to infinity there too.
         Volume copy = Volume::view(ScalarType::f32, d, f);
-        auto [lo, hi] = finite_sample_range(copy, workers);
-        if (!std::isfinite(lo)) lo = hi = 0;
+        const std::pair<double, double> range = finite_sample_range(copy, workers);
+        const bool any = std::isfinite(range.first);
+        const double lo = any ? range.first : 0.0, hi = any ? range.second : 0.0;
         detail::parallel_for(count, workers, [&](std::size_t n0, std::size_t n1) {
             for (std::size_t n = n0; n < n1; ++n)
                 if (!std::isfinite(f[n])) f[n] = static_cast<float>(f[n] > 0 ? hi : lo);

@@ -6,6 +6,9 @@
 //
 // Byte layout: dims 2 + b[0] % 7, 2 + b[1] % 7, 2 + b[2] % 7; b[3] bit 0: f32 samples (else u8);
 // iso: u8 volume b[4], f32 volume the float in b[4..8]; the samples follow, repeated to fill the grid.
+// b[3] bit 1: also the label path (--label, --smooth, --min-component): the mask of the samples
+// equal to the first sample, blurred by sigma 0.5 + 0.5 * (b[3] >> 2 & 3) when bit 4 is set, meshed
+// at 0.5 and warped, then its pieces of fewer than b[5] % 8 triangles dropped.
 #pragma once
 
 #include <algorithm>
@@ -18,8 +21,12 @@
 #include <map>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "warpcubes/extract.hpp"
+#include "warpcubes/label_mask.hpp"
+#include "warpcubes/remove_small_components.hpp"
+#include "warpcubes/smooth_volume.hpp"
 #include "warpcubes/volume.hpp"
 #include "warpcubes/warp.hpp"
 
@@ -91,6 +98,50 @@ Violation check_mesh(const Mesh& m, const std::string& stage, bool closed_expect
     return {};
 }
 
+/// Whether some sample on the volume's border is inside for iso (value >= iso; NaN is outside).
+bool inside_on_border(const warpcubes::Volume& volume, double iso) {
+    const auto& d = volume.dims();
+    for (std::size_t k = 0; k < d[2]; ++k)
+        for (std::size_t j = 0; j < d[1]; ++j)
+            for (std::size_t i = 0; i < d[0]; ++i) {
+                const bool border =
+                    i == 0 || j == 0 || k == 0 || i + 1 == d[0] || j + 1 == d[1] || k + 1 == d[2];
+                if (border && volume.value(i, j, k) >= iso) return true;
+            }
+    return false;
+}
+
+/// The label path: mask, blur, mesh, warp, drop small pieces.
+Violation check_label_path(const warpcubes::Volume& volume, std::uint8_t flags, std::uint8_t min_triangles) {
+    const double label = volume.value(0);
+    if (!std::isfinite(label)) return {};
+    const double labels[1] = {label};
+    warpcubes::Volume field = warpcubes::label_mask(volume, labels, 1).volume;
+    if (flags & 16) field = warpcubes::smooth_volume(field, 0.5 + 0.5 * double((flags >> 2) & 3), 1);
+    warpcubes::ExtractOptions options;
+    options.iso = warpcubes::label_mask_iso;
+    options.threads = 1;
+    Mesh mesh = warpcubes::marching_cubes(field, options);
+    const bool closed = !inside_on_border(field, options.iso);
+    if (Violation v = check_mesh(mesh, "label mask", closed, false)) return v;
+    warpcubes::WarpOptions warp;
+    warp.threads = 1;
+    warpcubes::warp_mesh(mesh, field.dims(), warp);
+    if (Violation v = check_mesh(mesh, "label mask + warp", closed, true)) return v;
+    warpcubes::ComponentFilter filter;
+    filter.min_triangles = min_triangles % 8;
+    const std::size_t before = mesh.triangle_count();
+    const warpcubes::ComponentCounts c = warpcubes::remove_small_components(mesh, filter, 1);
+    if (mesh.triangle_count() + c.triangles_removed != before) return {"components: triangles lost"};
+    if (Violation v = check_mesh(mesh, "label mask + warp + components", closed, true)) return v;
+    // Every vertex left is used.
+    std::vector<bool> used(mesh.vertex_count(), false);
+    for (std::uint32_t v : mesh.triangles) used[v] = true;
+    if (std::find(used.begin(), used.end(), false) != used.end())
+        return {"components: an unused vertex is left"};
+    return {};
+}
+
 } // namespace detail
 
 /// Builds the volume the bytes describe, meshes it with both topologies and warps it; returns the
@@ -147,6 +198,7 @@ inline Violation check_extract_input(const std::uint8_t* data, std::size_t size,
         const bool bound = topology == warpcubes::Topology::classic || mc33_bound;
         if (Violation v = check_mesh(mesh, name + " + warp", !border_inside, bound)) return v;
     }
+    if (data[3] & 2) return check_label_path(volume, data[3], data[5]);
     return {};
 }
 
