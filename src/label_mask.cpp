@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 #include <type_traits>
+#include <unordered_set>
 #include <vector>
 
 #include "parallel.hpp"
@@ -78,6 +79,41 @@ LabelMask label_mask(const Volume& volume, std::span<const double> labels, unsig
     mask.volume.origin = volume.origin;
     mask.volume.description = volume.description;
     return mask;
+}
+
+std::vector<double> label_values(const Volume& volume, std::size_t most, unsigned threads) {
+    const unsigned workers = detail::resolve_threads(threads);
+    const std::size_t count = volume.sample_count();
+    // Per range, its distinct values (stopping once there are too many), then merged in order.
+    std::vector<std::vector<double>> parts(workers);
+    visit_samples(volume, [&](const auto* in) {
+        using T = std::remove_cv_t<std::remove_pointer_t<decltype(in)>>;
+        detail::parallel_ranges(count, workers, [&](std::size_t w, std::size_t n0, std::size_t n1) {
+            std::vector<double>& out = parts[w];
+            if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
+                constexpr double lowest = double(std::numeric_limits<T>::min());
+                std::vector<std::uint8_t> seen(std::size_t{1} << (8 * sizeof(T)), 0);
+                for (std::size_t n = n0; n < n1; ++n)
+                    seen[static_cast<std::size_t>(double(in[n]) - lowest)] = 1;
+                for (std::size_t x = 0; x < seen.size(); ++x)
+                    if (seen[x]) out.push_back(double(x) + lowest);
+            } else {
+                std::unordered_set<double> seen;
+                for (std::size_t n = n0; n < n1 && seen.size() <= most; ++n) {
+                    const double x = double(in[n]);
+                    if (std::isfinite(x)) seen.insert(x == 0 ? 0.0 : x); // -0 is 0
+                }
+                out.assign(seen.begin(), seen.end());
+            }
+        });
+    });
+    std::vector<double> all;
+    for (const auto& p : parts) all.insert(all.end(), p.begin(), p.end());
+    std::sort(all.begin(), all.end());
+    all.erase(std::unique(all.begin(), all.end()), all.end());
+    if (all.size() > most)
+        throw InputError("more than " + std::to_string(most) + " distinct sample values: not a label map");
+    return all;
 }
 
 } // namespace warpcubes

@@ -249,6 +249,63 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     }
 }
 
+// --label each: every label but 0 of a label map, each to the files its {label} names.
+TEST(Cli, LabelEachMeshesEveryLabelToItsOwnFiles) {
+    const std::size_t n = 24;
+    std::string samples(n * n * n, '\0');
+    for (std::size_t k = 0, at = 0; k < n; ++k)
+        for (std::size_t j = 0; j < n; ++j)
+            for (std::size_t i = 0; i < n; ++i, ++at) {
+                const double x = double(i) - 11.5, y = double(j) - 11.5, z = double(k) - 11.5;
+                const double r = std::sqrt(x * x + y * y + z * z);
+                samples[at] = r < 4.5 ? 5 : (r < 8.5 ? 3 : 0); // a ball of 5 in a shell of 3
+            }
+    const fs::path volume = scratch("each.nrrd");
+    warpcubes::testing::write_file(
+        volume.string(), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 24 24 24\nencoding: raw\n\n" + samples);
+    const std::string pattern = scratch("each_{label}").string();
+    const CliRun r = run("extract " + volume.string() + " --label each --smooth 1 -o " + pattern +
+                         ".ply --stats " + pattern + ".json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("label 3: "), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("label 5: "), std::string::npos) << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 2) << r.out;
+    EXPECT_FALSE(fs::exists(scratch("each_0.ply")));
+    for (const char* label : {"3", "5"}) {
+        const fs::path mesh = scratch(std::string("each_") + label + ".ply");
+        ASSERT_TRUE(fs::exists(mesh)) << label;
+        EXPECT_NE(read_text(scratch(std::string("each_") + label + ".json"))
+                      .find(std::string("\"labels\": [") + label + "]"),
+                  std::string::npos);
+        const CliRun q = run("quality " + mesh.string() + " --json");
+        EXPECT_EQ(json_number(q.out, "boundary_edges"), 0) << label;
+        EXPECT_LE(json_number(q.out, "b_max"), 1.5) << label;
+        // The shell's region is a ball with a hole: two spheres; the ball, one.
+        EXPECT_EQ(json_number(q.out, "components"), std::string(label) == "3" ? 2 : 1) << label;
+    }
+    // Every output path needs {label}; a volume of more than 1000 distinct values is no label map.
+    for (const std::string& bad : {std::string(" --label each -o ") + scratch("each.ply").string(),
+                                   std::string(" --label each --iso 2 -o ") + pattern + ".ply",
+                                   std::string(" --label each,3 -o ") + pattern + ".ply"}) {
+        const CliRun b = run("extract " + volume.string() + bad);
+        EXPECT_EQ(b.status, 2) << bad;
+        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
+        EXPECT_NE(b.err.find("--label"), std::string::npos) << b.err;
+    }
+    const CliRun many = run("extract --field gyroid:16 --label each -o " + pattern + ".ply");
+    EXPECT_EQ(many.status, 2);
+    const fs::path raw = scratch("many.raw");
+    std::string values(2 * 16 * 16 * 16, '\0');
+    for (std::size_t i = 0; i < values.size(); i += 2)
+        values[i] = char(i % 256), values[i + 1] = char(i / 512);
+    warpcubes::testing::write_file(raw.string(), values);
+    const CliRun lots =
+        run("extract " + raw.string() + " --dims 16,16,16 --type u16 --label each -o " + pattern + ".ply");
+    EXPECT_EQ(lots.status, 2);
+    EXPECT_NE(lots.err.find("not a label map"), std::string::npos) << lots.err;
+    EXPECT_FALSE(fs::exists(scratch("each_1.ply")));
+}
+
 TEST(Cli, LargestComponentKeepsOnePiece) {
     const fs::path mesh = scratch("largest.ply"), stats = scratch("largest.json");
     const CliRun all = run("extract --field blobs:96 -o " + mesh.string() + " --quiet");

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -190,6 +191,24 @@ TEST(LabelMask, ASmoothedBallsMaskGivesASmoothSphereWithinTheBound) {
             EXPECT_EQ(p->quality.euler_characteristic, 2);
         }
     }
+}
+
+TEST(LabelMask, LabelValuesAreTheDistinctFiniteSamples) {
+    for (ScalarType type :
+         {ScalarType::u8, ScalarType::i16, ScalarType::u32, ScalarType::f32, ScalarType::f64}) {
+        Volume v = random_labels(type, {10, 9, 7}, 21);
+        std::set<double> want;
+        for (std::size_t n = 0; n < v.sample_count(); ++n)
+            if (std::isfinite(v.value(n))) want.insert(v.value(n));
+        for (unsigned threads : {1u, 3u}) {
+            const std::vector<double> got = label_values(v, 5, threads);
+            EXPECT_EQ(got, std::vector<double>(want.begin(), want.end())) << scalar_name(type);
+        }
+        EXPECT_THROW(label_values(v, want.size() - 1), InputError) << scalar_name(type);
+    }
+    // -0 is the label 0.
+    Volume z = testing::float_volume({3, 3, 3}, [](double x, double, double) { return x == 0 ? -0.0 : 0.0; });
+    EXPECT_EQ(label_values(z, 10), std::vector<double>{0.0});
 }
 
 // The guarantee on the input --label --smooth makes: random label maps of clumps, their mask

@@ -1,4 +1,5 @@
 // warpcubes: the command-line tool, a thin layer over the library.
+#include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -61,6 +62,8 @@ extract options:
   --label L[,L...]         mesh the region of these labels in a label map (a segmentation):
                            the boundary of the samples equal to one of them, each crossing
                            half-way along its grid edge (not with --iso)
+  --label each             every label but 0, each as its own job and files: -o, --stats and
+                           --report need {label} in their paths (at most 1000 labels)
   --smooth SIGMA           blur the field meshed (with --label, the labels' mask) by a Gaussian
                            of SIGMA samples first, into an f32 copy: a smooth surface from noisy
                            samples, or from a label map instead of one along the voxels' faces
@@ -152,6 +155,7 @@ struct ExtractArgs {
     bool close_border = false;
     ComponentFilter components;
     std::vector<double> labels; // --label: mesh the region of these labels
+    bool each_label = false;    // --label each: every label but 0, each to its own files
     double smooth = 0;          // --smooth: the Gaussian blur of the field meshed, in samples
     std::size_t step = 1;       // --step: every step-th sample along each axis
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
@@ -196,7 +200,12 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
         else if (arg == "--close-border")
             a.close_border = true;
         else if (arg == "--label") {
-            for (const std::string& part : split_commas(value())) a.labels.push_back(parse_double(arg, part));
+            const std::string& list = value();
+            if (list == "each")
+                a.each_label = true;
+            else
+                for (const std::string& part : split_commas(list))
+                    a.labels.push_back(parse_double(arg, part));
         } else if (arg == "--step") {
             a.step = parse_size(arg, value());
             if (a.step < 1 || a.step > 1024) bad_option("--step: expected 1 to 1024 samples");
@@ -275,7 +284,15 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
-    if (!a.labels.empty() && a.iso)
+    if (a.each_label) {
+        if (!a.labels.empty()) bad_option("--label: give labels or 'each', not both");
+        if (!a.field.empty()) bad_option("--label each: needs a label map file, not a built-in field");
+        for (const std::string* path : {&a.output, &a.stats, &a.report})
+            if (!path->empty() && path->find("{label}") == std::string::npos)
+                bad_option("--label each: every output path needs {label} in it, for the label's value (" +
+                           *path + ")");
+    }
+    if ((!a.labels.empty() || a.each_label) && a.iso)
         bad_option(
             "--label: meshes the labels' region at its own iso value; give --label or --iso, not both");
     // Refused now rather than after the work.
@@ -346,32 +363,28 @@ void warn_iso_outside(const Volume& volume, double iso, const std::string& what,
     std::cerr << text.str();
 }
 
-int run_extract(const std::vector<std::string>& args) {
-    const ExtractArgs a = parse_extract(args);
-    const std::uint64_t available = a.max_memory ? 0 : available_memory();
-    const double start = seconds_now();
-    // The progress bar: only for a terminal, never with --quiet; cleared before anything else prints.
-    std::optional<ProgressBar> bar;
-    if (!a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(start);
-    Volume volume;
-    std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
-    if (!a.field.empty()) {
-        check_field_memory(a, available);
-        volume = make_field_from_spec(a.field, a.threads);
-    } else if (a.raw) {
-        if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
-        volume = read_raw(a.input, a.raw_options);
-    } else if (is_block_volume_path(a.input)) {
-        if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
-        if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
-        if (!a.labels.empty()) bad_option(a.input + ": --label is not supported for OpenVDB input");
-        if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
-        if (a.step > 1) bad_option(a.input + ": --step is not supported for OpenVDB input");
-        blocks = read_openvdb(a.input, a.read_options.vdb_grid);
-    } else {
-        volume = read_volume(a.input, a.read_options);
-    }
-    const double read_s = seconds_now() - start;
+/// Distinct labels meshed at most by --label each.
+constexpr std::size_t max_each_labels = 1000;
+
+/// A label as a file name part: an integer without a fraction, otherwise the shortest exact form.
+std::string label_text(double label) {
+    char text[64];
+    const auto r = std::to_chars(text, text + sizeof text, label);
+    return std::string(text, r.ptr);
+}
+
+/// `path` with every {label} replaced by `name`.
+std::string with_label(std::string path, const std::string& name) {
+    for (std::size_t at = path.find("{label}"); at != std::string::npos;
+         at = path.find("{label}", at + name.size()))
+        path.replace(at, 7, name);
+    return path;
+}
+
+/// The job on a volume read (or a block volume): the label mask, blur and coarser grid asked for,
+/// then the pipeline, the files and the summary (`compact`: one line).
+int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blocks, double start,
+            double read_s, std::uint64_t available, std::optional<ProgressBar>& bar, bool compact) {
     // A label map: its labels' region, as a u8 mask that replaces the volume; then the blur of
     // what is meshed, which replaces it in turn.
     const ScalarType input_type = volume.type();
@@ -497,7 +510,14 @@ int run_extract(const std::vector<std::string>& args) {
         if (!a.stats.empty() && !a.report.empty()) std::remove(a.stats.c_str());
         throw;
     }
-    if (!a.quiet) {
+    if (compact) {
+        const QualityReport& q = result.quality;
+        std::cout << "label " << label_text(a.labels[0]) << ": " << q.triangles << " triangles, "
+                  << q.vertices << " vertices, " << q.components << (q.components == 1 ? " piece" : " pieces")
+                  << (q.closed ? ", closed" : ", open") << ", max B " << std::setprecision(9) << q.B_max
+                  << std::setprecision(6) << ", min angle " << q.min_angle_deg << " deg, " << total_s << " s"
+                  << (a.output.empty() ? std::string() : " -> " + a.output) << "\n";
+    } else if (!a.quiet) {
         std::cout << (a.field.empty() ? a.input : "field " + a.field) << ": " << dims[0] << "x" << dims[1]
                   << "x" << dims[2] << " " << (blocks ? "sparse" : scalar_name(input_type));
         if (!a.labels.empty()) {
@@ -582,6 +602,66 @@ int run_extract(const std::vector<std::string>& args) {
         for (const auto& [stage, s] : result.timings) std::cout << ", " << stage << " " << s;
         std::cout << ", write " << write_s << ", total " << total_s << " s\n";
         if (!a.output.empty()) std::cout << "wrote " << a.output << "\n";
+    }
+    return 0;
+}
+
+int run_extract(const std::vector<std::string>& args) {
+    const ExtractArgs a = parse_extract(args);
+    const std::uint64_t available = a.max_memory ? 0 : available_memory();
+    const double start = seconds_now();
+    // The progress bar: only for a terminal, never with --quiet; cleared before anything else prints.
+    std::optional<ProgressBar> bar;
+    if (!a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(start);
+    Volume volume;
+    std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
+    if (!a.field.empty()) {
+        check_field_memory(a, available);
+        volume = make_field_from_spec(a.field, a.threads);
+    } else if (a.raw) {
+        if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
+        volume = read_raw(a.input, a.raw_options);
+    } else if (is_block_volume_path(a.input)) {
+        if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
+        if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
+        if (!a.labels.empty() || a.each_label)
+            bad_option(a.input + ": --label is not supported for OpenVDB input");
+        if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
+        if (a.step > 1) bad_option(a.input + ": --step is not supported for OpenVDB input");
+        blocks = read_openvdb(a.input, a.read_options.vdb_grid);
+    } else {
+        volume = read_volume(a.input, a.read_options);
+    }
+    const double read_s = seconds_now() - start;
+    if (!a.each_label) return run_job(a, std::move(volume), blocks, start, read_s, available, bar, false);
+    // Every label of a label map, each as its own job (the first timed from the start, with the
+    // read), its files named by the {label} in their paths.
+    std::vector<double> labels;
+    try {
+        labels = label_values(volume, max_each_labels + 1, a.threads);
+    } catch (const InputError&) {
+        throw InputError(a.input + ": more than " + std::to_string(max_each_labels) +
+                         " distinct values: not a label map (--label each)");
+    }
+    labels.erase(std::remove(labels.begin(), labels.end(), 0.0), labels.end()); // the background
+    if (labels.size() > max_each_labels)
+        throw InputError(a.input + ": more than " + std::to_string(max_each_labels) +
+                         " labels: not a label map (--label each)");
+    if (labels.empty()) {
+        std::cerr << "warpcubes: warning: " << a.input
+                  << ": no label but the background (0); nothing written\n";
+        return 0;
+    }
+    double job_start = start, job_read_s = read_s;
+    for (double label : labels) {
+        ExtractArgs b = a;
+        b.each_label = false;
+        b.labels = {label};
+        const std::string name = label_text(label);
+        for (std::string* path : {&b.output, &b.stats, &b.report}) *path = with_label(*path, name);
+        run_job(b, volume, blocks, job_start, job_read_s, available, bar, !a.quiet);
+        job_start = seconds_now();
+        job_read_s = 0;
     }
     return 0;
 }

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <span>
+#include <vector>
 
 #include "warpcubes/volume.hpp"
 
@@ -24,5 +25,9 @@ struct LabelMask {
 /// The mask of `labels` in `volume`. A label an integer type cannot hold matches nothing, and NaN
 /// samples match nothing. InputError for an empty list or a label that is not finite.
 LabelMask label_mask(const Volume& volume, std::span<const double> labels, unsigned threads = 0);
+
+/// The distinct finite values of `volume`'s samples, in increasing order: the labels of a label
+/// map. InputError when there are more than `most` (not a label map, or too many to mesh each).
+std::vector<double> label_values(const Volume& volume, std::size_t most, unsigned threads = 0);
 
 } // namespace warpcubes
