@@ -129,6 +129,24 @@ TEST(Report, ComponentsAppearOnlyWhenDropped) {
     EXPECT_NE(html.find("those of 40 triangles or more: 1 of 1 (0 triangles removed)"), std::string::npos);
 }
 
+TEST(Report, NamesTheLabelsTheBlurAndTheCoarserGrid) {
+    Fixture f = torus(false, "labels.nrrd");
+    const std::string plain = run_stats_json(f.info, f.options, f.result);
+    for (const char* key : {"\"labels\"", "\"smooth_sigma\"", "\"step\""})
+        EXPECT_EQ(plain.find(key), std::string::npos) << key;
+    f.info.labels = {3, 5.5};
+    f.info.smooth = 1.5;
+    f.info.step = 2;
+    const std::string json = run_stats_json(f.info, f.options, f.result);
+    EXPECT_NE(json.find("\"labels\": [3, 5.5],\n"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"smooth_sigma\": 1.5,\n"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"step\": 2,\n"), std::string::npos) << json;
+    const std::string html = run_report_html(f.info, f.options, f.result);
+    EXPECT_NE(html.find("3, 5.5 (the boundary of their region"), std::string::npos);
+    EXPECT_NE(html.find("Gaussian blur of sigma 1.5 samples (--smooth)"), std::string::npos);
+    EXPECT_NE(html.find("one sample in 2 along each axis (--step)"), std::string::npos);
+}
+
 TEST(ReportCli, WritesTheReportAndRejectsBadRequests) {
     TempDir dir;
     const std::string page = dir.file("r.html");

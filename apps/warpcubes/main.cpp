@@ -659,6 +659,7 @@ int run_extract(const std::vector<std::string>& args) {
         b.labels = {label};
         const std::string name = label_text(label);
         for (std::string* path : {&b.output, &b.stats, &b.report}) *path = with_label(*path, name);
+        if (!bar && !a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(job_start); // each job clears it
         run_job(b, volume, blocks, job_start, job_read_s, available, bar, !a.quiet);
         job_start = seconds_now();
         job_read_s = 0;
