@@ -7,11 +7,12 @@
 #include <string>
 #include <type_traits>
 #include <unordered_set>
+#include <utility>
 #include <vector>
 
 #include "parallel.hpp"
+#include "unfilled_volume.hpp"
 #include "warpcubes/error.hpp"
-#include "warpcubes/mesh.hpp"
 
 namespace warpcubes {
 
@@ -24,37 +25,34 @@ std::uint64_t fill_mask(const Volume& volume, std::span<const double> labels, un
     std::vector<std::uint64_t> found(workers, 0);
     visit_samples(volume, [&](const auto* in) {
         using T = std::remove_cv_t<std::remove_pointer_t<decltype(in)>>;
-        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
-            // 8- and 16-bit samples: one table entry per value.
-            constexpr double lowest = double(std::numeric_limits<T>::min());
-            constexpr std::size_t values = std::size_t{1} << (8 * sizeof(T));
-            std::vector<std::uint8_t> table(values, 0);
+        // 8- and 16-bit samples: one table entry per value; wider ones compared as doubles (exact
+        // for all of them).
+        constexpr bool tabled = std::is_integral_v<T> && sizeof(T) <= 2;
+        std::vector<std::uint8_t> table;
+        if constexpr (tabled) {
+            table.assign(std::size_t{1} << (8 * sizeof(T)), 0);
             for (double l : labels)
-                if (l == std::floor(l) && l >= lowest && l < lowest + double(values))
-                    table[static_cast<std::size_t>(l - lowest)] = 1;
-            detail::parallel_ranges(count, workers, [&](std::size_t w, std::size_t n0, std::size_t n1) {
-                std::uint64_t hits = 0;
-                for (std::size_t n = n0; n < n1; ++n) {
-                    const std::uint8_t m = table[static_cast<std::size_t>(double(in[n]) - lowest)];
-                    out[n] = static_cast<std::uint8_t>(m);
-                    hits += m;
-                }
-                found[w] = hits;
-            });
-        } else {
-            // Wider samples, compared as doubles (exact for all of them).
-            detail::parallel_ranges(count, workers, [&](std::size_t w, std::size_t n0, std::size_t n1) {
-                std::uint64_t hits = 0;
-                for (std::size_t n = n0; n < n1; ++n) {
-                    const double x = double(in[n]);
-                    bool m = false;
-                    for (double l : labels) m |= x == l;
-                    out[n] = static_cast<std::uint8_t>(m);
-                    hits += m;
-                }
-                found[w] = hits;
-            });
+                if (l == std::floor(l) && l >= double(std::numeric_limits<T>::min()) &&
+                    l <= double(std::numeric_limits<T>::max()))
+                    table[static_cast<std::size_t>(static_cast<T>(l) - std::numeric_limits<T>::min())] = 1;
         }
+        auto matches = [&](T x) -> std::uint8_t {
+            if constexpr (tabled) {
+                return table[static_cast<std::size_t>(x - std::numeric_limits<T>::min())];
+            } else {
+                bool m = false;
+                for (double l : labels) m |= double(x) == l;
+                return m;
+            }
+        };
+        detail::parallel_ranges(count, workers, [&](std::size_t w, std::size_t n0, std::size_t n1) {
+            std::uint64_t hits = 0;
+            for (std::size_t n = n0; n < n1; ++n) {
+                out[n] = matches(in[n]);
+                hits += out[n];
+            }
+            found[w] = hits;
+        });
     });
     std::uint64_t matched = 0;
     for (std::uint64_t f : found) matched += f;
@@ -69,15 +67,11 @@ LabelMask label_mask(const Volume& volume, std::span<const double> labels, unsig
         if (!std::isfinite(l))
             throw InputError("label mask: a label must be a finite number, not " + std::to_string(l));
     const unsigned workers = detail::resolve_threads(threads);
-    // Every sample is written below, on all threads (their pages fault in there): no zero fill.
-    std::shared_ptr<std::uint8_t[]> storage(new std::uint8_t[volume.sample_count()]);
-    detail::advise_huge_pages(storage.get(), volume.sample_count());
+    // Every sample is written below, on all threads.
+    detail::UnfilledVolume out = detail::unfilled_volume(ScalarType::u8, volume.dims(), volume);
     LabelMask mask;
-    mask.matched = fill_mask(volume, labels, workers, storage.get());
-    mask.volume = Volume::view(ScalarType::u8, volume.dims(), storage.get(), storage);
-    mask.volume.spacing = volume.spacing;
-    mask.volume.origin = volume.origin;
-    mask.volume.description = volume.description;
+    mask.matched = fill_mask(volume, labels, workers, static_cast<std::uint8_t*>(out.samples));
+    mask.volume = std::move(out.volume);
     return mask;
 }
 
@@ -91,12 +85,11 @@ std::vector<double> label_values(const Volume& volume, std::size_t most, unsigne
         detail::parallel_ranges(count, workers, [&](std::size_t w, std::size_t n0, std::size_t n1) {
             std::vector<double>& out = parts[w];
             if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
-                constexpr double lowest = double(std::numeric_limits<T>::min());
+                constexpr auto lowest = std::numeric_limits<T>::min();
                 std::vector<std::uint8_t> seen(std::size_t{1} << (8 * sizeof(T)), 0);
-                for (std::size_t n = n0; n < n1; ++n)
-                    seen[static_cast<std::size_t>(double(in[n]) - lowest)] = 1;
+                for (std::size_t n = n0; n < n1; ++n) seen[static_cast<std::size_t>(in[n] - lowest)] = 1;
                 for (std::size_t x = 0; x < seen.size(); ++x)
-                    if (seen[x]) out.push_back(double(x) + lowest);
+                    if (seen[x]) out.push_back(double(x) + double(lowest));
             } else {
                 std::unordered_set<double> seen;
                 for (std::size_t n = n0; n < n1 && seen.size() <= most; ++n) {

@@ -7,6 +7,7 @@
 #include <type_traits>
 
 #include "parallel.hpp"
+#include "unfilled_volume.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/mesh.hpp"
 
@@ -24,11 +25,9 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
     const auto& d = volume.dims();
     const std::array<std::size_t, 3> padded_dims{d[0] + 2, d[1] + 2, d[2] + 2};
     const ScalarType type = padded_type(volume.type());
-    // Every sample is written below, once, on all threads (their pages fault in there): no zero fill.
-    const std::size_t count = padded_dims[0] * padded_dims[1] * padded_dims[2];
-    const std::size_t bytes = count * scalar_size(type);
-    std::shared_ptr<unsigned char[]> storage(new unsigned char[bytes]);
-    detail::advise_huge_pages(storage.get(), bytes);
+    // Every sample is written below, once, on all threads.
+    detail::UnfilledVolume padded = detail::unfilled_volume(type, padded_dims, volume);
+    for (int a = 0; a < 3; ++a) padded.volume.origin[a] = volume.origin[a] - volume.spacing[a];
     auto fill = [&](auto* out) {
         using Out = std::remove_pointer_t<decltype(out)>;
         // Below iso in the padded type (the largest value of it below iso, where iso itself is one).
@@ -82,14 +81,10 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
         });
     };
     if (type == ScalarType::f64)
-        fill(reinterpret_cast<double*>(storage.get()));
+        fill(static_cast<double*>(padded.samples));
     else
-        fill(reinterpret_cast<float*>(storage.get()));
-    Volume padded = Volume::view(type, padded_dims, storage.get(), storage);
-    for (int a = 0; a < 3; ++a) padded.origin[a] = volume.origin[a] - volume.spacing[a];
-    padded.spacing = volume.spacing;
-    padded.description = volume.description;
-    return padded;
+        fill(static_cast<float*>(padded.samples));
+    return padded.volume;
 }
 
 } // namespace warpcubes

@@ -113,7 +113,7 @@ ComponentCounts remove_small_components(Mesh& mesh, const ComponentFilter& filte
         std::size_t n = 0, named = 0;
         for (std::size_t v = v0; v < v1; ++v) {
             n += keep(component[v]);
-            named += component[v] == v && size[v] > 0 && keep(std::uint32_t(v));
+            named += component[v] == v && keep(std::uint32_t(v)); // keep() asks for a triangle
         }
         kept_in[w] = n, kept_parts[w] = named;
     });

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "parallel.hpp"
+#include "unfilled_volume.hpp"
 #include "warpcubes/error.hpp"
-#include "warpcubes/mesh.hpp"
 
 namespace warpcubes {
 
@@ -90,10 +90,9 @@ Volume smooth_volume(const Volume& volume, double sigma, unsigned threads) {
     const unsigned workers = detail::resolve_threads(threads);
     const auto& d = volume.dims();
     const std::size_t count = volume.sample_count();
-    // Every sample is written below, on all threads (their pages fault in there): no zero fill.
-    std::shared_ptr<float[]> storage(new float[count]);
-    detail::advise_huge_pages(storage.get(), count * sizeof(float));
-    float* f = storage.get();
+    // Every sample is written below, on all threads.
+    detail::UnfilledVolume out = detail::unfilled_volume(ScalarType::f32, d, volume);
+    auto* f = static_cast<float*>(out.samples);
     std::atomic<bool> non_finite{false};
     visit_samples(volume, [&](const auto* in) {
         detail::parallel_for(count, workers, [&](std::size_t n0, std::size_t n1) {
@@ -123,11 +122,7 @@ Volume smooth_volume(const Volume& volume, double sigma, unsigned threads) {
         blur_across(f, nz, ny, nx, nx, w, workers, [&](std::size_t k) { return k * nx * ny; });
         blur_across(f, ny, nz, nx * ny, nx, w, workers, [&](std::size_t j) { return j * nx; });
     }
-    Volume out = Volume::view(ScalarType::f32, d, f, storage);
-    out.spacing = volume.spacing;
-    out.origin = volume.origin;
-    out.description = volume.description;
-    return out;
+    return out.volume;
 }
 
 } // namespace warpcubes

@@ -60,6 +60,17 @@ fs::path scratch(const std::string& name) {
     return files_dir() / name;
 }
 
+// `extract ARGS -o OUTPUT` refused as bad input: exit 2, one line on stderr naming `option`, and no
+// output file.
+void expect_refused(const std::string& args, const std::string& option,
+                    const fs::path& output = scratch("refused.ply")) {
+    const CliRun r = run("extract " + args + " -o " + output.string());
+    EXPECT_EQ(r.status, 2) << args;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << args << "\n" << r.err;
+    EXPECT_NE(r.err.find(option), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(output)) << args;
+}
+
 std::string read_text(const fs::path& p) {
     std::ifstream in(p);
     std::stringstream s;
@@ -239,14 +250,8 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     for (const auto& [bad, option] :
          {std::pair{"--label 2 --iso 1", "--label"}, std::pair{"--label 2 --smooth 0", "--smooth"},
           std::pair{"--label 2 --smooth 65", "--smooth"}, std::pair{"--label 2,x", "--label"},
-          std::pair{"--step 0", "--step"}}) {
-        const CliRun b =
-            run("extract " + volume.string() + " " + bad + " -o " + scratch("bad_label.ply").string());
-        EXPECT_EQ(b.status, 2) << bad;
-        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
-        EXPECT_NE(b.err.find(option), std::string::npos) << b.err;
-        EXPECT_FALSE(fs::exists(scratch("bad_label.ply")));
-    }
+          std::pair{"--step 0", "--step"}})
+        expect_refused(volume.string() + " " + bad, option);
 }
 
 // --label each: every label but 0 of a label map, each to the files its {label} names.
@@ -284,14 +289,9 @@ TEST(Cli, LabelEachMeshesEveryLabelToItsOwnFiles) {
         EXPECT_EQ(json_number(q.out, "components"), std::string(label) == "3" ? 2 : 1) << label;
     }
     // Every output path needs {label}; a volume of more than 1000 distinct values is no label map.
-    for (const std::string& bad : {std::string(" --label each -o ") + scratch("each.ply").string(),
-                                   std::string(" --label each --iso 2 -o ") + pattern + ".ply",
-                                   std::string(" --label each,3 -o ") + pattern + ".ply"}) {
-        const CliRun b = run("extract " + volume.string() + bad);
-        EXPECT_EQ(b.status, 2) << bad;
-        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
-        EXPECT_NE(b.err.find("--label"), std::string::npos) << b.err;
-    }
+    expect_refused(volume.string() + " --label each", "{label}"); // -o refused.ply names none
+    for (const char* bad : {" --label each --iso 2", " --label each,3"})
+        expect_refused(volume.string() + bad, "--label", pattern + ".ply");
     const CliRun many = run("extract --field gyroid:16 --label each -o " + pattern + ".ply");
     EXPECT_EQ(many.status, 2);
     const fs::path raw = scratch("many.raw");
@@ -334,14 +334,8 @@ TEST(Cli, LargestComponentKeepsOnePiece) {
     ASSERT_EQ(none.status, 0) << none.err;
     EXPECT_EQ(json_number(read_text(stats), "triangles_removed"),
               json_number(json, "triangles_removed") + json_number(json, "largest_triangles"));
-    for (const char* bad : {"0", "x", "-3"}) {
-        const CliRun b = run(std::string("extract --field blobs:16 --min-component ") + bad + " -o " +
-                             scratch("bad_min.ply").string());
-        EXPECT_EQ(b.status, 2) << bad;
-        EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
-        EXPECT_NE(b.err.find("--min-component"), std::string::npos) << b.err;
-        EXPECT_FALSE(fs::exists(scratch("bad_min.ply")));
-    }
+    for (const char* bad : {"0", "x", "-3"})
+        expect_refused(std::string("--field blobs:16 --min-component ") + bad, "--min-component");
 }
 
 TEST(Cli, PlainMarchingCubesOnRandomFieldsHasTheSameEulerCharacteristicInBothCodePaths) {

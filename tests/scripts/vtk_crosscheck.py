@@ -39,31 +39,18 @@ def read_obj_vertices(path):
     return np.array(verts, dtype=np.float64).reshape(-1, 3)
 
 
-def flying_edges(field, iso, spacing, origin):
+def contour(filter_class, field, value, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0)):
+    """The points and triangle count of a VTK contour filter (vtkFlyingEdges3D, or
+    vtkDiscreteFlyingEdges3D for a label) run on `field` at `value`."""
     image = vtk.vtkImageData()
     image.SetDimensions(*field.shape)
     image.SetSpacing(*spacing)
     image.SetOrigin(*origin)
     # numpy axis k is coordinate k; VTK stores x fastest, i.e. Fortran order.
     image.GetPointData().SetScalars(numpy_support.numpy_to_vtk(field.ravel(order="F"), deep=True))
-    fe = vtk.vtkFlyingEdges3D()
+    fe = filter_class()
     fe.SetInputData(image)
-    fe.SetValue(0, iso)
-    fe.ComputeNormalsOff()
-    fe.ComputeGradientsOff()
-    fe.ComputeScalarsOff()
-    fe.Update()
-    out = fe.GetOutput()
-    return numpy_support.vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64), out.GetNumberOfCells()
-
-
-def discrete_flying_edges(labels, label):
-    image = vtk.vtkImageData()
-    image.SetDimensions(*labels.shape)
-    image.GetPointData().SetScalars(numpy_support.numpy_to_vtk(labels.ravel(order="F"), deep=True))
-    fe = vtk.vtkDiscreteFlyingEdges3D()
-    fe.SetInputData(image)
-    fe.SetValue(0, label)
+    fe.SetValue(0, value)
     fe.ComputeNormalsOff()
     fe.ComputeGradientsOff()
     fe.ComputeScalarsOff()
@@ -101,21 +88,15 @@ def main():
             subprocess.run([cli, "extract", path, "--iso", repr(iso), "--topology", "classic", "--no-warp",
                             "-o", out, "--quiet"], check=True)
             ours = read_obj_vertices(out)
-            theirs, theirs_tris = flying_edges(field, iso, (1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
+            theirs, theirs_tris = contour(vtk.vtkFlyingEdges3D, field, iso)
+            problem = same_points(ours, theirs)
             cases += 1
-            if len(ours) != len(theirs):
-                print(f"trial {trial} {shape}: vertex count {len(ours)} vs vtkFlyingEdges3D {len(theirs)}")
-                failures += 1
-                continue
-            a = ours[np.lexsort(ours.T[::-1])]
-            b = theirs[np.lexsort(theirs.T[::-1])]
-            err = np.abs(a - b).max() if len(a) else 0.0
-            if err > 1e-5:
-                print(f"trial {trial} {shape}: max position difference {err}")
+            if problem:
+                print(f"trial {trial} {shape}: {problem} (vtkFlyingEdges3D)")
                 failures += 1
             else:
                 print(f"trial {trial} {shape} {order}-order: {len(ours)} vertices match "
-                      f"(max diff {err:.2e}; VTK triangles {theirs_tris})")
+                      f"(VTK triangles {theirs_tris})")
         # Label maps: --label L meshes what vtkDiscreteFlyingEdges3D makes of label L, vertex for vertex.
         for trial in range(6):
             shape = tuple(int(n) for n in rng.integers(8, 24, size=3))
@@ -130,7 +111,7 @@ def main():
             out = os.path.join(tmp, f"labels{trial}.obj")
             subprocess.run([cli, "extract", path, "--label", str(label), "--no-warp", "-o", out, "--quiet"],
                            check=True)
-            theirs, theirs_tris = discrete_flying_edges(labels, label)
+            theirs, theirs_tris = contour(vtk.vtkDiscreteFlyingEdges3D, labels, label)
             problem = same_points(read_obj_vertices(out), theirs)
             cases += 1
             if problem:
