@@ -524,19 +524,23 @@ Mesh marching_cubes(const Volume& volume, const ExtractOptions& options) {
     return mesh;
 }
 
-void to_world(Mesh& mesh, const Volume& volume, unsigned threads) {
+void to_world(Mesh& mesh, const GridToWorld& map, unsigned threads) {
     const std::size_t n = mesh.vertex_count();
-    const auto& o = volume.origin;
-    const auto& h = volume.spacing;
     float* p = mesh.positions.data();
     detail::parallel_for(n, n >= (1u << 16) ? threads : 1, [&](std::size_t v0, std::size_t v1) {
-        for (std::size_t v = v0; v < v1; ++v)
-            for (int a = 0; a < 3; ++a) p[3 * v + a] = static_cast<float>(o[a] + double(p[3 * v + a]) * h[a]);
+        for (std::size_t v = v0; v < v1; ++v) {
+            const std::array<double, 3> w = map({p[3 * v], p[3 * v + 1], p[3 * v + 2]});
+            for (int a = 0; a < 3; ++a) p[3 * v + a] = static_cast<float>(w[a]);
+        }
     });
-    // A mirroring transform (an odd number of negative spacings) would turn the triangles inside out.
-    if (h[0] * h[1] * h[2] < 0)
+    // A mirroring map (an odd number of flipped axes) would turn the triangles inside out.
+    if (map.mirrors())
         for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
             std::swap(mesh.triangles[3 * t + 1], mesh.triangles[3 * t + 2]);
+}
+
+void to_world(Mesh& mesh, const Volume& volume, unsigned threads) {
+    to_world(mesh, volume.grid_to_world(), threads);
 }
 
 std::size_t count_crossed_edges(const Volume& volume, double iso) {
@@ -577,6 +581,7 @@ MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& 
             const double diff = sample(b[0], b[1], b[2]) - sample(a[0], a[1], a[2]);
             return diff / (double(hi - lo) * volume.spacing[axis]);
         };
+        const GridToWorld map = volume.grid_to_world();
         detail::parallel_for(n, threads, [&](std::size_t v0, std::size_t v1) {
             for (std::size_t v = v0; v < v1; ++v) {
                 std::size_t cell[3];
@@ -595,6 +600,10 @@ MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& 
                         g[a] += w * corner_gradient(cell[0] + cube::corner_bit(c, 0),
                                                     cell[1] + cube::corner_bit(c, 1),
                                                     cell[2] + cube::corner_bit(c, 2), a);
+                }
+                if (!map.axis_aligned()) {
+                    const std::array<double, 3> w = map.gradient_to_world({g[0], g[1], g[2]});
+                    for (int a = 0; a < 3; ++a) g[a] = w[a];
                 }
                 const double len = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
                 if (!(len > 0.0) || !std::isfinite(len)) continue;

@@ -27,7 +27,7 @@ Volume pad_with_outside(const Volume& volume, double iso, unsigned threads) {
     const ScalarType type = padded_type(volume.type());
     // Every sample is written below, once, on all threads.
     detail::UnfilledVolume padded = detail::unfilled_volume(type, padded_dims, volume);
-    for (int a = 0; a < 3; ++a) padded.volume.origin[a] = volume.origin[a] - volume.spacing[a];
+    padded.volume.origin = volume.grid_to_world()({-1.0, -1.0, -1.0});
     auto fill = [&](auto* out) {
         using Out = std::remove_pointer_t<decltype(out)>;
         // Below iso in the padded type (the largest value of it below iso, where iso itself is one).

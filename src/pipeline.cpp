@@ -16,9 +16,9 @@ double seconds_now() {
 namespace {
 
 /// Everything after extraction: warp, quality, normals (when `volume` is given), world coordinates.
-void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
-            const std::array<double, 3>& spacing, const std::array<double, 3>& origin, const Volume* volume,
-            const PipelineOptions& options, const std::function<Mesh()>& extract_again) {
+void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims, const GridToWorld& world,
+            const Volume* volume, const PipelineOptions& options,
+            const std::function<Mesh()>& extract_again) {
     const ExtractOptions& extract = options.extract;
     auto report = [&](const char* stage, double fraction) {
         if (options.progress) options.progress(stage, fraction);
@@ -70,15 +70,10 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
             if (s.B > 1.5) result.over_bound.push_back({t, s.B, {}});
         }
     }
-    for (const GridBox& b : result.warp.crossings) {
-        std::array<double, 3> c{};
-        for (int a = 0; a < 3; ++a) c[a] = origin[a] + 0.5 * (b.lo[a] + b.hi[a]) * spacing[a];
-        result.crossing_centres.push_back(c);
-    }
-    Volume placement;
-    placement.spacing = spacing;
-    placement.origin = origin;
-    to_world(result.mesh, placement, extract.threads);
+    for (const GridBox& b : result.warp.crossings)
+        result.crossing_centres.push_back(
+            world({0.5 * (b.lo[0] + b.hi[0]), 0.5 * (b.lo[1] + b.hi[1]), 0.5 * (b.lo[2] + b.hi[2])}));
+    to_world(result.mesh, world, extract.threads);
     for (OverBoundTriangle& o : result.over_bound) {
         for (int c = 0; c < 3; ++c) {
             double sum = 0;
@@ -87,8 +82,7 @@ void finish(PipelineResult& result, const std::array<std::size_t, 3>& dims,
             o.centroid[c] = sum / 3.0;
         }
     }
-    const auto& h = spacing;
-    result.anisotropic = h[0] != h[1] || h[1] != h[2];
+    result.anisotropic = !world.keeps_angles();
     if (options.measure && result.anisotropic)
         result.quality_world = measure_quality(result.mesh, extract.threads);
     result.timings.emplace_back("finish", seconds_now() - t1);
@@ -130,7 +124,7 @@ PipelineResult mesh_isosurface(const Volume& volume, const PipelineOptions& opti
     result.timings.emplace_back("extract", seconds_now() - t0);
     ExtractOptions again = extract;
     again.progress = nullptr;
-    finish(result, volume.dims(), volume.spacing, volume.origin, &volume, options,
+    finish(result, volume.dims(), volume.grid_to_world(), &volume, options,
            [&] { return marching_cubes(volume, again); });
     return result;
 }
@@ -146,7 +140,8 @@ PipelineResult mesh_isosurface(const BlockVolume& volume, const PipelineOptions&
     result.timings.emplace_back("extract", seconds_now() - t0);
     ExtractOptions again = options.extract;
     again.progress = nullptr;
-    finish(result, volume.source.dims, volume.spacing, volume.origin, nullptr, options,
+    finish(result, volume.source.dims, GridToWorld{volume.spacing, volume.origin, identity_axes}, nullptr,
+           options,
            [&] { return marching_cubes_blocks(volume.source, again, default_block_cubes, nullptr); });
     return result;
 }

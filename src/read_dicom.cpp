@@ -311,7 +311,9 @@ struct AxisMap {
     double sign = 1.0;
 };
 
-AxisMap patient_axis(const std::string& prefix, const double* v, const std::array<double, 6>& iop) {
+/// The patient axis a direction cosine vector follows, when it follows one (every component within
+/// 1e-4 of 0 or of +-1).
+std::optional<AxisMap> patient_axis(const double* v) {
     AxisMap m;
     int found = 0;
     for (int a = 0; a < 3; ++a) {
@@ -323,15 +325,7 @@ AxisMap patient_axis(const std::string& prefix, const double* v, const std::arra
             found = 2;
         }
     }
-    if (found != 1) {
-        std::string text;
-        for (double c : iop) {
-            if (!text.empty()) text += '\\';
-            text += std::to_string(c);
-        }
-        throw_input_error(prefix, "oblique orientation (ImageOrientationPatient " + text +
-                                      "); only axis-aligned series are supported");
-    }
+    if (found != 1) return std::nullopt;
     return m;
 }
 
@@ -575,20 +569,43 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
             throw_input_error(prefix, "a series of several multi-frame files is not supported");
     }
     const std::array<double, 6>& iop = *first.orientation;
-    const AxisMap row = patient_axis(prefix, &iop[0], iop), column = patient_axis(prefix, &iop[3], iop);
-    if (row.axis == column.axis) throw_input_error(prefix, "invalid ImageOrientationPatient (parallel axes)");
+    // An axis-aligned series is stored with its grid axes along the patient axes (flips as negative
+    // spacings); an oblique one keeps the image's own axes (row, column, slice normal) as directions.
+    const std::optional<AxisMap> row_axis = patient_axis(&iop[0]), column_axis = patient_axis(&iop[3]);
+    const bool oblique = !row_axis || !column_axis;
+    AxisMap row{0, 1.0}, column{1, 1.0}, slice{2, 1.0};
     double normal[3] = {0, 0, 0};
-    const int slice_axis = 3 - row.axis - column.axis;
-    // n = row x column for unit vectors along patient axes.
-    {
+    AxisDirections axes = identity_axes;
+    if (!oblique) {
+        row = *row_axis;
+        column = *column_axis;
+        if (row.axis == column.axis)
+            throw_input_error(prefix, "invalid ImageOrientationPatient (parallel axes)");
+        const int slice_axis = 3 - row.axis - column.axis;
+        // n = row x column for unit vectors along patient axes.
         double r[3] = {0, 0, 0}, c[3] = {0, 0, 0};
         r[row.axis] = row.sign;
         c[column.axis] = column.sign;
         normal[0] = r[1] * c[2] - r[2] * c[1];
         normal[1] = r[2] * c[0] - r[0] * c[2];
         normal[2] = r[0] * c[1] - r[1] * c[0];
+        slice = {slice_axis, normal[slice_axis]};
+    } else {
+        std::array<double, 3> r{iop[0], iop[1], iop[2]}, c{iop[3], iop[4], iop[5]};
+        for (auto* u : {&r, &c}) {
+            const double length = std::sqrt(dot(*u, u->data()));
+            if (!(std::abs(length - 1.0) <= 1e-2))
+                throw_input_error(prefix, "invalid ImageOrientationPatient (not unit vectors)");
+            for (double& x : *u) x /= length;
+        }
+        if (std::abs(dot(r, c.data())) > 1e-3)
+            throw_input_error(prefix, "invalid ImageOrientationPatient (row and column not perpendicular)");
+        std::array<double, 3> n{r[1] * c[2] - r[2] * c[1], r[2] * c[0] - r[0] * c[2],
+                                r[0] * c[1] - r[1] * c[0]};
+        const double length = std::sqrt(dot(n, n.data()));
+        for (int a = 0; a < 3; ++a) normal[a] = n[a] / length;
+        axes = {r, c, {normal[0], normal[1], normal[2]}};
     }
-    const AxisMap slice{slice_axis, normal[slice_axis]};
 
     std::vector<Slice> slices;
     if (first.frames > 1) {
@@ -707,6 +724,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     }
     volume.spacing = spacing;
     volume.origin = origin;
+    volume.axes = axes;
     volume.description = prefix;
     return volume;
 }

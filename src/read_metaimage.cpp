@@ -309,6 +309,7 @@ Volume read_metaimage(const std::string& path) {
     }
     check_geometry(path, spacing, {0, 0, 0});
     std::array<double, 3> origin{0, 0, 0};
+    AxisDirections axes = identity_axes;
     if (!h.offset.empty()) origin = three_numbers(path, "Offset", h.offset);
     if (!h.transform.empty()) {
         if (h.transform.size() != 9) {
@@ -323,11 +324,14 @@ Volume read_metaimage(const std::string& path) {
                 throw_input_error(path, "invalid value for TransformMatrix: " + quote_text(h.transform[i]));
             columns[i % 3][i / 3] = v;
         }
-        const std::array<double, 3> direction = axis_aligned_spacing(path, columns);
-        for (std::size_t axis = 0; axis < 3; ++axis) {
-            if (direction[axis] == 0.0) throw_input_error(path, "TransformMatrix is singular");
-            spacing[axis] *= direction[axis];
+        for (int axis = 0; axis < 3; ++axis) {
+            if (columns[axis][0] == 0.0 && columns[axis][1] == 0.0 && columns[axis][2] == 0.0)
+                throw_input_error(path, "TransformMatrix is singular");
+            for (int row = 0; row < 3; ++row) columns[axis][row] *= spacing[std::size_t(axis)];
         }
+        const GridAxes grid = grid_axes(path, columns);
+        spacing = grid.spacing;
+        axes = grid.axes;
     }
     check_signed_geometry(path, spacing, origin);
 
@@ -394,6 +398,7 @@ Volume read_metaimage(const std::string& path) {
     }
     volume.spacing = spacing;
     volume.origin = origin;
+    volume.axes = axes;
     volume.description = path;
     return volume;
 }

@@ -222,9 +222,9 @@ double millimetres_per_unit(int xyz_units) {
     }
 }
 
-/// Spacing and origin from sform, else qform, else pixdim.
+/// Spacing, origin and axis directions from sform, else qform, else pixdim.
 void nifti_geometry(const std::string& path, const NiftiHeader& h, std::array<double, 3>& spacing,
-                    std::array<double, 3>& origin) {
+                    std::array<double, 3>& origin, AxisDirections& axes) {
     double columns[3][3];
     if (h.sform_code > 0) {
         for (int axis = 0; axis < 3; ++axis) {
@@ -252,7 +252,9 @@ void nifti_geometry(const std::string& path, const NiftiHeader& h, std::array<do
         detail::check_geometry(path, spacing, origin);
         return;
     }
-    spacing = detail::axis_aligned_spacing(path, columns);
+    const detail::GridAxes grid = detail::grid_axes(path, columns);
+    spacing = grid.spacing;
+    axes = grid.axes;
     detail::check_signed_geometry(path, spacing, origin);
 }
 
@@ -315,7 +317,8 @@ Volume read_nifti(const std::string& path) {
 
     std::array<double, 3> spacing{1, 1, 1};
     std::array<double, 3> origin{0, 0, 0};
-    nifti_geometry(path, h, spacing, origin);
+    AxisDirections axes = identity_axes;
+    nifti_geometry(path, h, spacing, origin, axes);
     const double unit = millimetres_per_unit(h.xyz_units);
     for (std::size_t axis = 0; axis < 3; ++axis) {
         spacing[axis] *= unit;
@@ -346,6 +349,7 @@ Volume read_nifti(const std::string& path) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), scalar_size(type));
     volume.spacing = spacing;
     volume.origin = origin;
+    volume.axes = axes;
     volume.description = path;
 
     const bool scaled =

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "file_util.hpp"
+#include "reader_util.hpp"
 #include "warpcubes/read_volume.hpp"
 
 namespace warpcubes {
@@ -439,8 +440,10 @@ Volume read_nrrd(const std::string& path) {
 
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    AxisDirections axes = identity_axes;
     if (h.directions) {
         const auto& dirs = *h.directions;
+        double columns[3][3];
         if (static_cast<long long>(dirs.size()) != dimension) {
             throw_input_error(path, "'space directions' has " + std::to_string(dirs.size()) +
                                         " entries but dimension is " + std::to_string(dimension));
@@ -452,16 +455,19 @@ Volume read_nrrd(const std::string& path) {
                                             " is none");
             }
             if (v.size() != 3) throw_input_error(path, "only 3d spaces are supported in 'space directions'");
-            int nonzero = 0;
-            for (double c : v) {
-                if (!std::isfinite(c)) throw_input_error(path, "space directions must be finite");
-                if (c != 0.0) ++nonzero;
+            bool zero = true;
+            for (std::size_t row = 0; row < 3; ++row) {
+                if (!std::isfinite(v[row])) throw_input_error(path, "space directions must be finite");
+                zero &= v[row] == 0.0;
+                columns[axis][row] = v[row];
             }
-            if (nonzero != 1 || v[axis] == 0.0) {
-                throw_input_error(path, "oblique or permuted space directions are not supported");
-            }
-            spacing[axis] = v[axis];
+            if (zero)
+                throw_input_error(path, "space directions: the direction of axis " +
+                                            std::to_string(first_axis + axis) + " is the zero vector");
         }
+        const detail::GridAxes grid = detail::grid_axes(path, columns);
+        spacing = grid.spacing;
+        axes = grid.axes;
     } else if (h.spacings) {
         const auto& sp = *h.spacings;
         if (static_cast<long long>(sp.size()) != dimension) {
@@ -572,6 +578,7 @@ Volume read_nrrd(const std::string& path) {
             Volume volume = Volume::view(type, dims, mapped, std::move(mapping), true);
             volume.spacing = spacing;
             volume.origin = origin;
+            volume.axes = axes;
             volume.description = path;
             return volume;
         }
@@ -600,6 +607,7 @@ Volume read_nrrd(const std::string& path) {
     }
     volume.spacing = spacing;
     volume.origin = origin;
+    volume.axes = axes;
     volume.description = path;
     return volume;
 }

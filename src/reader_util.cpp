@@ -59,24 +59,35 @@ void check_signed_geometry(const std::string& prefix, const std::array<double, 3
     check_geometry(prefix, {std::abs(spacing[0]), std::abs(spacing[1]), std::abs(spacing[2])}, origin);
 }
 
-std::array<double, 3> axis_aligned_spacing(const std::string& prefix, const double (&columns)[3][3]) {
-    std::array<double, 3> spacing{};
+GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]) {
+    GridAxes out;
+    bool aligned = true;
+    double length[3];
     for (int axis = 0; axis < 3; ++axis) {
         const double* c = columns[axis];
         for (int row = 0; row < 3; ++row) {
             if (!std::isfinite(c[row])) throw_input_error(prefix, "orientation matrix must be finite");
         }
-        const double length = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-        for (int row = 0; row < 3; ++row) {
-            if (row != axis && std::abs(c[row]) > 1e-6 * length) {
-                throw_input_error(prefix, "oblique orientation not supported (index axis " +
-                                              std::to_string(axis) + " is not along world axis " +
-                                              std::to_string(axis) + ")");
-            }
-        }
-        spacing[static_cast<std::size_t>(axis)] = c[axis];
+        length[axis] = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        for (int row = 0; row < 3; ++row)
+            if (row != axis && std::abs(c[row]) > 1e-6 * length[axis]) aligned = false;
+        out.spacing[static_cast<std::size_t>(axis)] = c[axis];
     }
-    return spacing;
+    if (aligned) return out; // a zero column gives a zero spacing, which check_signed_geometry refuses
+    for (int axis = 0; axis < 3; ++axis) {
+        if (!(length[axis] > 0))
+            throw_input_error(prefix, "orientation matrix is singular (index axis " + std::to_string(axis) +
+                                          " has no direction)");
+        out.spacing[static_cast<std::size_t>(axis)] = length[axis];
+        for (int row = 0; row < 3; ++row) out.axes[axis][row] = columns[axis][row] / length[axis];
+    }
+    const auto& u = out.axes;
+    const double determinant = u[0][0] * (u[1][1] * u[2][2] - u[1][2] * u[2][1]) -
+                               u[0][1] * (u[1][0] * u[2][2] - u[1][2] * u[2][0]) +
+                               u[0][2] * (u[1][0] * u[2][1] - u[1][1] * u[2][0]);
+    if (!(std::abs(determinant) > 1e-6))
+        throw_input_error(prefix, "orientation matrix is singular (the index axes lie in one plane)");
+    return out;
 }
 
 Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
@@ -88,6 +99,7 @@ Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
     });
     out.spacing = volume.spacing;
     out.origin = volume.origin;
+    out.axes = volume.axes;
     out.description = volume.description;
     return out;
 }

@@ -28,11 +28,19 @@ bool path_ends_with(const std::string& path, std::string_view suffix);
 void check_signed_geometry(const std::string& prefix, const std::array<double, 3>& spacing,
                            const std::array<double, 3>& origin);
 
-/// Splits a 3x3 linear map (columns are the world directions of the index axes) into per-axis
-/// signed spacings. Throws InputError("PREFIX: oblique orientation not supported ...") unless every
-/// column has exactly one non-zero entry, on its own axis; entries smaller than 1e-6 of the column's
-/// length are taken as rounding noise.
-std::array<double, 3> axis_aligned_spacing(const std::string& prefix, const double (&columns)[3][3]);
+/// A grid's spacings and axis directions (Volume::spacing, Volume::axes).
+struct GridAxes {
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    AxisDirections axes = identity_axes;
+};
+
+/// Splits a 3x3 linear map (columns are the world steps of the index axes) into spacings and axis
+/// directions. An axis-aligned map (every column on its own axis; entries smaller than 1e-6 of the
+/// column's length are taken as rounding noise) gives signed spacings and identity axes; any other
+/// (oblique, permuted) gives the columns' lengths and unit directions. Throws InputError for a
+/// non-finite entry or a singular map (a zero column of an oblique map, axes in one plane); a zero
+/// column of an axis-aligned map gives a zero spacing, for check_signed_geometry to refuse.
+GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]);
 
 /// A new owning f32 volume holding slope * value + intercept for every sample of `volume`.
 Volume scaled_to_float(const Volume& volume, double slope, double intercept);

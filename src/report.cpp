@@ -422,6 +422,7 @@ RunInfo run_info(const std::string& input, const Volume& volume) {
     info.sample_type = scalar_name(volume.type());
     info.spacing = volume.spacing;
     info.origin = volume.origin;
+    info.axes = volume.axes;
     return info;
 }
 
@@ -434,6 +435,8 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
          std::to_string(info.dims[2]) + "],\n";
     j += "  \"spacing\": " + triple(info.spacing) + ",\n";
     j += "  \"origin\": " + triple(info.origin) + ",\n";
+    j += "  \"axes\": [" + triple(info.axes[0]) + ", " + triple(info.axes[1]) + ", " + triple(info.axes[2]) +
+         "],\n";
     j += "  \"iso\": " + json_double(options.extract.iso) + ",\n";
     if (!info.labels.empty()) {
         j += "  \"labels\": [";
@@ -512,6 +515,22 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
             if (c > 0) h.raw(", ");
             h.raw(std::string("<span data-key=\"") + key + "." + std::to_string(c) + "\" data-value=\"" +
                   json_double((*v)[c]) + "\">" + escape(show((*v)[c])) + "</span>");
+        }
+        h.raw("</td></tr>");
+    }
+    if (info.axes != identity_axes) {
+        // An oblique or permuted grid: where each grid axis points in world space.
+        h.raw("<tr><th>axis directions</th><td>");
+        for (int a = 0; a < 3; ++a) {
+            if (a > 0) h.raw("; ");
+            h.raw(std::string(1, char('i' + a)) + " (");
+            for (int c = 0; c < 3; ++c) {
+                if (c > 0) h.raw(", ");
+                h.raw("<span data-key=\"axes." + std::to_string(a) + "." + std::to_string(c) +
+                      "\" data-value=\"" + json_double(info.axes[a][c]) + "\">" +
+                      escape(show(info.axes[a][c])) + "</span>");
+            }
+            h.raw(")");
         }
         h.raw("</td></tr>");
     }

@@ -13,7 +13,7 @@
 namespace warpcubes::detail {
 
 struct UnfilledVolume {
-    /// Placed and described as the volume it was made like (spacing, origin, description).
+    /// Placed and described as the volume it was made like (spacing, origin, axes, description).
     Volume volume;
     /// Its samples, unwritten.
     void* samples = nullptr;
@@ -27,6 +27,7 @@ inline UnfilledVolume unfilled_volume(ScalarType type, const std::array<std::siz
     UnfilledVolume out{Volume::view(type, dims, storage.get(), storage), storage.get()};
     out.volume.spacing = like.spacing;
     out.volume.origin = like.origin;
+    out.volume.axes = like.axes;
     out.volume.description = like.description;
     return out;
 }

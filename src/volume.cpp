@@ -1,6 +1,7 @@
 #include "warpcubes/volume.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -153,6 +154,64 @@ template <class T> std::pair<double, double> range_of(const T* s, std::size_t n)
 }
 
 } // namespace
+
+namespace {
+
+std::array<double, 3> cross(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+
+double dot(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+} // namespace
+
+std::array<double, 3> GridToWorld::operator()(const std::array<double, 3>& p) const {
+    std::array<double, 3> w = origin;
+    if (axis_aligned()) {
+        for (int a = 0; a < 3; ++a) w[a] += p[a] * spacing[a];
+        return w;
+    }
+    for (int a = 0; a < 3; ++a) {
+        const double step = p[a] * spacing[a];
+        for (int r = 0; r < 3; ++r) w[r] += step * axes[a][r];
+    }
+    return w;
+}
+
+bool GridToWorld::mirrors() const {
+    const double determinant = dot(axes[0], cross(axes[1], axes[2]));
+    return determinant * spacing[0] * spacing[1] * spacing[2] < 0;
+}
+
+bool GridToWorld::keeps_angles() const {
+    // The Gram matrix of the scaled axes must be s^2 times the identity.
+    std::array<std::array<double, 3>, 3> column{};
+    for (int a = 0; a < 3; ++a)
+        for (int r = 0; r < 3; ++r) column[a][r] = axes[a][r] * spacing[a];
+    const double s2 = dot(column[0], column[0]);
+    const double tolerance = 1e-6 * s2;
+    for (int a = 0; a < 3; ++a)
+        for (int b = a; b < 3; ++b) {
+            const double g = dot(column[a], column[b]);
+            if (std::abs(g - (a == b ? s2 : 0.0)) > tolerance) return false;
+        }
+    return true;
+}
+
+std::array<double, 3> GridToWorld::gradient_to_world(const std::array<double, 3>& per_axis) const {
+    if (axis_aligned()) return per_axis;
+    // The rows of the axes' inverse are the cross products of the other two axes over the
+    // determinant; the world gradient is their combination weighted by the per-axis derivatives.
+    const double determinant = dot(axes[0], cross(axes[1], axes[2]));
+    std::array<double, 3> g{0.0, 0.0, 0.0};
+    for (int a = 0; a < 3; ++a) {
+        const std::array<double, 3> row = cross(axes[(a + 1) % 3], axes[(a + 2) % 3]);
+        for (int r = 0; r < 3; ++r) g[r] += per_axis[a] * row[r] / determinant;
+    }
+    return g;
+}
 
 std::pair<double, double> finite_sample_range(const Volume& volume, unsigned threads) {
     return visit_samples(volume, [&](const auto* s) {

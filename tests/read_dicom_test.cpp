@@ -68,7 +68,7 @@ TEST(DicomReader, SeriesChosenByUidWithRescale) {
 
 TEST(DicomReader, Errors) {
     if (!built_with_dicom()) GTEST_SKIP() << "built without GDCM";
-    EXPECT_INPUT_ERROR(corpus + "oblique", read_dicom(corpus + "oblique"), "oblique orientation");
+    EXPECT_INPUT_ERROR(corpus + "skewed", read_dicom(corpus + "skewed"), "not perpendicular");
     EXPECT_INPUT_ERROR(corpus + "uneven", read_dicom(corpus + "uneven"), "uneven slice spacing");
     EXPECT_INPUT_ERROR(corpus + "two_series", read_dicom(corpus + "two_series"), "choose one with --series");
     EXPECT_INPUT_ERROR(corpus + "garbage.dcm", read_dicom(corpus + "garbage.dcm"), "not a DICOM file");

@@ -18,6 +18,8 @@
 
 namespace {
 
+using warpcubes::AxisDirections;
+using warpcubes::identity_axes;
 using warpcubes::ScalarType;
 using warpcubes::Volume;
 using warpcubes::testing::TempDir;
@@ -243,30 +245,66 @@ TEST_F(NiftiReader, MetreUnitsBecomeMillimetres) {
     EXPECT_NEAR(v.spacing[1], 2000.0, 1e-6);
 }
 
-TEST_F(NiftiReader, ObliqueOrPermutedAffineIsRefused) {
+TEST_F(NiftiReader, ObliqueAndPermutedAffinesGiveAxisDirections) {
+    // A sform turned by 30 degrees about z, with voxel sizes 1.5, 2, 2.5: the columns' lengths are
+    // the spacings and their unit vectors the axes.
+    const double c = std::cos(M_PI / 6), s = std::sin(M_PI / 6);
     Nifti n;
     n.sform_code = 2;
-    n.srow[0][0] = 1;
-    n.srow[0][1] = 0.3;
-    n.srow[1][1] = 1;
-    n.srow[2][2] = 1;
-    const std::string oblique = write("o.nii", n, std::string(n_samples, '\1'));
-    EXPECT_INPUT_ERROR(oblique, warpcubes::read_nifti(oblique), "oblique orientation not supported");
+    const double h[3] = {1.5, 2.0, 2.5};
+    const double axes[3][3] = {{c, s, 0}, {-s, c, 0}, {0, 0, 1}};
+    for (int a = 0; a < 3; ++a)
+        for (int r = 0; r < 3; ++r) n.srow[r][a] = float(axes[a][r] * h[a]);
+    n.srow[0][3] = 10, n.srow[1][3] = -20, n.srow[2][3] = 30;
+    const Volume v = warpcubes::read_nifti(write("o.nii", n, std::string(n_samples, '\1')));
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(v.spacing[a], h[a], 1e-6);
+        for (int r = 0; r < 3; ++r) EXPECT_NEAR(v.axes[a][r], axes[a][r], 1e-6) << a << r;
+    }
+    EXPECT_EQ(v.origin, (std::array<double, 3>{10, -20, 30}));
+    // Sample (1, 2, 3) in world space is the sform applied to it.
+    const auto w = v.grid_to_world()({1, 2, 3});
+    for (int r = 0; r < 3; ++r) {
+        const double expected = n.srow[r][0] * 1.0 + n.srow[r][1] * 2.0 + n.srow[r][2] * 3.0 + n.srow[r][3];
+        EXPECT_NEAR(w[r], expected, 1e-5);
+    }
+    EXPECT_FALSE(v.grid_to_world().keeps_angles()); // unequal spacings
+    EXPECT_FALSE(v.grid_to_world().mirrors());
+    // Swapped x and y: a permutation, which mirrors (determinant -1).
     Nifti p;
     p.sform_code = 1;
     p.srow[0][1] = 1;
     p.srow[1][0] = 1;
     p.srow[2][2] = 1;
-    const std::string permuted = write("p.nii", p, std::string(n_samples, '\1'));
-    EXPECT_INPUT_ERROR(permuted, warpcubes::read_nifti(permuted), "oblique orientation not supported");
+    const Volume permuted = warpcubes::read_nifti(write("p.nii", p, std::string(n_samples, '\1')));
+    EXPECT_EQ(permuted.spacing, (std::array<double, 3>{1, 1, 1}));
+    EXPECT_EQ(permuted.axes, (AxisDirections{{{0, 1, 0}, {1, 0, 0}, {0, 0, 1}}}));
+    EXPECT_TRUE(permuted.grid_to_world().mirrors());
+    EXPECT_TRUE(permuted.grid_to_world().keeps_angles());
     // Rounding noise off the diagonal is not obliqueness.
     Nifti q = p;
     q.srow[0][1] = 1e-9;
     q.srow[1][0] = 0;
     q.srow[0][0] = 2;
     q.srow[1][1] = 1;
-    const Volume v = warpcubes::read_nifti(write("q.nii", q, std::string(n_samples, '\1')));
-    EXPECT_EQ(v.spacing[0], 2.0);
+    const Volume aligned = warpcubes::read_nifti(write("q.nii", q, std::string(n_samples, '\1')));
+    EXPECT_EQ(aligned.spacing[0], 2.0);
+    EXPECT_EQ(aligned.axes, identity_axes);
+}
+
+TEST_F(NiftiReader, QuaternionRotationGivesAxisDirections) {
+    // qform: a rotation by 90 degrees about x (quaternion b = sin 45, c = d = 0), pixdim 1, 2, 3:
+    // axis y goes to +z and axis z to -y.
+    Nifti n;
+    n.qform_code = 1;
+    n.quatern[0] = float(std::sqrt(0.5));
+    n.pixdim[1] = 1, n.pixdim[2] = 2, n.pixdim[3] = 3;
+    const Volume v = warpcubes::read_nifti(write("r.nii", n, std::string(n_samples, '\1')));
+    const AxisDirections expected{{{1, 0, 0}, {0, 0, 1}, {0, -1, 0}}};
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(v.spacing[a], a + 1.0, 1e-6);
+        for (int r = 0; r < 3; ++r) EXPECT_NEAR(v.axes[a][r], expected[a][r], 1e-6) << a << r;
+    }
 }
 
 TEST_F(NiftiReader, ScaleSlopeGivesFloatVolume) {
@@ -435,7 +473,7 @@ TEST_F(MetaImageReader, LocalCompressedHeaderSizeListAndPattern) {
     expect_samples(warpcubes::read_volume(mhd), samples);
 }
 
-TEST_F(MetaImageReader, TransformMatrixFlipsAndObliqueIsRefused) {
+TEST_F(MetaImageReader, TransformMatrixFlipsAndTurns) {
     const std::string mha = dir.file("t.mha");
     const std::string head = "NDims = 3\nDimSize = 3 4 5\nElementType = MET_UCHAR\nElementSize = 2 3 4\n";
     write_file(mha, head +
@@ -444,9 +482,17 @@ TEST_F(MetaImageReader, TransformMatrixFlipsAndObliqueIsRefused) {
     const Volume v = warpcubes::read_metaimage(mha);
     EXPECT_EQ(v.spacing, (std::array<double, 3>{-2, 3, -4}));
     EXPECT_EQ(v.origin, (std::array<double, 3>{1, 2, 3}));
+    // MetaIO's matrix row by row: column a (where index axis a points) is (m[a], m[3 + a], m[6 + a]).
     write_file(mha, head + "TransformMatrix = 0.8 0.6 0 -0.6 0.8 0 0 0 1\nElementDataFile = LOCAL\n" +
                         std::string(n_samples, '\1'));
-    EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha), "oblique orientation not supported");
+    const Volume turned = warpcubes::read_metaimage(mha);
+    EXPECT_EQ(turned.spacing, (std::array<double, 3>{2, 3, 4}));
+    const AxisDirections expected{{{0.8, -0.6, 0}, {0.6, 0.8, 0}, {0, 0, 1}}};
+    for (int a = 0; a < 3; ++a)
+        for (int r = 0; r < 3; ++r) EXPECT_NEAR(turned.axes[a][r], expected[a][r], 1e-12) << a << r;
+    write_file(mha, head + "TransformMatrix = 0.8 0.6 0 0.8 0.6 0 0 0 1\nElementDataFile = LOCAL\n" +
+                        std::string(n_samples, '\1'));
+    EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha), "orientation matrix is singular");
 }
 
 TEST_F(MetaImageReader, MalformedHeaders) {

@@ -529,6 +529,8 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         }
         if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
+        if (!blocks && volume.axes != identity_axes)
+            std::cout << ", oblique grid (axes turned in world space)";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {
@@ -595,7 +597,8 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
                    "collapse may close; --topology classic met the bound on every input tested)\n";
         if (result.anisotropic) {
             std::cout
-                << "world units (anisotropic spacing stretches the triangles; the bound is in grid units):\n";
+                << "world units (unequal spacings or skewed axes stretch the triangles; the bound is in grid "
+                   "units):\n";
             print_quality_summary(std::cout, result.quality_world);
         }
         std::cout << "time: read " << read_s;

@@ -56,11 +56,14 @@ struct ExtractOptions {
 /// for world coordinates.
 Mesh marching_cubes(const Volume& volume, const ExtractOptions& options);
 
-/// Maps index-space positions to world space: origin + position * spacing, per axis.
+/// Maps index-space positions to world space (GridToWorld), reversing every triangle where the map
+/// mirrors, so that the triangles still face out.
+void to_world(Mesh& mesh, const GridToWorld& map, unsigned threads = 1);
+/// The same with the volume's own map: origin + position * spacing per axis for an axis-aligned grid.
 void to_world(Mesh& mesh, const Volume& volume, unsigned threads = 1);
 
 /// Per-vertex unit normals from the trilinear gradient of the volume at each (index-space) vertex,
-/// scaled to world space; pointing toward decreasing values unless `toward_increasing`.
+/// in world space (the volume's GridToWorld); pointing toward decreasing values unless `toward_increasing`.
 MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& index_positions,
                                   bool toward_increasing, unsigned threads);
 

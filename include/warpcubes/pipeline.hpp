@@ -62,8 +62,9 @@ struct PipelineResult {
     WarpStats warp;
     /// What PipelineOptions::components found and removed (all zero unless it is active).
     ComponentCounts components;
-    /// Quality in world coordinates, measured only when the spacing is not the same on every axis
-    /// (the guarantee holds in grid units; stretched cells stretch the triangles).
+    /// Quality in world coordinates, measured only when the map to world space does not keep angles
+    /// (GridToWorld::keeps_angles: unequal spacings, or axes that are not perpendicular); the
+    /// guarantee holds in grid units, and stretched cells stretch the triangles.
     bool anisotropic = false;
     QualityReport quality_world;
     /// Where the mesh was checked (warp_options.check_intersections, or a warp that missed the

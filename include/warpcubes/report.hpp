@@ -22,6 +22,8 @@ struct RunInfo {
     std::string sample_type;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Volume::axes: the world directions of the grid axes.
+    AxisDirections axes = identity_axes;
     /// The mesh file written ("" when none) and whether normals were requested.
     std::string output;
     bool normals = false;
@@ -36,10 +38,10 @@ struct RunInfo {
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };
 
-/// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin).
+/// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin, axes).
 RunInfo run_info(const std::string& input, const Volume& volume);
 
-/// The --stats JSON: input, dims, spacing, origin, iso, topology, sizes, timings_s per stage, the warp
+/// The --stats JSON: input, dims, spacing, origin, axes, iso, topology, sizes, timings_s per stage, the warp
 /// statistics and quality before warping (when warped), world quality (when anisotropic), quality.
 std::string run_stats_json(const RunInfo& info, const PipelineOptions& options, const PipelineResult& result);
 

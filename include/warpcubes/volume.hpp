@@ -1,4 +1,4 @@
-// Volume: a typed, axis-aligned 3D scalar grid with spacing and origin.
+// Volume: a typed 3D scalar grid placed in world space by spacing, origin and axis directions.
 #pragma once
 
 #include <array>
@@ -20,8 +20,37 @@ const char* scalar_name(ScalarType type);
 /// Parses a short name ("u8", "uint8", "float", "f64", ...); returns false if unknown.
 bool parse_scalar_type(const std::string& name, ScalarType& type);
 
+/// The world direction of each grid axis: axes[a] is the unit vector index axis a points along
+/// (column a of ITK's direction matrix, of NIfTI's sform without the voxel sizes).
+using AxisDirections = std::array<std::array<double, 3>, 3>;
+inline constexpr AxisDirections identity_axes{{{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}}};
+
+/// The map from grid units (index space) to world coordinates:
+/// world = origin + i * spacing[0] * axes[0] + j * spacing[1] * axes[1] + k * spacing[2] * axes[2].
+/// With identity axes (an axis-aligned grid) that is origin + (i, j, k) * spacing per axis, exactly.
+struct GridToWorld {
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    std::array<double, 3> origin{0.0, 0.0, 0.0};
+    AxisDirections axes = identity_axes;
+
+    /// The world position of grid point p.
+    std::array<double, 3> operator()(const std::array<double, 3>& p) const;
+    /// Whether the axes are the world's own (each axis along its world axis; flips are in the spacing).
+    bool axis_aligned() const { return axes == identity_axes; }
+    /// Whether the map turns a right-handed frame into a left-handed one: triangles keep their
+    /// outward orientation only when reversed.
+    bool mirrors() const;
+    /// Whether the map keeps every angle (a rotation, possibly mirrored, times one scale): world
+    /// quality is then the grid's. Not so for unequal spacings or axes that are not perpendicular.
+    bool keeps_angles() const;
+    /// A gradient in world units from one whose component a is the derivative along axis a per
+    /// world unit of spacing (d f / d i_a / spacing[a]): the inverse transpose of the axes applied.
+    std::array<double, 3> gradient_to_world(const std::array<double, 3>& per_axis) const;
+};
+
 /// A 3D grid of samples stored x-fastest: sample (i, j, k) is at i + dims[0] * (j + dims[1] * k).
-/// World position of sample (i, j, k) is origin + (i, j, k) * spacing, per axis.
+/// World position of sample (i, j, k): see GridToWorld (origin + (i, j, k) * spacing per axis for
+/// the usual axis-aligned grid).
 /// A Volume either owns its bytes or views memory owned elsewhere (a memory map, a numpy
 /// array); `keep_alive` holds whatever keeps viewed memory valid.
 class Volume {
@@ -55,6 +84,12 @@ public:
     /// Sample spacing per axis; negative when the axis points the other way (NRRD space directions).
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// The world directions of the grid axes: identity for an axis-aligned grid (the readers give
+    /// one wherever the file's orientation is axis-aligned, its flips as negative spacings); the
+    /// file's unit directions, and positive spacings, for an oblique or permuted one.
+    AxisDirections axes = identity_axes;
+    /// spacing, origin and axes as one map.
+    GridToWorld grid_to_world() const { return {spacing, origin, axes}; }
     /// Free-form description of where the data came from (file name, field name), for reports.
     std::string description;
 

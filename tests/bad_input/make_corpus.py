@@ -94,9 +94,9 @@ def make_nrrd():
                                      ramp(64)), None, 2, "finite")
     d.add("zero_direction.nrrd", nrrd(std_fields(extra=["space: RAS", "space directions: (0,0,0) (0,1,0) (0,0,1)"]),
                                       ramp(64)), None, 2, "space directions")
-    d.add("oblique_direction.nrrd",
-          nrrd(std_fields(extra=["space: RAS", "space directions: (1,1,0) (0,1,0) (0,0,1)"]), ramp(64)), None, 2,
-          "oblique")
+    d.add("singular_directions.nrrd",
+          nrrd(std_fields(extra=["space: RAS", "space directions: (1,1,0) (2,2,0) (0,0,1)"]), ramp(64)), None, 2,
+          "orientation matrix is singular")
     d.add("nan_origin.nrrd", nrrd(std_fields(extra=["space: RAS", "space origin: (nan,0,0)"]), ramp(64)), None, 2,
           "origin")
     d.add("unknown_type.nrrd", nrrd(std_fields(type_="complex"), ramp(64)), None, 2, "unknown type")

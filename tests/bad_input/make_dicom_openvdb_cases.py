@@ -67,7 +67,7 @@ def dicom():
     series("sizes", [slice_ds((0, 0, 0)), slice_ds((0, 0, 1), rows=5), slice_ds((0, 0, 2))])
     series("uneven", [slice_ds((0, 0, z)) for z in (0, 1, 3, 4)])
     c, s = np.cos(0.5), np.sin(0.5)
-    series("oblique", [slice_ds((0, 0, z), orientation=(c, s, 0, -s, c, 0)) for z in (0, 1, 2)])
+    series("skewed", [slice_ds((0, 0, z), orientation=(c, s, 0, s, c, 0)) for z in (0, 1, 2)])
     series("two_series", [slice_ds((0, 0, z)) for z in (0, 1)] +
            [slice_ds((0, 0, z), series=SERIES + ".2") for z in (0, 1)])
     series("single", [slice_ds((0, 0, 0))])

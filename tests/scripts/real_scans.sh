@@ -26,11 +26,11 @@ if [ -f "$aal" ]; then
     cases+=("aal-mesial-temporal|$aal --label 37,38,39,40,41,42"
             "aal-mesial-temporal-smooth|$aal --label 37,38,39,40,41,42 --smooth 1")
 fi
-# This T1's sform swaps the y and z axes, which the NIfTI reader refuses (permuted orientation); a
-# detached NRRD header reads the samples in place, in index space with the header's pixdim.
+# This T1's sform swaps the y and z axes (the geometry check below reads it as NIfTI); a detached
+# NRRD header reads the samples in place, in index space with the header's pixdim.
 if [ -f "$itk" ]; then
     printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 128 128 62\nspacings: 2 2 3\nendian: little\nencoding: gzip\nbyte skip: 352\ndata file: %s\n' "$itk" >"$work/t1.nhdr"
-    cases+=("t1-anisotropic|$work/t1.nhdr --iso 45")
+    cases+=("t1-anisotropic|$work/t1.nhdr --iso 45" "t1-permuted|$itk --iso 45")
 fi
 # The InVesalius project is a gzipped tar; its matrix.dat holds the CT in int16 Hounsfield units.
 if [ -f "$ct" ] && tar -xzf "$ct" -C "$work" --strip-components=1 --wildcards '*/matrix.dat' 2>/dev/null; then
@@ -93,13 +93,15 @@ print(("ok  " if not problems else "FAIL"), sys.argv[2], s["dims"], "spacing", s
 sys.exit(1 if problems else 0)
 PY
 done
-# NIfTI geometry: the mesh lies in the world box the header gives (nibabel reads the header
-# independently), and spans the thresholded region's extent there, so the spacing and origin are
-# honoured (plain Marching Cubes for the small scans: warping may drop small bubbles at the
-# extremes); a permuted orientation is refused.
+# NIfTI geometry, with the header read independently by nibabel: every vertex of the plain Marching
+# Cubes mesh, taken back to voxel indices through nibabel's affine, lies on a grid edge where the
+# samples' linear interpolation is the iso value, and the triangles face toward decreasing values
+# in world space; the mesh spans the thresholded region's extent. So spacing, origin and the
+# orientation (the ITK T1's sform swaps the y and z axes and flips x) are honoured.
 nibdata=/usr/lib/python3/dist-packages/nibabel/tests/data
 geometry=()
-[ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-skin.ply")
+[ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-geometry.ply")
+[ -f "$itk" ] && geometry+=("itk-t1-permuted|$itk|45|$work/itk-t1.ply")
 for f in anatomical.nii reoriented_anat_moved.nii; do
     [ -f "$nibdata/$f" ] && geometry+=("$f|$nibdata/$f|auto|$work/$f.ply")
 done
@@ -127,41 +129,62 @@ if iso == "auto":
 else:
     iso = float(iso)
 a = img.affine
-spacing = np.diag(a)[:3]
-origin = a[:3, 3]
 dims = np.array(data.shape[:3])
 blob = open(ply, "rb").read()
 end = blob.index(b"end_header\n") + len(b"end_header\n")
-nv = int([l.split()[2] for l in blob[:end].decode().splitlines() if l.startswith("element vertex")][0])
+header = blob[:end].decode().splitlines()
+nv = int([l.split()[2] for l in header if l.startswith("element vertex")][0])
+nf = int([l.split()[2] for l in header if l.startswith("element face")][0])
 v = np.frombuffer(blob, "<f4", 3 * nv, end).reshape(nv, 3).astype(np.float64)
-inside = np.argwhere(data >= iso)
-lo_i, hi_i = inside.min(0), inside.max(0)
+faces = np.frombuffer(blob, np.dtype([("n", "u1"), ("i", "<i4", 3)]), nf, end + 12 * nv)["i"]
 problems = []
-box = np.sort(np.stack([origin, origin + (dims - 1) * spacing]), axis=0)
-if (v.min(0) < box[0] - 1e-3).any() or (v.max(0) > box[1] + 1e-3).any():
-    problems.append("mesh leaves the header's world box")
-# Each extreme inside voxel has a surface vertex within one voxel of it.
-region = np.sort(np.stack([origin + lo_i * spacing, origin + hi_i * spacing]), axis=0)
-step = np.abs(spacing)
-if (np.abs(v.min(0) - region[0]) > step + 1e-3).any() or (np.abs(v.max(0) - region[1]) > step + 1e-3).any():
-    problems.append(f"mesh box {v.min(0)}..{v.max(0)} is not the region's {region[0]}..{region[1]}")
-print(("ok  " if not problems else "FAIL"), "geometry", name, "dims", dims.tolist(), "spacing", spacing.tolist(),
-      "origin", origin.tolist(), "world box", np.round(box, 3).tolist(), "; ".join(problems))
+# Back to voxel indices through the header's affine.
+ijk = (v - a[:3, 3]) @ np.linalg.inv(a[:3, :3]).T
+scale = np.abs(v).max() * 1e-6 / np.abs(np.linalg.svd(a[:3, :3], compute_uv=False)).min() + 1e-4
+off_grid = np.abs(ijk - np.round(ijk))
+on_edge = (off_grid < scale).sum(1) >= 2
+if not on_edge.all():
+    problems.append(f"{(~on_edge).sum()} of {nv} vertices are not on a grid edge")
+if (ijk.min(0) < -scale).any() or (ijk.max(0) > dims - 1 + scale).any():
+    problems.append("mesh leaves the volume")
+# The samples' linear interpolation along each vertex's edge is the iso value there.
+lo = np.clip(np.floor(ijk + scale), 0, dims - 1).astype(int)
+axis = np.argmax(off_grid, 1)
+t = off_grid[np.arange(nv), axis] * 0 + (ijk[np.arange(nv), axis] - lo[np.arange(nv), axis])
+hi = lo.copy()
+hi[np.arange(nv), axis] = np.minimum(lo[np.arange(nv), axis] + 1, dims[axis] - 1)
+f0 = data[lo[:, 0], lo[:, 1], lo[:, 2]]
+f1 = data[hi[:, 0], hi[:, 1], hi[:, 2]]
+value = f0 + t * (f1 - f0)
+tolerance = 1e-3 * max(1.0, np.nanmax(np.abs(data)))
+bad_value = np.abs(value - iso) > tolerance
+if bad_value.any():
+    problems.append(f"{bad_value.sum()} vertices where the interpolated sample is not the iso value")
+# Orientation: a vertex's grid edge crosses its triangle's plane there, from the inside sample to
+# the outside one; facing toward decreasing values, the world normal has a positive part along
+# that edge's world direction (zero only where the edge lies in the plane) for every vertex.
+p0, p1, p2 = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+normal = np.cross(p1 - p0, p2 - p0)
+step = np.zeros((nv, 3))
+step[np.arange(nv), axis] = np.where(f0 >= iso, 1.0, -1.0)
+edge_world = step @ a[:3, :3].T
+along = np.einsum("tij,tj->ti", edge_world[faces], normal)
+size = np.linalg.norm(normal, axis=1)[:, None] * np.linalg.norm(edge_world[faces], axis=2)
+# (A vertex on a sample, where several edges meet, has no one edge: it is not counted.)
+inner = (off_grid < scale).sum(1) == 2
+against = ((along < -1e-3 * size) & inner[faces]).any(1)
+outward = 1.0 - against.mean()
+if against.any():
+    problems.append(f"{against.sum()} of {nf} triangles face toward increasing values")
+# The mesh spans the region of samples >= iso (to one voxel).
+inside = np.argwhere(data >= iso)
+if (np.abs(ijk.min(0) - inside.min(0)) > 1 + scale).any() or (np.abs(ijk.max(0) - inside.max(0)) > 1 + scale).any():
+    problems.append(f"mesh spans voxels {ijk.min(0)}..{ijk.max(0)}, the region {inside.min(0)}..{inside.max(0)}")
+print(("ok  " if not problems else "FAIL"), "geometry", name, "dims", dims.tolist(), "affine", np.round(a[:3], 3).tolist(),
+      f"{nv} vertices on edges, {outward:.4f} of the triangles face out", "; ".join(problems))
 sys.exit(1 if problems else 0)
 PY
     done
-fi
-if [ -f "$itk" ]; then
-    if msg=$("$cli" extract "$itk" -o "$work/refused.ply" --quiet 2>&1); then
-        echo "FAIL $itk: a permuted sform was accepted"
-        failed=$((failed + 1))
-    elif [[ "$msg" != *"oblique orientation not supported"* ]] || [ -e "$work/refused.ply" ]; then
-        echo "FAIL $itk: unexpected refusal: $msg"
-        failed=$((failed + 1))
-    else
-        echo "ok   t1 with permuted sform refused: $msg"
-        passed=$((passed + 1))
-    fi
 fi
 # A real multi-frame DICOM (RT dose, 10x10 pixels of 10 mm, 15 frames 5 mm apart, DoseGridScaling):
 # the mesh's world bounding box must equal that of the edge crossings computed here from pydicom's
