@@ -147,6 +147,20 @@ TEST(Report, NamesTheLabelsTheBlurAndTheCoarserGrid) {
     EXPECT_NE(html.find("one sample in 2 along each axis (--step)"), std::string::npos);
 }
 
+TEST(Report, NamesTheAxesOfATurnedGrid) {
+    Fixture f = torus(false, "turned.nrrd");
+    EXPECT_NE(run_stats_json(f.info, f.options, f.result)
+                  .find("\"axes\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],\n"),
+              std::string::npos);
+    EXPECT_EQ(run_report_html(f.info, f.options, f.result).find("axis directions"), std::string::npos);
+    f.info.axes = {{{0, 1, 0}, {-1, 0, 0}, {0, 0, 1}}};
+    const std::string json = run_stats_json(f.info, f.options, f.result);
+    EXPECT_NE(json.find("\"axes\": [[0, 1, 0], [-1, 0, 0], [0, 0, 1]],\n"), std::string::npos) << json;
+    const std::string html = run_report_html(f.info, f.options, f.result);
+    EXPECT_NE(html.find("<th>axis directions</th>"), std::string::npos);
+    EXPECT_NE(html.find("data-key=\"axes.1.0\" data-value=\"-1\""), std::string::npos);
+}
+
 TEST(ReportCli, WritesTheReportAndRejectsBadRequests) {
     TempDir dir;
     const std::string page = dir.file("r.html");

@@ -530,7 +530,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         if (!blocks && volume.axes != identity_axes)
-            std::cout << ", oblique grid (axes turned in world space)";
+            std::cout << ", grid axes turned in world space";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {

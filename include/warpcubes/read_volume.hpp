@@ -23,7 +23,8 @@ struct RawVolumeOptions {
 
 /// Reads a NRRD file: attached (.nrrd) or detached (.nhdr, with the data file resolved relative to the
 /// header's folder; "data file: LIST" and "%d" patterns are supported). Encodings raw and gzip; 3D
-/// only (a 4D volume whose first axis has size 1 is accepted); axis-aligned space directions only.
+/// only (a 4D volume whose first axis has size 1 is accepted). Space directions that are not
+/// axis-aligned give Volume::axes (GridToWorld); a singular set is refused.
 /// Throws InputError("PATH: description") for anything malformed or unsupported.
 Volume read_nrrd(const std::string& path);
 
@@ -39,8 +40,9 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 /// Reads a single-file NIfTI-1 or NIfTI-2 volume (.nii, or .nii.gz gzip-compressed), either byte
 /// order; 3D, or 4D and up with every extent past the third equal to 1. Types u8 i8 u16 i16 u32 i32
 /// f32 f64. Geometry comes from the sform (sform_code > 0), else the qform (qform_code > 0), else
-/// pixdim alone; it must be axis-aligned (a diagonal affine, negative entries allowed, giving negative
-/// spacings). World coordinates are the file's (RAS, in millimetres; metre and micron units are
+/// pixdim alone. An axis-aligned affine (diagonal, negative entries giving negative spacings) gives
+/// identity axes; an oblique or permuted one its columns' lengths as spacings and their directions as
+/// Volume::axes (a singular one is refused). World coordinates are the file's (RAS, in millimetres; metre and micron units are
 /// converted). A scl_slope that is finite and non-zero (and not the identity 1, 0) gives an f32
 /// volume holding slope * value + scl_inter.
 Volume read_nifti(const std::string& path);
@@ -49,7 +51,8 @@ Volume read_nifti(const std::string& path);
 /// "name%03d.raw first last step" pattern, or .mha with ElementDataFile = LOCAL. NDims 3; MET_UCHAR,
 /// MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE; either byte order;
 /// CompressedData (zlib); HeaderSize (-1: the data are the last bytes of the file). The origin is
-/// Offset (or Origin, Position); TransformMatrix must be axis-aligned (-1 entries flip an axis).
+/// Offset (or Origin, Position); an axis-aligned TransformMatrix flips axes by negative spacings, any
+/// other (not singular) gives Volume::axes.
 Volume read_metaimage(const std::string& path);
 
 /// Reads a VTK legacy file (.vtk) holding DATASET STRUCTURED_POINTS with one scalar point array
@@ -72,8 +75,9 @@ Volume read_tiff(const std::string& path);
 /// with several series needs `series_uid`. Slices are sorted by ImagePositionPatient along the slice
 /// normal and must be evenly spaced (within 1% of the step, or 1e-3 mm) and aligned; volume axis x runs
 /// along the image rows (column index), y down the columns (row index), z along the slices, each
-/// permuted and signed onto the patient axis it follows (ImageOrientationPatient must be axis-aligned
-/// within 1e-4). Spacing: PixelSpacing (row spacing, column spacing) and the slice step; origin: the
+/// permuted and signed onto the patient axis it follows where ImageOrientationPatient is axis-aligned
+/// (within 1e-4); an oblique series keeps those axes, with the row, column and normal directions as
+/// Volume::axes (row and column must be unit vectors within 1e-2, perpendicular within 1e-3). Spacing: PixelSpacing (row spacing, column spacing) and the slice step; origin: the
 /// first voxel's position. Samples are RescaleSlope * stored + RescaleIntercept (DoseGridScaling for RT
 /// dose): i16 when that is exact and fits, else i32 for integer rescales, else f32. Needs GDCM
 /// (otherwise InputError "built without DICOM support"). Throws InputError("PATH: description").

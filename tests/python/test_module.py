@@ -263,6 +263,24 @@ class ReadVolume(unittest.TestCase):
             self.assertEqual(int(array[1, 2, 3]), 1 + 2 * (2 + 3 * 3))
             self.assertEqual(spacing, (0.5, 1.5, 2.5))
             self.assertEqual(origin, (1.0, 2.0, 3.0))
+            _, _, _, axes = warpcubes.read_volume(path, with_axes=True)
+            self.assertEqual(axes, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+
+    def test_oblique_nrrd_needs_with_axes(self):
+        # Space directions turned 90 degrees about z: index axis 0 points along +y, axis 1 along -x.
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "o.nrrd")
+            header = ("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 3 4\nencoding: raw\n"
+                      "space dimension: 3\nspace directions: (0,2,0) (-3,0,0) (0,0,1)\nspace origin: (1,2,3)\n\n")
+            with open(path, "wb") as f:
+                f.write(header.encode() + bytes(range(24)))
+            with self.assertRaisesRegex(ValueError, "with_axes=True"):
+                warpcubes.read_volume(path)
+            array, spacing, origin, axes = warpcubes.read_volume(path, with_axes=True)
+            self.assertEqual(array.shape, (2, 3, 4))
+            self.assertEqual(spacing, (2.0, 3.0, 1.0))
+            self.assertEqual(origin, (1.0, 2.0, 3.0))
+            self.assertEqual(axes, ((0.0, 1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
 
 
 class Module(unittest.TestCase):

@@ -3,8 +3,8 @@
 NRRD (header written here) must give the same mesh from `warpcubes extract --no-warp`, in world units.
 
 Cases: axial slices stored as uint16 and int16 (RescaleIntercept -1024), an axial series with both
-in-plane axes reversed (negative spacings), and a coronal series (volume axes permuted onto the
-patient axes). Files are written in shuffled order under random names. Also checks the folder with two
+in-plane axes reversed (negative spacings), a coronal series (volume axes permuted onto the
+patient axes) and an oblique one (turned in space, read with its own axis directions). Files are written in shuffled order under random names. Also checks the folder with two
 series (an error without --series, the right one with it) and a single .dcm path.
 
 Usage: dicom_roundtrip.py WARPCUBES WORKDIR. Exit 77 (skipped) without pydicom or numpy."""
@@ -185,6 +185,21 @@ if len(pa) != len(pb) or worst > 1e-4:
     failures.append(f"coronal vs axial world vertices: {len(pa)} vs {len(pb)}, farthest twin {worst}")
 else:
     print(f"ok   coronal and axial series give the same world vertices (farthest twin {worst:.3g})")
+
+# 5: oblique: the axial series turned by R (0.3 rad about x, then 0.5 about z) about its origin:
+# rows along R x, columns along R y, slices along R z. Turned back by R's transpose, its world
+# vertices are the axial series' (to 1e-4), and the triangles keep their order and winding; a NRRD
+# with the same space directions gives the same mesh.
+cx, sx, cz, sz = np.cos(0.3), np.sin(0.3), np.cos(0.5), np.sin(0.5)
+R = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]) @ np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+o = np.array(ORIGIN)
+oblique_positions = [tuple(o + k * STEP * R[:, 2]) for k in range(SLICES)]
+write_series(f"{work}/oblique", hu, np.int16, tuple(R[:, 0]) + tuple(R[:, 1]), oblique_positions, generate_uid())
+oblique = extract(f"{work}/oblique", f"{work}/oblique.off")
+turned_back = ((oblique[0] - o) @ R) + o
+check("oblique series turned back", reference, (turned_back, oblique[1]))
+write_nrrd(f"{work}/oblique.nrrd", hu, [tuple(0.8 * R[:, 0]), tuple(0.7 * R[:, 1]), tuple(STEP * R[:, 2])], ORIGIN)
+check("oblique series and NRRD", extract(f"{work}/oblique.nrrd", f"{work}/oblique_nrrd.off"), oblique)
 
 # Two series in one folder: an error naming both, unless --series picks one.
 shutil.copytree(f"{work}/u16", f"{work}/mixed")
