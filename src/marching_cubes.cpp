@@ -527,10 +527,18 @@ Mesh marching_cubes(const Volume& volume, const ExtractOptions& options) {
 void to_world(Mesh& mesh, const GridToWorld& map, unsigned threads) {
     const std::size_t n = mesh.vertex_count();
     float* p = mesh.positions.data();
+    const bool aligned = map.axis_aligned();
+    const auto& o = map.origin;
+    const auto& h = map.spacing;
     detail::parallel_for(n, n >= (1u << 16) ? threads : 1, [&](std::size_t v0, std::size_t v1) {
         for (std::size_t v = v0; v < v1; ++v) {
-            const std::array<double, 3> w = map({p[3 * v], p[3 * v + 1], p[3 * v + 2]});
-            for (int a = 0; a < 3; ++a) p[3 * v + a] = static_cast<float>(w[a]);
+            if (aligned) {
+                for (int a = 0; a < 3; ++a)
+                    p[3 * v + a] = static_cast<float>(o[a] + double(p[3 * v + a]) * h[a]);
+            } else {
+                const std::array<double, 3> w = map({p[3 * v], p[3 * v + 1], p[3 * v + 2]});
+                for (int a = 0; a < 3; ++a) p[3 * v + a] = static_cast<float>(w[a]);
+            }
         }
     });
     // A mirroring map (an odd number of flipped axes) would turn the triangles inside out.
@@ -582,6 +590,7 @@ MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& 
             return diff / (double(hi - lo) * volume.spacing[axis]);
         };
         const GridToWorld map = volume.grid_to_world();
+        const bool aligned = map.axis_aligned();
         detail::parallel_for(n, threads, [&](std::size_t v0, std::size_t v1) {
             for (std::size_t v = v0; v < v1; ++v) {
                 std::size_t cell[3];
@@ -601,7 +610,7 @@ MeshArray<float> gradient_normals(const Volume& volume, const MeshArray<float>& 
                                                     cell[1] + cube::corner_bit(c, 1),
                                                     cell[2] + cube::corner_bit(c, 2), a);
                 }
-                if (!map.axis_aligned()) {
+                if (!aligned) {
                     const std::array<double, 3> w = map.gradient_to_world({g[0], g[1], g[2]});
                     for (int a = 0; a < 3; ++a) g[a] = w[a];
                 }
