@@ -31,6 +31,10 @@ def main():
         nrrd_header(["type: short", "dimension: 3", "sizes: 2 2 2", "encoding: raw", "endian: big",
                      "space: RAS", "space directions: (1,0,0) (0,-1,0) (0,0,2)", "space origin: (1,2,3)"]) +
         ramp(16))
+    put("read_nrrd", "oblique.nrrd",
+        nrrd_header(base + ["encoding: raw", "space: LPS",
+                            "space directions: (0.8,0.6,0) (-0.6,0.8,0) (0,0.5,2)", "space origin: (1,2,3)"]) +
+        ramp(27))
     put("read_nrrd", "four_d.nrrd",
         nrrd_header(["type: float", "dimension: 4", "sizes: 1 2 2 2", "encoding: raw", "byte skip: 4"]) +
         ramp(36))
