@@ -238,11 +238,13 @@ py::dict quality_py(const py::object& verts, const py::object& faces, int thread
     return d;
 }
 
-py::tuple read_volume_py(const std::string& path, bool with_axes) {
+py::tuple read_volume_py(const std::string& path, bool with_axes, std::optional<std::size_t> frame) {
     auto volume = std::make_shared<Volume>();
     {
         py::gil_scoped_release release;
-        *volume = read_volume(path);
+        VolumeReadOptions options;
+        options.frame = frame;
+        *volume = read_volume(path, options);
     }
     const Volume& v = *volume;
     const auto size = static_cast<py::ssize_t>(scalar_size(v.type()));
@@ -258,13 +260,15 @@ py::tuple read_volume_py(const std::string& path, bool with_axes) {
     const py::tuple origin = py::make_tuple(v.origin[0], v.origin[1], v.origin[2]);
     if (with_axes) {
         py::tuple axes(3);
-        for (std::size_t a = 0; a < 3; ++a) axes[a] = py::make_tuple(v.axes[a][0], v.axes[a][1], v.axes[a][2]);
+        for (std::size_t a = 0; a < 3; ++a)
+            axes[a] = py::make_tuple(v.axes[a][0], v.axes[a][1], v.axes[a][2]);
         return py::make_tuple(array, spacing, origin, axes);
     }
     // Spacing and origin alone would place an oblique grid wrongly.
     if (v.axes != identity_axes)
-        throw py::value_error(path + ": the grid's axes are turned in world space (an oblique or permuted "
-                                     "orientation); read_volume(path, with_axes=True) also returns their directions");
+        throw py::value_error(
+            path + ": the grid's axes are turned in world space (an oblique or permuted "
+                   "orientation); read_volume(path, with_axes=True) also returns their directions");
     return py::make_tuple(array, spacing, origin);
 }
 
@@ -319,11 +323,13 @@ drops every piece of fewer than N faces. The GIL is released while meshing. Rais
     m.def("quality", &quality_py, py::arg("verts"), py::arg("faces"), py::kw_only(), py::arg("threads") = 0,
           "Triangle shape and topology statistics of a mesh (the library's measure_quality) as a dict.");
     m.def("read_volume", &read_volume_py, py::arg("path"), py::kw_only(), py::arg("with_axes") = false,
+          py::arg("frame") = py::none(),
           "Reads a volume file (NRRD, NIfTI, MetaImage, VTK, NumPy, TIFF, DICOM, ...): (array, spacing, "
           "origin), or with with_axes=True (array, spacing, origin, axes), axes[a] the world direction "
           "of index axis a (world = origin + sum of index[a] * spacing[a] * axes[a]). Without "
-          "with_axes, a grid whose axes are turned in world space raises ValueError. The array is "
-          "read-only, indexed [i, j, k] for sample (i, j, k).");
+          "with_axes, a grid whose axes are turned in world space raises ValueError. frame: which "
+          "volume of a NIfTI file holding several (4D) to read. The array is read-only, indexed "
+          "[i, j, k] for sample (i, j, k).");
     m.def("view_info", &view_info, py::arg("volume"),
           "How marching_cubes reads `volume`: whether it is copied, whether its axes are read reversed, "
           "the address of the samples it reads, their dims (x-fastest) and dtype.");

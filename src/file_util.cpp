@@ -258,7 +258,7 @@ std::string zlib_message(const z_stream& zs, int rc) {
 } // namespace
 
 void inflate_exact(const std::string& error_prefix, const unsigned char* src, std::size_t src_size,
-                   std::uint64_t skip, void* dst, std::size_t n) {
+                   std::uint64_t skip, void* dst, std::size_t n, bool more_follows) {
     InflateStream stream;
     z_stream& zs = stream.zs;
     // 15 + 32: maximum window, gzip or zlib header detected automatically.
@@ -281,6 +281,7 @@ void inflate_exact(const std::string& error_prefix, const unsigned char* src, st
     };
 
     for (;;) {
+        if (more_follows && skip_left == 0 && out_left == 0) return;
         if (zs.avail_in == 0 && feed_left > 0) {
             const std::size_t chunk = std::min(feed_left, max_chunk);
             zs.next_in = const_cast<Bytef*>(feed);

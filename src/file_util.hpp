@@ -108,8 +108,10 @@ inline constexpr std::uint64_t max_deflate_ratio = 1032;
 /// `n` bytes to `dst`. Throws InputError (prefixed by `error_prefix`) when the stream is corrupt, ends
 /// before skip + n bytes ("truncated"), or holds more than that ("trailing data"). Concatenated gzip
 /// members are read as one stream; non-gzip bytes after the end of the stream are ignored.
+/// `more_follows`: the stream may go on past skip + n bytes (later volumes of a file holding several);
+/// it is not inflated past them.
 void inflate_exact(const std::string& error_prefix, const unsigned char* src, std::size_t src_size,
-                   std::uint64_t skip, void* dst, std::size_t n);
+                   std::uint64_t skip, void* dst, std::size_t n, bool more_follows = false);
 
 /// A file written through a large buffer into a temporary file next to `path`, renamed into place by
 /// commit(). Destroying it without commit() removes the temporary file. Write failures throw

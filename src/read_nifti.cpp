@@ -260,7 +260,7 @@ void nifti_geometry(const std::string& path, const NiftiHeader& h, std::array<do
 
 } // namespace
 
-Volume read_nifti(const std::string& path) {
+Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
     using namespace detail;
     InputFile file(path);
     unsigned char magic[2] = {0, 0};
@@ -288,12 +288,24 @@ Volume read_nifti(const std::string& path) {
             throw_input_error(path, "invalid dim[" + std::to_string(i) + "] " + std::to_string(h.dim[i]));
         }
     }
+    // The 3D volumes the file holds: the product of the extents past the third (each at most
+    // 2^63 - 1, so the product is checked as it grows).
+    std::uint64_t frames = 1;
     for (long long i = 4; i <= ndim; ++i) {
-        if (h.dim[i] != 1) {
-            throw_input_error(path, "only 3d volumes are supported, got dim[" + std::to_string(i) +
-                                        "] = " + std::to_string(h.dim[i]));
-        }
+        const auto extent = static_cast<std::uint64_t>(h.dim[i]);
+        if (extent > (std::uint64_t{1} << 40) / frames)
+            throw_input_error(path, "too many volumes (dim[4..] = " + std::to_string(h.dim[4]) + "...)");
+        frames *= extent;
     }
+    if (frames > 1 && !frame)
+        throw_input_error(path, "a " + std::to_string(ndim) + "d file of " + std::to_string(frames) +
+                                    " volumes: choose one with --frame N (0 to " +
+                                    std::to_string(frames - 1) + ")");
+    if (frame && *frame >= frames)
+        throw_input_error(path, "--frame " + std::to_string(*frame) +
+                                    " is past the last volume (the file has " + std::to_string(frames) +
+                                    ", 0 to " + std::to_string(frames - 1) + ")");
+    const std::uint64_t frame_index = frame ? *frame : 0;
     ScalarType type{};
     if (!nifti_type(h.datatype, type)) {
         const char* name = nifti_type_name(h.datatype);
@@ -313,7 +325,10 @@ Volume read_nifti(const std::string& path) {
         throw_input_error(path, std::string("invalid vox_offset ") + text +
                                     " (must be a whole number >= " + std::to_string(min_offset) + ")");
     }
-    const std::uint64_t offset = static_cast<std::uint64_t>(h.vox_offset);
+    // The frame's first byte: frame_index < frames <= 2^40 and bytes < 2^63 / 2^40 are checked.
+    if (frame_index > 0 && bytes > (std::uint64_t{1} << 62) / frames)
+        throw_input_error(path, "the volumes are too large to address");
+    const std::uint64_t offset = static_cast<std::uint64_t>(h.vox_offset) + frame_index * bytes;
 
     std::array<double, 3> spacing{1, 1, 1};
     std::array<double, 3> origin{0, 0, 0};
@@ -335,7 +350,8 @@ Volume read_nifti(const std::string& path) {
                       std::to_string(compressed.size) + " bytes of gzip data cannot hold them");
         }
         volume = Volume(type, dims);
-        inflate_exact(path, compressed.data.get(), compressed.size, offset, volume.mutable_data(), bytes);
+        inflate_exact(path, compressed.data.get(), compressed.size, offset, volume.mutable_data(), bytes,
+                      frame_index + 1 < frames);
     } else {
         const std::uint64_t available = file.size() > offset ? file.size() - offset : 0;
         if (available < bytes) {

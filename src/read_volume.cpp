@@ -19,7 +19,7 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     if (ext == ".nrrd" || ext == ".nhdr") return read_nrrd(path);
     if (ext == ".npy") return read_npy(path);
     if (ext == ".nii" || (ext == ".gz" && detail::to_lower(path).ends_with(".nii.gz")))
-        return read_nifti(path);
+        return read_nifti(path, options.frame);
     if (ext == ".mhd" || ext == ".mha") return read_metaimage(path);
     if (ext == ".vtk") return read_vtk(path);
     if (ext == ".tif" || ext == ".tiff") return read_tiff(path);

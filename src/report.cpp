@@ -446,6 +446,7 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
     }
     if (info.smooth > 0) j += "  \"smooth_sigma\": " + json_double(info.smooth) + ",\n";
     if (info.step > 1) j += "  \"step\": " + std::to_string(info.step) + ",\n";
+    if (info.frame) j += "  \"frame\": " + std::to_string(*info.frame) + ",\n";
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
     j += std::string("  \"close_border\": ") + (options.close_border ? "true" : "false") + ",\n";
     j += std::string("  \"warped\": ") + (result.warped ? "true" : "false") + ",\n";
@@ -543,6 +544,8 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
     }
     if (info.smooth > 0)
         info_row(h, "smoothed", "Gaussian blur of sigma " + show(info.smooth) + " samples (--smooth)");
+    if (info.frame)
+        info_row(h, "volume of the file", std::to_string(*info.frame) + " (--frame; 0 is the first)");
     if (info.step > 1)
         info_row(h, "grid meshed",
                  "one sample in " + std::to_string(info.step) + " along each axis (--step)");

@@ -62,7 +62,7 @@ TEST(DicomReader, SeriesChosenByUidWithRescale) {
     EXPECT_EQ(v.value(0, 1, 0), -996.0);
     EXPECT_EQ(v.value(3, 3, 1), double(15 * 7 % 200) - 1024.0);
     // The same through read_volume (a folder) and through one of its files.
-    EXPECT_EQ(read_volume(folder, {"1.2.826.0.1.3680043.8.498.4242", ""}).dims(), v.dims());
+    EXPECT_EQ(read_volume(folder, {"1.2.826.0.1.3680043.8.498.4242", "", {}}).dims(), v.dims());
     EXPECT_EQ(read_dicom(folder + "/s0.dcm").dims(), v.dims());
 }
 

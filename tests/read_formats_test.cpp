@@ -357,6 +357,38 @@ TEST_F(NiftiReader, GzipAndDispatchAndFourthAxisOfOne) {
     }
 }
 
+TEST_F(NiftiReader, FrameReadsOneVolumeOfSeveral) {
+    // Six volumes as dim[4] = 3, dim[5] = 2 (the fourth fastest), volume f holding f * 10 + sample,
+    // raw and gzip-compressed: frame f reads volume f alone; none, or one past the end, is refused.
+    Nifti n;
+    n.dims = {5, nx, ny, nz, 3, 2};
+    std::string data;
+    for (int f = 0; f < 6; ++f)
+        for (std::size_t s = 0; s < n_samples; ++s) data += char(f * 10 + int(s % 7));
+    const std::string raw = write("frames.nii", n, data);
+    const std::string gz = dir.file("frames.nii.gz");
+    write_file(gz, gzip_bytes(n.header() + data));
+    for (const std::string& path : {raw, gz}) {
+        SCOPED_TRACE(path);
+        for (std::size_t f : {0u, 4u, 5u}) {
+            const Volume v = warpcubes::read_nifti(path, f);
+            ASSERT_EQ(v.dims(), (std::array<std::size_t, 3>{nx, ny, nz}));
+            for (std::size_t s = 0; s < n_samples; ++s)
+                ASSERT_EQ(v.value(s), double(f * 10 + s % 7)) << "frame " << f << " sample " << s;
+        }
+        EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path),
+                           "a 5d file of 6 volumes: choose one with --frame N");
+        EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path, 6), "--frame 6 is past the last volume");
+        // Through read_volume, as the command line reads it.
+        EXPECT_EQ(warpcubes::read_volume(path, {"", "", 5}).value(0), 50.0);
+    }
+    // A 3D file is frame 0 of one.
+    Nifti one;
+    const std::string single = write("one.nii", one, std::string(n_samples, '\3'));
+    EXPECT_EQ(warpcubes::read_nifti(single, 0).value(0), 3.0);
+    EXPECT_INPUT_ERROR(single, warpcubes::read_nifti(single, 1), "--frame 1 is past the last volume");
+}
+
 TEST_F(NiftiReader, MalformedHeaders) {
     const std::string data(n_samples, '\1');
     auto expect_error = [&](const Nifti& n, const std::string& bytes, const char* fragment) {
@@ -370,7 +402,7 @@ TEST_F(NiftiReader, MalformedHeaders) {
     n.dims = {2, nx, ny};
     expect_error(n, data, "only 3d");
     n.dims = {4, nx, ny, nz, 2};
-    expect_error(n, data + data, "dim[4]");
+    expect_error(n, data + data, "a 4d file of 2 volumes: choose one with --frame N (0 to 1)");
     n.dims = {3, nx, ny, nz};
     n.datatype = 32;
     expect_error(n, data, "unsupported datatype complex64");

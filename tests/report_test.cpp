@@ -129,29 +129,32 @@ TEST(Report, ComponentsAppearOnlyWhenDropped) {
     EXPECT_NE(html.find("those of 40 triangles or more: 1 of 1 (0 triangles removed)"), std::string::npos);
 }
 
-TEST(Report, NamesTheLabelsTheBlurAndTheCoarserGrid) {
+TEST(Report, NamesTheLabelsTheBlurTheCoarserGridAndTheFrame) {
     Fixture f = torus(false, "labels.nrrd");
     const std::string plain = run_stats_json(f.info, f.options, f.result);
-    for (const char* key : {"\"labels\"", "\"smooth_sigma\"", "\"step\""})
+    for (const char* key : {"\"labels\"", "\"smooth_sigma\"", "\"step\"", "\"frame\""})
         EXPECT_EQ(plain.find(key), std::string::npos) << key;
     f.info.labels = {3, 5.5};
     f.info.smooth = 1.5;
     f.info.step = 2;
+    f.info.frame = 3;
     const std::string json = run_stats_json(f.info, f.options, f.result);
     EXPECT_NE(json.find("\"labels\": [3, 5.5],\n"), std::string::npos) << json;
     EXPECT_NE(json.find("\"smooth_sigma\": 1.5,\n"), std::string::npos) << json;
     EXPECT_NE(json.find("\"step\": 2,\n"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"frame\": 3,\n"), std::string::npos) << json;
     const std::string html = run_report_html(f.info, f.options, f.result);
     EXPECT_NE(html.find("3, 5.5 (the boundary of their region"), std::string::npos);
     EXPECT_NE(html.find("Gaussian blur of sigma 1.5 samples (--smooth)"), std::string::npos);
     EXPECT_NE(html.find("one sample in 2 along each axis (--step)"), std::string::npos);
+    EXPECT_NE(html.find("3 (--frame; 0 is the first)"), std::string::npos);
 }
 
 TEST(Report, NamesTheAxesOfATurnedGrid) {
     Fixture f = torus(false, "turned.nrrd");
-    EXPECT_NE(run_stats_json(f.info, f.options, f.result)
-                  .find("\"axes\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],\n"),
-              std::string::npos);
+    EXPECT_NE(
+        run_stats_json(f.info, f.options, f.result).find("\"axes\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],\n"),
+        std::string::npos);
     EXPECT_EQ(run_report_html(f.info, f.options, f.result).find("axis directions"), std::string::npos);
     f.info.axes = {{{0, 1, 0}, {-1, 0, 0}, {0, 0, 1}}};
     const std::string json = run_stats_json(f.info, f.options, f.result);

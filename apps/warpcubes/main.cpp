@@ -97,6 +97,8 @@ extract options:
                            measurement unless --stats or --report asks for it)
   --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
                            0 = no limit; default: the memory available, MemAvailable)
+NIfTI input holding several volumes (4D: fMRI, diffusion, 4D CT):
+  --frame N                the volume to mesh, 0 for the first (refused without it)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several
 OpenVDB input (.vdb, meshed block by block; no --normals):
@@ -271,6 +273,8 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.raw_options.big_endian = e == "big";
         } else if (arg == "--series")
             a.read_options.dicom_series = value();
+        else if (arg == "--frame")
+            a.read_options.frame = parse_size(arg, value());
         else if (arg == "--grid")
             a.read_options.vdb_grid = value();
         else if (arg == "--header-bytes")
@@ -496,6 +500,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
     info.labels = a.labels;
     info.smooth = a.smooth;
     info.step = a.step;
+    info.frame = a.read_options.frame;
     info.output = a.output;
     info.normals = a.normals;
     info.read_s = read_s;
@@ -528,9 +533,9 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
             std::cout << ", iso " << options.extract.iso;
         }
         if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
+        if (a.read_options.frame) std::cout << ", volume " << *a.read_options.frame << " of the file";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
-        if (!blocks && volume.axes != identity_axes)
-            std::cout << ", grid axes turned in world space";
+        if (!blocks && volume.axes != identity_axes) std::cout << ", grid axes turned in world space";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {

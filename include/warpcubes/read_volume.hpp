@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstddef>
+#include <optional>
 #include <string>
 
 #include "warpcubes/mesh_blocks.hpp"
@@ -42,10 +43,12 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 /// f32 f64. Geometry comes from the sform (sform_code > 0), else the qform (qform_code > 0), else
 /// pixdim alone. An axis-aligned affine (diagonal, negative entries giving negative spacings) gives
 /// identity axes; an oblique or permuted one its columns' lengths as spacings and their directions as
-/// Volume::axes (a singular one is refused). World coordinates are the file's (RAS, in millimetres; metre and micron units are
-/// converted). A scl_slope that is finite and non-zero (and not the identity 1, 0) gives an f32
-/// volume holding slope * value + scl_inter.
-Volume read_nifti(const std::string& path);
+/// Volume::axes (a singular one is refused). World coordinates are the file's (RAS, in millimetres; metre and
+/// micron units are converted). A scl_slope that is finite and non-zero (and not the identity 1, 0) gives an
+/// f32 volume holding slope * value + scl_inter. A file of several 3D volumes (dims past the third, as fMRI,
+/// diffusion or 4D CT; counted over dim[4..7], the fourth fastest) needs `frame`, which reads that volume
+/// alone; without it, or out of range, InputError names how many there are.
+Volume read_nifti(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
 
 /// Reads a MetaImage volume: .mhd with ElementDataFile naming a file, a LIST of files or a numbered
 /// "name%03d.raw first last step" pattern, or .mha with ElementDataFile = LOCAL. NDims 3; MET_UCHAR,
@@ -77,10 +80,11 @@ Volume read_tiff(const std::string& path);
 /// along the image rows (column index), y down the columns (row index), z along the slices, each
 /// permuted and signed onto the patient axis it follows where ImageOrientationPatient is axis-aligned
 /// (within 1e-4); an oblique series keeps those axes, with the row, column and normal directions as
-/// Volume::axes (row and column must be unit vectors within 1e-2, perpendicular within 1e-3). Spacing: PixelSpacing (row spacing, column spacing) and the slice step; origin: the
-/// first voxel's position. Samples are RescaleSlope * stored + RescaleIntercept (DoseGridScaling for RT
-/// dose): i16 when that is exact and fits, else i32 for integer rescales, else f32. Needs GDCM
-/// (otherwise InputError "built without DICOM support"). Throws InputError("PATH: description").
+/// Volume::axes (row and column must be unit vectors within 1e-2, perpendicular within 1e-3). Spacing:
+/// PixelSpacing (row spacing, column spacing) and the slice step; origin: the first voxel's position. Samples
+/// are RescaleSlope * stored + RescaleIntercept (DoseGridScaling for RT dose): i16 when that is exact and
+/// fits, else i32 for integer rescales, else f32. Needs GDCM (otherwise InputError "built without DICOM
+/// support"). Throws InputError("PATH: description").
 Volume read_dicom(const std::string& path, const std::string& series_uid = "");
 
 /// Reads a float or double grid of an OpenVDB file (`grid_name`, or the first float or double grid when
@@ -96,10 +100,12 @@ Volume read_dicom(const std::string& path, const std::string& series_uid = "");
 /// when called from inside a TBB task, the file is read in this process instead.
 BlockVolume read_openvdb(const std::string& path, const std::string& grid_name = "");
 
-/// What read_volume passes on to the DICOM and OpenVDB readers.
+/// What read_volume passes on to the DICOM, OpenVDB and NIfTI readers.
 struct VolumeReadOptions {
     std::string dicom_series;
     std::string vdb_grid;
+    /// Which 3D volume of a NIfTI file holding several to read (read_nifti); none for a 3D file.
+    std::optional<std::size_t> frame;
 };
 
 /// True when `path` names an OpenVDB file (.vdb), which mesh_isosurface reads block by block.

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,8 @@ struct RunInfo {
     double smooth = 0.0;
     /// Every step-th sample meshed (--step; subsample_volume), 1 for all.
     std::size_t step = 1;
+    /// The volume of a file holding several that was meshed (--frame; VolumeReadOptions::frame).
+    std::optional<std::size_t> frame;
     /// Seconds spent reading the input, writing the mesh, and in all.
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };

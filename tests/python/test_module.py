@@ -266,6 +266,27 @@ class ReadVolume(unittest.TestCase):
             _, _, _, axes = warpcubes.read_volume(path, with_axes=True)
             self.assertEqual(axes, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
 
+    def test_nifti_frame(self):
+        # A 4D NIfTI-1 of two volumes (header written here): frame=1 reads the second alone.
+        import struct
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "two.nii")
+            h = bytearray(352)
+            struct.pack_into("<i", h, 0, 348)
+            struct.pack_into("<8h", h, 40, 4, 2, 3, 4, 2, 1, 1, 1)
+            struct.pack_into("<hh", h, 70, 2, 8)  # uint8
+            struct.pack_into("<8f", h, 76, 1, 1, 1, 1, 1, 0, 0, 0)
+            struct.pack_into("<f", h, 108, 352.0)
+            h[344:348] = b"n+1\0"
+            data = bytes(range(24)) + bytes(100 + n for n in range(24))
+            with open(path, "wb") as f:
+                f.write(bytes(h) + data)
+            with self.assertRaisesRegex(ValueError, "choose one with --frame"):
+                warpcubes.read_volume(path)
+            array, _, _ = warpcubes.read_volume(path, frame=1)
+            self.assertEqual(array.shape, (2, 3, 4))
+            self.assertEqual(int(array[1, 2, 3]), 100 + 1 + 2 * (2 + 3 * 3))
+
     def test_oblique_nrrd_needs_with_axes(self):
         # Space directions turned 90 degrees about z: index axis 0 points along +y, axis 1 along -x.
         with tempfile.TemporaryDirectory() as tmp:

@@ -100,30 +100,35 @@ done
 # orientation (the ITK T1's sform swaps the y and z axes and flips x) are honoured.
 nibdata=/usr/lib/python3/dist-packages/nibabel/tests/data
 geometry=()
-[ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-geometry.ply")
-[ -f "$itk" ] && geometry+=("itk-t1-permuted|$itk|45|$work/itk-t1.ply")
+[ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-geometry.ply|-")
+[ -f "$itk" ] && geometry+=("itk-t1-permuted|$itk|45|$work/itk-t1.ply|-")
 for f in anatomical.nii reoriented_anat_moved.nii; do
-    [ -f "$nibdata/$f" ] && geometry+=("$f|$nibdata/$f|auto|$work/$f.ply")
+    [ -f "$nibdata/$f" ] && geometry+=("$f|$nibdata/$f|auto|$work/$f.ply|-")
 done
+# nibabel's example4d: two volumes of an oblique EPI series (its sform turned about x); the second.
+[ -f "$nibdata/example4d.nii.gz" ] && geometry+=("example4d-frame1|$nibdata/example4d.nii.gz|auto|$work/example4d.ply|1")
 if [ ${#geometry[@]} -gt 0 ] && /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
     for g in "${geometry[@]}"; do
-        IFS='|' read -r name file iso ply <<<"$g"
+        IFS='|' read -r name file iso ply frame <<<"$g"
         if [ ! -f "$ply" ]; then
             isoargs=()
             [ "$iso" != auto ] && isoargs=(--iso "$iso")
+            [ "$frame" != - ] && isoargs+=(--frame "$frame")
             if ! "$cli" extract "$file" "${isoargs[@]}" --no-warp -o "$ply" --quiet; then
                 echo "FAIL geometry $name: warpcubes exited non-zero"
                 failed=$((failed + 1))
                 continue
             fi
         fi
-        if /usr/bin/python3 - "$file" "$ply" "$iso" "$name" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
+        if /usr/bin/python3 - "$file" "$ply" "$iso" "$name" "$frame" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
 import sys
 import nibabel as nib
 import numpy as np
-path, ply, iso, name = sys.argv[1:5]
+path, ply, iso, name, frame = sys.argv[1:6]
 img = nib.load(path)
 data = np.asarray(img.dataobj, dtype=np.float64)
+if frame != "-":
+    data = data[..., int(frame)]
 if iso == "auto":
     iso = (np.nanmin(data) + np.nanmax(data)) / 2
 else:
