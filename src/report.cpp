@@ -444,7 +444,11 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
             j += (i ? ", " : "") + json_double(info.labels[i]);
         j += "],\n";
     }
-    if (info.smooth > 0) j += "  \"smooth_sigma\": " + json_double(info.smooth) + ",\n";
+    if (info.smooth > 0 && !info.smooth_world) j += "  \"smooth_sigma\": " + json_double(info.smooth) + ",\n";
+    if (info.smooth > 0 && info.smooth_world) {
+        j += "  \"smooth_sigma_world\": " + json_double(info.smooth) + ",\n";
+        j += "  \"smooth_sigma_samples\": " + triple(info.smooth_samples) + ",\n";
+    }
     if (info.step > 1) j += "  \"step\": " + std::to_string(info.step) + ",\n";
     if (info.frame) j += "  \"frame\": " + std::to_string(*info.frame) + ",\n";
     j += std::string("  \"topology\": \"") + topology_name(options.extract.topology) + "\",\n";
@@ -542,8 +546,14 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
             labels += (i ? ", " : "") + show(info.labels[i], 9);
         info_row(h, "labels meshed", labels + " (the boundary of their region: their mask at iso 0.5)");
     }
-    if (info.smooth > 0)
+    if (info.smooth > 0 && !info.smooth_world)
         info_row(h, "smoothed", "Gaussian blur of sigma " + show(info.smooth) + " samples (--smooth)");
+    if (info.smooth > 0 && info.smooth_world)
+        info_row(h, "smoothed",
+                 "Gaussian blur of sigma " + show(info.smooth) +
+                     " world units: " + show(info.smooth_samples[0]) + ", " + show(info.smooth_samples[1]) +
+                     ", " + show(info.smooth_samples[2]) + " samples along x, y, z (--smooth " +
+                     show(info.smooth) + "mm)");
     if (info.frame)
         info_row(h, "volume of the file", std::to_string(*info.frame) + " (--frame; 0 is the first)");
     if (info.step > 1)

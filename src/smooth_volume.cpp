@@ -85,8 +85,19 @@ void blur_across(float* data, std::size_t lines, std::size_t length, std::size_t
 } // namespace
 
 Volume smooth_volume(const Volume& volume, double sigma, unsigned threads) {
-    if (!(sigma > 0 && sigma <= 64))
-        throw InputError("smoothing: sigma must be in (0, 64] samples, not " + std::to_string(sigma));
+    return smooth_volume(volume, {sigma, sigma, sigma}, threads);
+}
+
+std::array<double, 3> world_sigmas(const Volume& volume, double world_sigma) {
+    std::array<double, 3> sigmas{};
+    for (int a = 0; a < 3; ++a) sigmas[a] = world_sigma / std::abs(volume.spacing[a]);
+    return sigmas;
+}
+
+Volume smooth_volume(const Volume& volume, const std::array<double, 3>& sigmas, unsigned threads) {
+    for (double sigma : sigmas)
+        if (!(sigma > 0 && sigma <= 64))
+            throw InputError("smoothing: sigma must be in (0, 64] samples, not " + std::to_string(sigma));
     const unsigned workers = detail::resolve_threads(threads);
     const auto& d = volume.dims();
     const std::size_t count = volume.sample_count();
@@ -116,11 +127,12 @@ Volume smooth_volume(const Volume& volume, double sigma, unsigned threads) {
         });
     }
     if (count > 0) {
-        const std::vector<float> w = gaussian_weights(sigma);
         const std::size_t nx = d[0], ny = d[1], nz = d[2];
-        blur_rows(f, ny * nz, nx, w, workers);
-        blur_across(f, nz, ny, nx, nx, w, workers, [&](std::size_t k) { return k * nx * ny; });
-        blur_across(f, ny, nz, nx * ny, nx, w, workers, [&](std::size_t j) { return j * nx; });
+        blur_rows(f, ny * nz, nx, gaussian_weights(sigmas[0]), workers);
+        blur_across(f, nz, ny, nx, nx, gaussian_weights(sigmas[1]), workers,
+                    [&](std::size_t k) { return k * nx * ny; });
+        blur_across(f, ny, nz, nx * ny, nx, gaussian_weights(sigmas[2]), workers,
+                    [&](std::size_t j) { return j * nx; });
     }
     return out.volume;
 }

@@ -242,6 +242,25 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
         EXPECT_EQ(json_number(q.out, "boundary_edges") > 0, border.empty()) << border;
         EXPECT_LE(json_number(q.out, "b_max"), 1.5) << border;
     }
+    // A blur in world units: 0.8 on spacings 0.5, 0.5, 0.8 is 1.6, 1.6 and 1 samples.
+    const CliRun world = run("extract " + volume.string() + " --label 1,2 --smooth 0.8mm -o " +
+                             mesh.string() + " --stats " + stats.string() + " --quiet");
+    ASSERT_EQ(world.status, 0) << world.err;
+    const std::string world_stats = read_text(stats);
+    EXPECT_EQ(json_number(world_stats, "smooth_sigma_world"), 0.8);
+    // (1.6 as 17 significant digits, as the stats write every number.)
+    EXPECT_NE(world_stats.find("\"smooth_sigma_samples\": [1.6000000000000001, 1.6000000000000001, 1],"),
+              std::string::npos)
+        << world_stats;
+    EXPECT_EQ(world_stats.find("\"smooth_sigma\""), std::string::npos);
+    EXPECT_LE(json_number(run("quality " + mesh.string() + " --json").out, "b_max"), 1.5);
+    // 40 world units are 80 samples along x: refused, naming the axis.
+    const CliRun wide = run("extract " + volume.string() + " --smooth 40mm -o " + mesh.string() + " --quiet");
+    EXPECT_EQ(wide.status, 2);
+    EXPECT_NE(wide.err.find("--smooth 40mm is 80 samples along axis 0 (spacing 0.5); at most 64"),
+              std::string::npos)
+        << wide.err;
+    EXPECT_FALSE(fs::exists(mesh.string() + ".tmp"));
     // A label no sample has: an empty mesh and a one-line warning.
     const CliRun none = run("extract " + volume.string() + " --label 9 -o " + mesh.string() + " --quiet");
     EXPECT_EQ(none.status, 0) << none.err;
@@ -250,7 +269,8 @@ TEST(Cli, LabelMeshesTheRegionOfTheLabelsGiven) {
     for (const auto& [bad, option] :
          {std::pair{"--label 2 --iso 1", "--label"}, std::pair{"--label 2 --smooth 0", "--smooth"},
           std::pair{"--label 2 --smooth 65", "--smooth"}, std::pair{"--label 2,x", "--label"},
-          std::pair{"--step 0", "--step"}})
+          std::pair{"--step 0", "--step"}, std::pair{"--smooth 0mm", "--smooth"},
+          std::pair{"--smooth mm", "--smooth"}})
         expect_refused(volume.string() + " " + bad, option);
 }
 

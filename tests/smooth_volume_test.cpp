@@ -48,6 +48,38 @@ TEST(SmoothVolume, SpreadsOneSampleAsASeparableGaussianForAnyThreadCount) {
     }
 }
 
+TEST(SmoothVolume, WorldSigmaIsSpreadPerAxisBySpacing) {
+    // sigma 1.2 world units on spacings 0.4, -1.2, 0.8: 3, 1 and 1.5 samples along x, y and z; one
+    // sample spreads as the product of three Gaussians of those widths, each cut at 3 sigma.
+    Volume v(ScalarType::f32, {25, 11, 15});
+    static_cast<float*>(v.mutable_data())[12 + 25 * (5 + 11 * 7)] = 1;
+    v.spacing = {0.4, -1.2, 0.8};
+    const std::array<double, 3> sigmas = world_sigmas(v, 1.2);
+    EXPECT_NEAR(sigmas[0], 3.0, 1e-12);
+    EXPECT_NEAR(sigmas[1], 1.0, 1e-12);
+    EXPECT_NEAR(sigmas[2], 1.5, 1e-12);
+    const Volume blurred = smooth_volume(v, sigmas, 2);
+    auto profile = [](double sigma, double x) {
+        const int radius = int(std::ceil(3 * sigma));
+        if (std::abs(x) > radius) return 0.0;
+        double norm = 0;
+        for (int r = -radius; r <= radius; ++r) norm += std::exp(-0.5 * r * r / (sigma * sigma));
+        return std::exp(-0.5 * x * x / (sigma * sigma)) / norm;
+    };
+    for (std::size_t k = 0; k < 15; ++k)
+        for (std::size_t j = 0; j < 11; ++j)
+            for (std::size_t i = 0; i < 25; ++i) {
+                const double want =
+                    profile(3.0, double(i) - 12) * profile(1.0, double(j) - 5) * profile(1.5, double(k) - 7);
+                ASSERT_NEAR(blurred.value(i, j, k), want, 1e-6) << i << " " << j << " " << k;
+            }
+    // Equal sigmas are the single-sigma blur, bit for bit.
+    const Volume same = smooth_volume(v, {1.3, 1.3, 1.3}, 2), single = smooth_volume(v, 1.3, 2);
+    for (std::size_t n = 0; n < v.sample_count(); ++n) ASSERT_EQ(same.value(n), single.value(n));
+    EXPECT_THROW(smooth_volume(v, {1.0, 0.0, 1.0}), InputError);
+    EXPECT_THROW(smooth_volume(v, {1.0, 1.0, 65.0}), InputError);
+}
+
 TEST(SmoothVolume, KeepsAConstantAndSpreadsNothingFromNonFiniteSamples) {
     // A constant stays itself up to the border (the border's samples repeat beyond it).
     Volume c = testing::float_volume({6, 5, 9}, [](double, double, double) { return 2.5; });

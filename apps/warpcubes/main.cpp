@@ -64,10 +64,12 @@ extract options:
                            half-way along its grid edge (not with --iso)
   --label each             every label but 0, each as its own job and files: -o, --stats and
                            --report need {label} in their paths (at most 1000 labels)
-  --smooth SIGMA           blur the field meshed (with --label, the labels' mask) by a Gaussian
-                           of SIGMA samples first, into an f32 copy: a smooth surface from noisy
-                           samples, or from a label map instead of one along the voxels' faces
-                           (parts thinner than about 2 SIGMA shrink or vanish; not .vdb)
+  --smooth SIGMA[mm]       blur the field meshed (with --label, the labels' mask) by a Gaussian
+                           of SIGMA samples first (SIGMAmm: SIGMA world units, millimetres for
+                           medical formats, so SIGMA / spacing samples along each axis), into an
+                           f32 copy: a smooth surface from noisy samples, or from a label map
+                           instead of one along the voxels' faces (parts thinner than about
+                           2 SIGMA shrink or vanish; at most 64 samples per axis; not .vdb)
   --step N                 mesh every N-th sample along each axis (after --label and --smooth;
                            spacing N times larger): about N^2 fewer triangles (not .vdb)
   --largest-component      keep only the largest piece of the mesh (most triangles; pieces
@@ -159,6 +161,7 @@ struct ExtractArgs {
     std::vector<double> labels; // --label: mesh the region of these labels
     bool each_label = false;    // --label each: every label but 0, each to its own files
     double smooth = 0;          // --smooth: the Gaussian blur of the field meshed, in samples
+    bool smooth_world = false;  // ... or in world units (--smooth SIGMAmm)
     std::size_t step = 1;       // --step: every step-th sample along each axis
     bool warp = true, normals = false, flip = false, ascii = false, quiet = false;
     double epsilon = 0.4, eta = 0.35;
@@ -212,9 +215,15 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
             a.step = parse_size(arg, value());
             if (a.step < 1 || a.step > 1024) bad_option("--step: expected 1 to 1024 samples");
         } else if (arg == "--smooth") {
-            a.smooth = parse_double(arg, value());
-            if (!(a.smooth > 0 && a.smooth <= 64))
-                bad_option("--smooth: expected a standard deviation in (0, 64] samples");
+            std::string text = value();
+            a.smooth_world = text.size() > 2 && text.ends_with("mm");
+            if (a.smooth_world) text.resize(text.size() - 2);
+            a.smooth = parse_double(arg, text);
+            if (a.smooth_world && !(a.smooth > 0 && std::isfinite(a.smooth)))
+                bad_option("--smooth: expected a positive standard deviation in world units before 'mm'");
+            if (!a.smooth_world && !(a.smooth > 0 && a.smooth <= 64))
+                bad_option("--smooth: expected a standard deviation in (0, 64] samples, or one in world "
+                           "units as SIGMAmm");
         } else if (arg == "--largest-component")
             a.components.largest_only = true;
         else if (arg == "--min-component") {
@@ -370,10 +379,11 @@ void warn_iso_outside(const Volume& volume, double iso, const std::string& what,
 /// Distinct labels meshed at most by --label each.
 constexpr std::size_t max_each_labels = 1000;
 
-/// A label as a file name part: an integer without a fraction, otherwise the shortest exact form.
-std::string label_text(double label) {
+/// A number as text (a label in a file name, a sigma in a message): an integer without a fraction,
+/// otherwise the shortest exact form.
+std::string number_text(double value) {
     char text[64];
-    const auto r = std::to_chars(text, text + sizeof text, label);
+    const auto r = std::to_chars(text, text + sizeof text, value);
     return std::string(text, r.ptr);
 }
 
@@ -409,12 +419,22 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         }
         mask_s = seconds_now() - t;
     }
+    std::array<double, 3> smooth_samples{a.smooth, a.smooth, a.smooth};
     if (a.smooth > 0 && !blocks) {
         const double t = seconds_now();
+        if (a.smooth_world) {
+            smooth_samples = world_sigmas(volume, a.smooth);
+            for (int axis = 0; axis < 3; ++axis)
+                if (!(smooth_samples[axis] <= 64))
+                    throw InputError(what + ": --smooth " + number_text(a.smooth) + "mm is " +
+                                     number_text(smooth_samples[axis]) + " samples along axis " +
+                                     std::to_string(axis) + " (spacing " +
+                                     number_text(std::abs(volume.spacing[axis])) + "); at most 64");
+        }
         refuse_over_limit(a, what,
                           volume.byte_size() + estimate_volume_memory(volume.sample_count(), sizeof(float)),
                           available);
-        volume = smooth_volume(volume, a.smooth, a.threads);
+        volume = smooth_volume(volume, smooth_samples, a.threads);
         smooth_s = seconds_now() - t;
     }
     double step_s = -1;
@@ -499,6 +519,8 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
     }
     info.labels = a.labels;
     info.smooth = a.smooth;
+    info.smooth_world = a.smooth_world;
+    info.smooth_samples = smooth_samples;
     info.step = a.step;
     info.frame = a.read_options.frame;
     info.output = a.output;
@@ -517,7 +539,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
     }
     if (compact) {
         const QualityReport& q = result.quality;
-        std::cout << "label " << label_text(a.labels[0]) << ": " << q.triangles << " triangles, "
+        std::cout << "label " << number_text(a.labels[0]) << ": " << q.triangles << " triangles, "
                   << q.vertices << " vertices, " << q.components << (q.components == 1 ? " piece" : " pieces")
                   << (q.closed ? ", closed" : ", open") << ", max B " << std::setprecision(9) << q.B_max
                   << std::setprecision(6) << ", min angle " << q.min_angle_deg << " deg, " << total_s << " s"
@@ -532,7 +554,11 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         } else {
             std::cout << ", iso " << options.extract.iso;
         }
-        if (a.smooth > 0) std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
+        if (a.smooth > 0 && !a.smooth_world)
+            std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " samples)";
+        if (a.smooth > 0 && a.smooth_world)
+            std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " world units: " << smooth_samples[0]
+                      << ", " << smooth_samples[1] << ", " << smooth_samples[2] << " samples)";
         if (a.read_options.frame) std::cout << ", volume " << *a.read_options.frame << " of the file";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         if (!blocks && volume.axes != identity_axes) std::cout << ", grid axes turned in world space";
@@ -665,7 +691,7 @@ int run_extract(const std::vector<std::string>& args) {
         ExtractArgs b = a;
         b.each_label = false;
         b.labels = {label};
-        const std::string name = label_text(label);
+        const std::string name = number_text(label);
         for (std::string* path : {&b.output, &b.stats, &b.report}) *path = with_label(*path, name);
         if (!bar && !a.quiet && ::isatty(STDERR_FILENO)) bar.emplace(job_start); // each job clears it
         run_job(b, volume, blocks, job_start, job_read_s, available, bar, !a.quiet);

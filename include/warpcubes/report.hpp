@@ -30,9 +30,12 @@ struct RunInfo {
     bool normals = false;
     /// The labels whose region was meshed (--label; the iso then applies to their mask), or none.
     std::vector<double> labels;
-    /// The sigma, in samples, of the Gaussian blur of the field meshed (--smooth; smooth_volume), 0
-    /// for none.
+    /// The sigma of the Gaussian blur of the field meshed (--smooth; smooth_volume), 0 for none: in
+    /// samples, or with smooth_world in world units (--smooth SIGMAmm), smooth_samples then holding
+    /// it per axis in samples.
     double smooth = 0.0;
+    bool smooth_world = false;
+    std::array<double, 3> smooth_samples{0.0, 0.0, 0.0};
     /// Every step-th sample meshed (--step; subsample_volume), 1 for all.
     std::size_t step = 1;
     /// The volume of a file holding several that was meshed (--frame; VolumeReadOptions::frame).
@@ -44,8 +47,9 @@ struct RunInfo {
 /// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin, axes).
 RunInfo run_info(const std::string& input, const Volume& volume);
 
-/// The --stats JSON: input, dims, spacing, origin, axes, iso, topology, sizes, timings_s per stage, the warp
-/// statistics and quality before warping (when warped), world quality (when anisotropic), quality.
+/// The --stats JSON: input, dims, spacing, origin, axes, iso, (when set) labels, smoothing, step, frame,
+/// topology, sizes, timings_s per stage, the warp statistics and quality before warping (when warped), world
+/// quality (when anisotropic), quality.
 std::string run_stats_json(const RunInfo& info, const PipelineOptions& options, const PipelineResult& result);
 
 /// The report as one self-contained HTML page (inline CSS and SVG, nothing fetched). Every number taken
