@@ -55,7 +55,8 @@ Mesh read_vtp(const std::string& path, const FileBytes& file, MeshAttributes& at
         const std::uint64_t cells = verts + lines + polys;
         std::vector<double> b, angle;
         if (const VtkDataArray* a = vtp.find("CellData", "B")) b = vtp.values<double>(*a, cells);
-        if (const VtkDataArray* a = vtp.find("CellData", "min_angle_deg")) angle = vtp.values<double>(*a, cells);
+        if (const VtkDataArray* a = vtp.find("CellData", "min_angle_deg"))
+            angle = vtp.values<double>(*a, cells);
         std::int64_t start = 0;
         for (std::size_t f = 0; f < ends.size(); ++f) {
             const std::int64_t end = ends[f];

@@ -14,7 +14,8 @@ namespace {
 /// Walks the tags of an XML text, skipping text, comments and declarations.
 class XmlScanner {
 public:
-    XmlScanner(const VtkXmlFile& file, const char* begin, const char* end) : file_(file), p_(begin), end_(end) {}
+    XmlScanner(const VtkXmlFile& file, const char* begin, const char* end)
+        : file_(file), p_(begin), end_(end) {}
 
     /// Next tag at or after the cursor; false at the end.
     bool next_tag(XmlTag& tag) {
@@ -104,7 +105,8 @@ private:
             const char* value = p_;
             while (p_ < end_ && *p_ != quote) ++p_;
             if (p_ >= end_) file_.fail("unterminated attribute value");
-            tag.attributes.emplace_back(k, unescape(std::string_view(value, static_cast<std::size_t>(p_ - value))));
+            tag.attributes.emplace_back(
+                k, unescape(std::string_view(value, static_cast<std::size_t>(p_ - value))));
             ++p_;
         }
         tag.end = p_;
@@ -120,7 +122,8 @@ private:
 /// as VTK writes a header and its data, decode one after the other).
 class ByteStream {
 public:
-    ByteStream(const VtkXmlFile& file, const std::string& name, const char* begin, const char* end, bool base64)
+    ByteStream(const VtkXmlFile& file, const std::string& name, const char* begin, const char* end,
+               bool base64)
         : file_(file), name_(name), p_(begin), end_(end), base64_(base64) {}
 
     /// At most this many bytes are left (for bounds before allocating).
@@ -185,8 +188,8 @@ private:
         }
         const int pads = (quad[3] == '=') + (quad[2] == '=');
         if (quad[2] == '=' && quad[3] != '=') file_.fail(name_ + " holds misplaced base64 padding");
-        const std::uint32_t bits = std::uint32_t(v[0]) << 18 | std::uint32_t(v[1]) << 12 | std::uint32_t(v[2]) << 6 |
-                                   std::uint32_t(v[3]);
+        const std::uint32_t bits = std::uint32_t(v[0]) << 18 | std::uint32_t(v[1]) << 12 |
+                                   std::uint32_t(v[2]) << 6 | std::uint32_t(v[3]);
         held_[0] = static_cast<unsigned char>(bits >> 16);
         held_[1] = static_cast<unsigned char>(bits >> 8);
         held_[2] = static_cast<unsigned char>(bits);
@@ -242,7 +245,8 @@ std::size_t vtk_type_size(std::string_view type) {
     return 0;
 }
 
-std::uint64_t parse_count(const VtkXmlFile& file, const XmlTag& tag, std::string_view key, std::uint64_t fallback) {
+std::uint64_t parse_count(const VtkXmlFile& file, const XmlTag& tag, std::string_view key,
+                          std::uint64_t fallback) {
     const std::string* v = tag.attribute(key);
     if (v == nullptr) return fallback;
     std::uint64_t n = 0;
@@ -362,6 +366,10 @@ VtkXmlFile::VtkXmlFile(const std::string& path, const char* begin, const char* e
     if (!have_dataset) fail("no " + std::string(dataset) + " element");
 }
 
+std::uint64_t VtkXmlFile::most_value_bytes() const {
+    return zlib_ ? file_size() * max_deflate_ratio : file_size();
+}
+
 const XmlTag* VtkXmlFile::element(std::string_view name) const {
     for (const XmlTag& t : elements_)
         if (t.name == name) return &t;
@@ -452,11 +460,12 @@ template <class T> std::vector<T> VtkXmlFile::values(const VtkDataArray& array, 
             out.push_back(v);
         }
         if (out.size() != count)
-            fail(array.name + " holds " + std::to_string(out.size()) + " values, expected " + std::to_string(count));
+            fail(array.name + " holds " + std::to_string(out.size()) + " values, expected " +
+                 std::to_string(count));
         return out;
     }
-    // Raw values first (bounded by the file: compressed data inflate at most 1032 times).
-    if (count > file_size() * max_deflate_ratio / size + 1) fail(array.name + " is truncated");
+    // Raw values first (bounded by what the file can hold).
+    if (count > most_value_bytes() / size) fail(array.name + " is truncated");
     std::vector<unsigned char> raw(static_cast<std::size_t>(count * size));
     raw_values(array, count, raw.data());
     out.resize(static_cast<std::size_t>(count));

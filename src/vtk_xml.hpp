@@ -68,6 +68,9 @@ public:
     void raw_values(const VtkDataArray& array, std::uint64_t count, void* dst) const;
     /// The bytes of the file, for bounds.
     std::uint64_t file_size() const { return std::uint64_t(end_ - begin_); }
+    /// The most bytes of values an array of this file can hold: the file's size, times
+    /// max_deflate_ratio when the arrays are compressed.
+    std::uint64_t most_value_bytes() const;
 
 private:
     std::string path_;
@@ -83,7 +86,8 @@ private:
 };
 
 /// A non-negative integer attribute of `tag` (`fallback` when absent).
-std::uint64_t parse_count(const VtkXmlFile& file, const XmlTag& tag, std::string_view key, std::uint64_t fallback);
+std::uint64_t parse_count(const VtkXmlFile& file, const XmlTag& tag, std::string_view key,
+                          std::uint64_t fallback);
 /// Bytes per value of a VTK data type name ("Float32", "UInt8", ...); 0 for an unknown one.
 std::size_t vtk_type_size(std::string_view type);
 

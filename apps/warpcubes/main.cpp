@@ -40,7 +40,7 @@ const char* const usage_text =
     R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
-  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk .vti
                                                    .tif[f] .npy .vdb, a DICOM folder or .dcm file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes quality MESH [--json] [--intersections]

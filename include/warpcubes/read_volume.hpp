@@ -58,6 +58,14 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame = st
 /// other (not singular) gives Volume::axes.
 Volume read_metaimage(const std::string& path);
 
+/// Reads a VTK XML ImageData file (.vti, as ParaView and VTK write it): one piece covering the whole
+/// extent; the point data's active scalars (else its first one-component array) of any VTK numeric
+/// type but 64-bit integers; ascii, inline binary, or appended raw or base64 data, uncompressed or
+/// zlib-compressed (vtkZLibDataCompressor), UInt32 or UInt64 headers, either byte order. Origin,
+/// Spacing and Direction place the grid (an extent not starting at 0 moves the origin); a Direction
+/// that is not axis-aligned gives Volume::axes. Throws InputError("PATH: invalid vti: ...").
+Volume read_vti(const std::string& path);
+
 /// Reads a VTK legacy file (.vtk) holding DATASET STRUCTURED_POINTS with one scalar point array
 /// (SCALARS name type [1]), BINARY (big-endian) or ASCII. DIMENSIONS, SPACING (or ASPECT_RATIO) and
 /// ORIGIN give the geometry.
@@ -113,8 +121,8 @@ bool is_block_volume_path(const std::string& path);
 
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
 /// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .vtk ->
-/// read_vtk, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb -> read_openvdb
-/// densified (refused over 2^31 samples). Anything else throws InputError.
+/// read_vtk, .vti -> read_vti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
+/// read_openvdb densified (refused over 2^31 samples). Anything else throws InputError.
 Volume read_volume(const std::string& path);
 Volume read_volume(const std::string& path, const VolumeReadOptions& options);
 

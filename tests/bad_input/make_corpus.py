@@ -8,6 +8,7 @@ Lines starting with '#' are comments; '#! command quality' makes the runner call
 '#! names-file no' says the messages of that folder name an option, not the file.
 File names 'mkfifo:NAME' and 'unreadable:NAME' are made by the runner at run time (a FIFO, and a
 copy of NAME with no read permission)."""
+import base64
 import gzip
 import os
 import struct
@@ -306,7 +307,53 @@ def make_cli():
     d.save()
 
 
+def vti(values=bytes(range(8)), type_="UInt8", extent="0 1 0 1 0 1", piece_extent=None, root_extra="",
+        image_extra="", array_extra="", encoding="raw", appended=None, pieces=1, section="PointData"):
+    """A VTK ImageData file holding `values` as one appended array (raw, or base64 with a UInt32 byte
+    count in front), or `appended` bytes as given."""
+    if appended is None:
+        body = struct.pack("<I", len(values)) + values
+        appended = body if encoding == "raw" else base64.b64encode(body)
+    piece = (f'<Piece Extent="{piece_extent or extent}"><{section}>'
+             f'<DataArray type="{type_}" Name="v" format="appended" offset="0" {array_extra}/>'
+             f'</{section}></Piece>')
+    text = (f'<?xml version="1.0"?>\n<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" '
+            f'header_type="UInt32" {root_extra}>\n<ImageData WholeExtent="{extent}" Origin="0 0 0" '
+            f'Spacing="1 1 1" {image_extra}>\n{piece * pieces}\n</ImageData>\n'
+            f'<AppendedData encoding="{encoding}">\n_')
+    return text.encode() + appended + b"\n</AppendedData>\n</VTKFile>\n"
+
+
+def make_vti():
+    d = Folder("vti")
+    d.add("not_imagedata.vti", vti().replace(b'type="ImageData"', b'type="PolyData"'), None, 2,
+          "VTKFile type is not ImageData")
+    d.add("two_pieces.vti", vti(pieces=2), None, 2, "more than one piece")
+    d.add("vector.vti", vti(array_extra='NumberOfComponents="3"', values=bytes(24)), None, 2,
+          "only scalars are meshed")
+    d.add("int64.vti", vti(type_="Int64", values=bytes(64)), None, 2, "unsupported data type 'Int64'")
+    d.add("extent_mismatch.vti", vti(piece_extent="0 1 0 1 0 0"), None, 2, "does not cover WholeExtent")
+    d.add("truncated.vti", vti()[:-40], None, 2, "truncated")
+    d.add("bad_base64.vti", vti(encoding="base64", appended=b"AAAA*AAA"), None, 2, "not base64")
+    d.add("zlib_garbage.vti",
+          vti(root_extra='compressor="vtkZLibDataCompressor"',
+              appended=struct.pack("<4I", 1, 8, 8, 6) + b"garbag"), None, 2, "corrupt")
+    d.add("lz4.vti", vti(root_extra='compressor="vtkLZ4DataCompressor"'), None, 2,
+          "compressor 'vtkLZ4DataCompressor' is not supported")
+    d.add("huge_extent.vti", vti(extent="0 99999 0 99999 0 9"), None, 2, "cannot hold")
+    d.add("singular_direction.vti", vti(image_extra='Direction="1 1 0 0 0 0 0 0 1"'), None, 2,
+          "orientation matrix is singular")
+    d.add("no_scalars.vti", vti(section="CellData"), None, 2, "no PointData array")
+    d.add("count_mismatch.vti", vti(values=bytes(7)), None, 2, "holds 7 values, expected 8")
+    ascii_array = b'<DataArray type="UInt8" Name="v" format="ascii">0 1 2 3 4 5 6 300</DataArray>'
+    d.add("ascii_out_of_range.vti",
+          vti().replace(b'<DataArray type="UInt8" Name="v" format="appended" offset="0" />', ascii_array), None, 2,
+          "holds 300.000000, which UInt8 cannot")
+    d.save()
+
+
 def main():
+    make_vti()
     make_nrrd()
     make_npy()
     make_raw()

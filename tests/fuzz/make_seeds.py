@@ -1,9 +1,11 @@
 #!/usr/bin/python3
 """Writes the seed corpora in tests/fuzz/corpus/<harness>/: a few small well-formed inputs per
 harness. Run with /usr/bin/python3 tests/fuzz/make_seeds.py."""
+import base64
 import gzip
 import os
 import struct
+import zlib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -19,11 +21,40 @@ def ramp(n):
     return bytes((i * 37) % 256 for i in range(n))
 
 
+def vti(array, appended=b"", root="", encoding="raw"):
+    """A 3 x 3 x 3 VTK ImageData file around one DataArray element, with optional appended data."""
+    text = ('<?xml version="1.0"?>\n<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" '
+            f'header_type="UInt32"{root}>\n<ImageData WholeExtent="0 2 0 2 0 2" Origin="1 2 3" '
+            'Spacing="0.5 1 2" Direction="0.6 0.8 0 -0.8 0.6 0 0 0 1">\n<Piece Extent="0 2 0 2 0 2">'
+            f'<PointData Scalars="v">{array}</PointData></Piece>\n</ImageData>\n')
+    if appended:
+        text += f'<AppendedData encoding="{encoding}">\n_'
+        return text.encode() + appended + b"\n</AppendedData>\n</VTKFile>\n"
+    return (text + "</VTKFile>\n").encode()
+
+
 def nrrd_header(fields):
     return ("NRRD0004\n" + "".join(f + "\n" for f in fields) + "\n").encode()
 
 
+def vti_seeds():
+    values = ramp(27)
+    raw = struct.pack("<I", 27) + values
+    block = zlib.compress(values)
+    compressed = struct.pack("<4I", 1, 27, 27, len(block)) + block
+    appended = '<DataArray type="UInt8" Name="v" format="appended" offset="0"/>'
+    put("read_vti", "raw.vti", vti(appended, raw))
+    put("read_vti", "base64_zlib.vti",
+        vti(appended, base64.b64encode(compressed[:16]) + base64.b64encode(compressed[16:]),
+            ' compressor="vtkZLibDataCompressor"', "base64"))
+    put("read_vti", "ascii.vti",
+        vti('<DataArray type="UInt8" Name="v" format="ascii">' + " ".join(map(str, values)) + "</DataArray>"))
+    put("read_vti", "binary.vti",
+        vti('<DataArray type="UInt8" Name="v" format="binary">' + base64.b64encode(raw).decode() + "</DataArray>"))
+
+
 def main():
+    vti_seeds()
     base = ["type: uchar", "dimension: 3", "sizes: 3 3 3"]
     put("read_nrrd", "raw.nrrd", nrrd_header(base + ["encoding: raw", "spacings: 1 2 0.5"]) + ramp(27))
     put("read_nrrd", "gzip.nrrd", nrrd_header(base + ["encoding: gzip"]) + gzip.compress(ramp(27)))

@@ -48,7 +48,7 @@ inline constexpr ReadHarness read_harnesses[] = {
     {"vtk", ".vtk", ReadKind::volume},      {"glb", ".glb", ReadKind::mesh},
     {"vtp", ".vtp", ReadKind::mesh},        {"tif", ".tif", ReadKind::volume},
     {"dcm", ".dcm", ReadKind::volume},      {"dcmdir", ".dcm", ReadKind::series},
-    {"vdb", ".vdb", ReadKind::blocks},
+    {"vdb", ".vdb", ReadKind::blocks},      {"vti", ".vti", ReadKind::volume},
 };
 
 inline const ReadHarness* find_read_harness(std::string_view name) {

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Round trip through independent writers: the same volume, with non-unit spacing and an origin, is
 written as NRRD (header written here), NIfTI-1/2 and .nii.gz (nibabel, one with scl_slope), VTK
-legacy binary and ASCII and MetaImage .mhd/.mha (VTK's writers) and a multi-page TIFF (tifffile).
+legacy binary and ASCII, MetaImage .mhd/.mha and XML ImageData .vti in every encoding (VTK's
+writers) and a multi-page TIFF (tifffile).
 Each file is meshed with `warpcubes extract FILE --no-warp`, and each mesh must equal the mesh of the
 NRRD file: same vertex count, positions within 1e-4 world units, same triangles.
 
@@ -190,6 +191,63 @@ if vtk is not None:
         w.SetCompression(compression)
         w.Write()
         compare("vtkMetaImageWriter " + name, p, reference)
+    # VTK XML ImageData in every encoding its writer has: appended base64 and zlib (VTK's default),
+    # appended raw, inline binary, ascii, uncompressed, UInt64 headers; plus an extent that does
+    # not start at 0 (the same samples one step further along each axis) and a turned Direction.
+    def write_vti(name, mode, encode, compress, header64=False, data=image):
+        w = vtk.vtkXMLImageDataWriter()
+        w.SetInputData(data)
+        p = os.path.join(work, name)
+        w.SetFileName(p)
+        w.SetDataMode(mode)
+        w.SetEncodeAppendedData(encode)
+        if not compress:
+            w.SetCompressorTypeToNone()
+        if header64:
+            w.SetHeaderTypeToUInt64()
+        w.Write()
+        return p
+
+    for name, mode, encode, compress, header64 in (
+            ("default.vti", 2, True, True, False), ("raw_zlib.vti", 2, False, True, False),
+            ("raw.vti", 2, False, False, True), ("binary_zlib.vti", 1, True, True, False),
+            ("binary.vti", 1, True, False, True), ("ascii.vti", 0, False, False, False)):
+        compare("vtkXMLImageDataWriter " + name, write_vti(name, mode, encode, compress, header64), reference)
+    # Many zlib blocks (VTK compresses 32 KiB at a time): a 40 x 41 x 42 float volume, 276 KB.
+    big = (rng.integers(0, 800, size=(42, 41, 40)) / 8.0).astype(np.float32)
+    big_nrrd = os.path.join(work, "big.nrrd")
+    write_nrrd(big_nrrd, big, SPACING, ORIGIN)
+    big_image = vtk.vtkImageData()
+    big_image.SetDimensions(40, 41, 42)
+    big_image.SetSpacing(*SPACING)
+    big_image.SetOrigin(*ORIGIN)
+    big_array = numpy_support.numpy_to_vtk(big.ravel(), deep=True)
+    big_array.SetName("values")
+    big_image.GetPointData().SetScalars(big_array)
+    for name, mode, encode in (("big_base64.vti", 2, True), ("big_raw.vti", 2, False), ("big_binary.vti", 1, True)):
+        compare("vtkXMLImageDataWriter 9 zlib blocks " + name, write_vti(name, mode, encode, True, data=big_image),
+                mesh(big_nrrd))
+    shifted = vtk.vtkImageData()
+    shifted.DeepCopy(image)
+    shifted.SetExtent(1, FLOAT.shape[2], 1, FLOAT.shape[1], 1, FLOAT.shape[0])
+    shifted.SetOrigin(ORIGIN[0] - SPACING[0], ORIGIN[1] - SPACING[1], ORIGIN[2] - SPACING[2])
+    compare("vtkXMLImageDataWriter extent from 1", write_vti("shifted.vti", 2, True, True, data=shifted), reference)
+    # Turned by R: its vertices, turned back about the origin, are the reference's.
+    c, s = np.cos(0.4), np.sin(0.4)
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    turned = vtk.vtkImageData()
+    turned.DeepCopy(image)
+    turned.SetDirectionMatrix(*R.ravel())
+    tv, tf = mesh(write_vti("turned.vti", 2, True, True, data=turned))
+    back = (tv - np.asarray(ORIGIN)) @ R + np.asarray(ORIGIN)
+    rv, rf = reference
+    err = np.abs(back - rv).max() if back.shape == rv.shape else np.inf
+    if err > 1e-4 or not np.array_equal(tf, rf):
+        print(f"FAIL vtkXMLImageDataWriter turned Direction: positions differ by {err:g} after turning back")
+        failures += 1
+    else:
+        passed += 1
+        print(f"ok   vtkXMLImageDataWriter turned Direction: {len(tv)} vertices, turned back within {err:.2g}")
 
 if tifffile is not None:
     # TIFF has no origin: compared with the reference moved to the origin.
