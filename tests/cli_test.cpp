@@ -326,6 +326,46 @@ TEST(Cli, LabelEachMeshesEveryLabelToItsOwnFiles) {
     EXPECT_FALSE(fs::exists(scratch("each_1.ply")));
 }
 
+// warpcubes info: a turned NRRD's dims, axes, world box and range, as text and as JSON.
+TEST(Cli, InfoTellsWhatAVolumeHoldsAndWhereItLies) {
+    // 2 x 3 x 4 samples 0..23; axis 0 along +y (step 2), axis 1 along -x (step 3), axis 2 along +z.
+    std::string samples;
+    for (int n = 0; n < 24; ++n) samples += char(n);
+    const fs::path volume = scratch("turned.nrrd");
+    warpcubes::testing::write_file(volume.string(), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 3 4\n"
+                                                    "space dimension: 3\nspace directions: (0,2,0) (-3,0,0) "
+                                                    "(0,0,1)\nspace origin: (10,20,30)\nencoding: raw\n\n" +
+                                                        samples);
+    const CliRun text = run("info " + volume.string());
+    ASSERT_EQ(text.status, 0) << text.err;
+    EXPECT_NE(text.out.find("2x3x4 u8 (24 samples"), std::string::npos) << text.out;
+    EXPECT_NE(text.out.find("axes turned in world space: i (0, 1, 0), j (-1, 0, 0), k (0, 0, 1)"),
+              std::string::npos)
+        << text.out;
+    // x from 10 - 3 * 2 to 10, y from 20 to 20 + 2, z from 30 to 33.
+    EXPECT_NE(text.out.find("world box [4, 10] x [20, 22] x [30, 33]"), std::string::npos) << text.out;
+    EXPECT_NE(text.out.find("samples from 0 to 23 (default iso 11.5); 0 not finite"), std::string::npos)
+        << text.out;
+    const CliRun json = run("info " + volume.string() + " --json");
+    ASSERT_EQ(json.status, 0) << json.err;
+    EXPECT_NE(json.out.find("\"axes\": [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]"), std::string::npos) << json.out;
+    EXPECT_NE(json.out.find("\"world_box\": [[4, 20, 30], [10, 22, 33]]"), std::string::npos) << json.out;
+    EXPECT_EQ(json_number(json.out, "default_iso"), 11.5);
+    // Raw input takes the raw options; a bad request is one line and exit 2.
+    const fs::path raw_file = scratch("samples.raw");
+    warpcubes::testing::write_file(raw_file.string(), samples);
+    const CliRun raw = run("info " + raw_file.string() + " --dims 4,3,2 --type u8 --spacing 1,2,3 --json");
+    EXPECT_EQ(raw.status, 0) << raw.err;
+    EXPECT_NE(raw.out.find("\"dims\": [4, 3, 2]"), std::string::npos) << raw.out;
+    EXPECT_NE(raw.out.find("\"world_box\": [[0, 0, 0], [3, 4, 3]]"), std::string::npos) << raw.out;
+    for (const std::string& bad : {std::string("info"), "info " + volume.string() + " --iso 3",
+                                   "info " + volume.string() + " extra", std::string("info missing.nrrd")}) {
+        const CliRun r = run(bad);
+        EXPECT_EQ(r.status, 2) << bad;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << bad << "\n" << r.err;
+    }
+}
+
 TEST(Cli, LargestComponentKeepsOnePiece) {
     const fs::path mesh = scratch("largest.ply"), stats = scratch("largest.json");
     const CliRun all = run("extract --field blobs:96 -o " + mesh.string() + " --quiet");

@@ -43,6 +43,8 @@ usage:
   warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk .vti
                                                    .tif[f] .npy .vdb, a DICOM folder or .dcm file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
+  warpcubes info INPUT [--json] [input options]    what a volume file holds and where it lies: dims,
+                                                   type, spacing, origin, axes, world box, range
   warpcubes quality MESH [--json] [--intersections]
                                                    measure a mesh file (.ply .obj .stl .off .glb .vtp);
                                                    --intersections also counts triangles that meet
@@ -148,6 +150,62 @@ std::array<double, 3> parse_triple(const std::string& option, const std::string&
     return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
 }
 
+/// Where a volume comes from: a file, read by its extension, or raw samples with their layout.
+struct VolumeSource {
+    bool raw = false;
+    RawVolumeOptions raw_options;
+    VolumeReadOptions read_options;
+};
+
+/// Parses the options that say how to read the input (raw layout, DICOM series, OpenVDB grid,
+/// NIfTI frame); false for any other option. `value()` takes the option's value.
+template <class Value> bool parse_source_option(const std::string& arg, Value&& value, VolumeSource& source) {
+    if (arg == "--dims") {
+        const auto parts = split_commas(value());
+        if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
+        for (int i = 0; i < 3; ++i) source.raw_options.dims[i] = parse_size("--dims", parts[i]);
+        source.raw = true;
+    } else if (arg == "--type") {
+        const std::string& t = value();
+        if (!parse_scalar_type(t, source.raw_options.type))
+            bad_option("--type: unknown sample type '" + t + "'");
+        source.raw = true;
+    } else if (arg == "--spacing") {
+        source.raw_options.spacing = parse_triple(arg, value());
+    } else if (arg == "--origin") {
+        source.raw_options.origin = parse_triple(arg, value());
+    } else if (arg == "--endian") {
+        const std::string& e = value();
+        if (e != "little" && e != "big") bad_option("--endian: expected little or big");
+        source.raw_options.big_endian = e == "big";
+    } else if (arg == "--series") {
+        source.read_options.dicom_series = value();
+    } else if (arg == "--frame") {
+        source.read_options.frame = parse_size(arg, value());
+    } else if (arg == "--grid") {
+        source.read_options.vdb_grid = value();
+    } else if (arg == "--header-bytes") {
+        source.raw_options.header_bytes = parse_size(arg, value());
+    } else {
+        return false;
+    }
+    return true;
+}
+
+/// An argument that is no option: the input, once.
+void take_input(const std::string& arg, std::string& input) {
+    if (!arg.empty() && arg[0] == '-') bad_option("unknown option '" + arg + "' (see warpcubes --help)");
+    if (!input.empty()) bad_option("unexpected argument '" + arg + "'");
+    input = arg;
+}
+
+/// Reads a volume densely (an OpenVDB grid too: its bounding box).
+Volume read_source(const std::string& input, const VolumeSource& source) {
+    if (!source.raw) return read_volume(input, source.read_options);
+    if (source.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
+    return read_raw(input, source.raw_options);
+}
+
 struct ExtractArgs {
     std::string input, field, output, stats, report;
     bool quality_attribute = false;
@@ -167,9 +225,7 @@ struct ExtractArgs {
     double epsilon = 0.4, eta = 0.35;
     unsigned threads = 0;
     std::optional<std::uint64_t> max_memory;
-    bool raw = false;
-    RawVolumeOptions raw_options;
-    VolumeReadOptions read_options;
+    VolumeSource source;
 };
 
 ExtractArgs parse_extract(const std::vector<std::string>& args) {
@@ -262,38 +318,9 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
                 bad_option("--max-memory: expected a size such as 512M or 8G (0 = no limit), got '" + m +
                            "'");
             a.max_memory = bytes;
-        } else if (arg == "--dims") {
-            const auto parts = split_commas(value());
-            if (parts.size() != 3) bad_option("--dims: expected X,Y,Z");
-            for (int i = 0; i < 3; ++i) a.raw_options.dims[i] = parse_size("--dims", parts[i]);
-            a.raw = true;
-        } else if (arg == "--type") {
-            const std::string& t = value();
-            if (!parse_scalar_type(t, a.raw_options.type))
-                bad_option("--type: unknown sample type '" + t + "'");
-            a.raw = true;
-        } else if (arg == "--spacing")
-            a.raw_options.spacing = parse_triple(arg, value());
-        else if (arg == "--origin")
-            a.raw_options.origin = parse_triple(arg, value());
-        else if (arg == "--endian") {
-            const std::string& e = value();
-            if (e != "little" && e != "big") bad_option("--endian: expected little or big");
-            a.raw_options.big_endian = e == "big";
-        } else if (arg == "--series")
-            a.read_options.dicom_series = value();
-        else if (arg == "--frame")
-            a.read_options.frame = parse_size(arg, value());
-        else if (arg == "--grid")
-            a.read_options.vdb_grid = value();
-        else if (arg == "--header-bytes")
-            a.raw_options.header_bytes = parse_size(arg, value());
-        else if (!arg.empty() && arg[0] == '-')
-            bad_option("unknown option '" + arg + "' (see warpcubes --help)");
-        else if (a.input.empty())
-            a.input = arg;
-        else
-            bad_option("unexpected argument '" + arg + "'");
+        } else if (!parse_source_option(arg, value, a.source)) {
+            take_input(arg, a.input);
+        }
     }
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
@@ -382,6 +409,7 @@ constexpr std::size_t max_each_labels = 1000;
 /// A number as text (a label in a file name, a sigma in a message): an integer without a fraction,
 /// otherwise the shortest exact form.
 std::string number_text(double value) {
+    value += 0.0; // -0 as 0
     char text[64];
     const auto r = std::to_chars(text, text + sizeof text, value);
     return std::string(text, r.ptr);
@@ -522,7 +550,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
     info.smooth_world = a.smooth_world;
     info.smooth_samples = smooth_samples;
     info.step = a.step;
-    info.frame = a.read_options.frame;
+    info.frame = a.source.read_options.frame;
     info.output = a.output;
     info.normals = a.normals;
     info.read_s = read_s;
@@ -559,7 +587,8 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         if (a.smooth > 0 && a.smooth_world)
             std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " world units: " << smooth_samples[0]
                       << ", " << smooth_samples[1] << ", " << smooth_samples[2] << " samples)";
-        if (a.read_options.frame) std::cout << ", volume " << *a.read_options.frame << " of the file";
+        if (a.source.read_options.frame)
+            std::cout << ", volume " << *a.source.read_options.frame << " of the file";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         if (!blocks && volume.axes != identity_axes) std::cout << ", grid axes turned in world space";
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
@@ -652,19 +681,16 @@ int run_extract(const std::vector<std::string>& args) {
     if (!a.field.empty()) {
         check_field_memory(a, available);
         volume = make_field_from_spec(a.field, a.threads);
-    } else if (a.raw) {
-        if (a.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
-        volume = read_raw(a.input, a.raw_options);
-    } else if (is_block_volume_path(a.input)) {
+    } else if (!a.source.raw && is_block_volume_path(a.input)) {
         if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
         if (a.close_border) bad_option(a.input + ": --close-border is not supported for OpenVDB input");
         if (!a.labels.empty() || a.each_label)
             bad_option(a.input + ": --label is not supported for OpenVDB input");
         if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
         if (a.step > 1) bad_option(a.input + ": --step is not supported for OpenVDB input");
-        blocks = read_openvdb(a.input, a.read_options.vdb_grid);
+        blocks = read_openvdb(a.input, a.source.read_options.vdb_grid);
     } else {
-        volume = read_volume(a.input, a.read_options);
+        volume = read_source(a.input, a.source);
     }
     const double read_s = seconds_now() - start;
     if (!a.each_label) return run_job(a, std::move(volume), blocks, start, read_s, available, bar, false);
@@ -709,12 +735,8 @@ int run_quality(const std::vector<std::string>& args) {
             json = true;
         else if (arg == "--intersections")
             intersections = true;
-        else if (!arg.empty() && arg[0] == '-')
-            bad_option("unknown option '" + arg + "' (see warpcubes --help)");
-        else if (path.empty())
-            path = arg;
         else
-            bad_option("unexpected argument '" + arg + "'");
+            take_input(arg, path);
     }
     if (path.empty()) bad_option("quality: missing MESH");
     const Mesh mesh = read_mesh(path);
@@ -751,6 +773,93 @@ int run_fields() {
 
 } // namespace
 
+/// A number for the info JSON: its shortest exact text, null when not finite.
+std::string json_value(double v) {
+    return std::isfinite(v) ? number_text(v) : "null";
+}
+
+std::string json_triple(const std::array<double, 3>& v) {
+    std::string out = "[";
+    for (int a = 0; a < 3; ++a) {
+        if (a > 0) out += ", ";
+        out += json_value(v[a]);
+    }
+    return out + "]";
+}
+
+/// warpcubes info: what a volume file holds and where it lies, without meshing it.
+int run_info(const std::vector<std::string>& args) {
+    std::string input;
+    bool json = false;
+    VolumeSource source;
+    for (std::size_t n = 0; n < args.size(); ++n) {
+        const std::string& arg = args[n];
+        auto value = [&]() -> const std::string& {
+            if (n + 1 >= args.size()) bad_option(arg + ": missing value");
+            return args[++n];
+        };
+        if (arg == "--json")
+            json = true;
+        else if (!parse_source_option(arg, value, source))
+            take_input(arg, input);
+    }
+    if (input.empty()) bad_option("info: missing INPUT");
+    const Volume volume = read_source(input, source);
+    const auto& d = volume.dims();
+    const auto [lo, hi] = finite_sample_range(volume);
+    std::size_t non_finite = 0;
+    visit_samples(volume, [&](const auto* samples) {
+        for (std::size_t i = 0, count = volume.sample_count(); i < count; ++i)
+            non_finite += !std::isfinite(double(samples[i]));
+    });
+    // The world box: the extremes of the grid's eight corners.
+    const GridToWorld map = volume.grid_to_world();
+    std::array<double, 3> box_lo{INFINITY, INFINITY, INFINITY}, box_hi{-INFINITY, -INFINITY, -INFINITY};
+    for (int c = 0; c < 8; ++c) {
+        const std::array<double, 3> w = map(
+            {c & 1 ? double(d[0] - 1) : 0.0, c & 2 ? double(d[1] - 1) : 0.0, c & 4 ? double(d[2] - 1) : 0.0});
+        for (int a = 0; a < 3; ++a)
+            box_lo[a] = std::min(box_lo[a], w[a]), box_hi[a] = std::max(box_hi[a], w[a]);
+    }
+    const double iso = std::isfinite(lo) ? (lo + hi) / 2 : 0.0;
+    if (json) {
+        std::cout << "{\"input\": " << json_string(input) << ", \"dims\": [" << d[0] << ", " << d[1] << ", "
+                  << d[2] << "], \"type\": \"" << scalar_name(volume.type())
+                  << "\", \"spacing\": " << json_triple(volume.spacing)
+                  << ", \"origin\": " << json_triple(volume.origin) << ", \"axes\": ["
+                  << json_triple(volume.axes[0]) << ", " << json_triple(volume.axes[1]) << ", "
+                  << json_triple(volume.axes[2]) << "], \"world_box\": [" << json_triple(box_lo) << ", "
+                  << json_triple(box_hi) << "], \"min\": " << json_value(lo)
+                  << ", \"max\": " << json_value(hi) << ", \"non_finite\": " << non_finite
+                  << ", \"default_iso\": " << json_value(iso) << "}\n";
+        return 0;
+    }
+    const double mib = double(volume.byte_size()) / double(1 << 20);
+    std::cout << input << ": " << d[0] << "x" << d[1] << "x" << d[2] << " " << scalar_name(volume.type())
+              << " (" << volume.sample_count() << " samples, " << std::setprecision(3) << mib << " MiB)\n"
+              << std::setprecision(9);
+    auto triple = [](const std::array<double, 3>& v) {
+        return number_text(v[0]) + ", " + number_text(v[1]) + ", " + number_text(v[2]);
+    };
+    std::cout << "spacing " << triple(volume.spacing) << "; origin " << triple(volume.origin) << "\n";
+    if (volume.axes == identity_axes) {
+        std::cout << "axes along x, y, z (axis-aligned)\n";
+    } else {
+        std::cout << "axes turned in world space: i (" << triple(volume.axes[0]) << "), j ("
+                  << triple(volume.axes[1]) << "), k (" << triple(volume.axes[2]) << ")\n";
+    }
+    std::cout << "world box [" << number_text(box_lo[0]) << ", " << number_text(box_hi[0]) << "] x ["
+              << number_text(box_lo[1]) << ", " << number_text(box_hi[1]) << "] x [" << number_text(box_lo[2])
+              << ", " << number_text(box_hi[2]) << "]\n";
+    if (std::isfinite(lo))
+        std::cout << "samples from " << number_text(lo) << " to " << number_text(hi) << " (default iso "
+                  << number_text(iso) << ")";
+    else
+        std::cout << "no finite sample";
+    std::cout << "; " << non_finite << " not finite\n";
+    return 0;
+}
+
 int main(int argc, char** argv) {
     std::vector<std::string> args(argv + 1, argv + argc);
     try {
@@ -777,6 +886,7 @@ int main(int argc, char** argv) {
         if (command == "extract") return run_extract(rest);
         if (command == "quality") return run_quality(rest);
         if (command == "fields") return run_fields();
+        if (command == "info") return run_info(rest);
         bad_option("unknown command '" + command + "' (see warpcubes --help)");
     } catch (const InputError& e) {
         std::cerr << "warpcubes: error: " << e.what() << "\n";

@@ -44,6 +44,9 @@ struct RunInfo {
     double read_s = 0.0, write_s = 0.0, total_s = 0.0;
 };
 
+/// A JSON string literal of `s`: quoted, with quotes, backslashes and control characters escaped.
+std::string json_string(const std::string& s);
+
 /// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin, axes).
 RunInfo run_info(const std::string& input, const Volume& volume);
 
