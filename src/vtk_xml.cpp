@@ -133,6 +133,7 @@ public:
     }
 
     void read(unsigned char* dst, std::uint64_t n) {
+        if (n == 0) return; // (dst may then be null: an empty block)
         if (!base64_) {
             if (n > std::uint64_t(end_ - p_)) file_.fail(name_ + " is truncated");
             std::memcpy(dst, p_, static_cast<std::size_t>(n));
