@@ -81,11 +81,7 @@ GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]) {
         out.spacing[static_cast<std::size_t>(axis)] = length[axis];
         for (int row = 0; row < 3; ++row) out.axes[axis][row] = columns[axis][row] / length[axis];
     }
-    const auto& u = out.axes;
-    const double determinant = u[0][0] * (u[1][1] * u[2][2] - u[1][2] * u[2][1]) -
-                               u[0][1] * (u[1][0] * u[2][2] - u[1][2] * u[2][0]) +
-                               u[0][2] * (u[1][0] * u[2][1] - u[1][1] * u[2][0]);
-    if (!(std::abs(determinant) > 1e-6))
+    if (!(std::abs(axes_determinant(out.axes)) > 1e-6))
         throw_input_error(prefix, "orientation matrix is singular (the index axes lie in one plane)");
     return out;
 }

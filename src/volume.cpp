@@ -167,6 +167,10 @@ double dot(const std::array<double, 3>& a, const std::array<double, 3>& b) {
 
 } // namespace
 
+double axes_determinant(const AxisDirections& axes) {
+    return dot(axes[0], cross(axes[1], axes[2]));
+}
+
 std::array<double, 3> GridToWorld::operator()(const std::array<double, 3>& p) const {
     std::array<double, 3> w = origin;
     if (axis_aligned()) {
@@ -181,7 +185,7 @@ std::array<double, 3> GridToWorld::operator()(const std::array<double, 3>& p) co
 }
 
 bool GridToWorld::mirrors() const {
-    const double determinant = dot(axes[0], cross(axes[1], axes[2]));
+    const double determinant = axes_determinant(axes);
     return determinant * spacing[0] * spacing[1] * spacing[2] < 0;
 }
 
@@ -204,7 +208,7 @@ std::array<double, 3> GridToWorld::gradient_to_world(const std::array<double, 3>
     if (axis_aligned()) return per_axis;
     // The rows of the axes' inverse are the cross products of the other two axes over the
     // determinant; the world gradient is their combination weighted by the per-axis derivatives.
-    const double determinant = dot(axes[0], cross(axes[1], axes[2]));
+    const double determinant = axes_determinant(axes);
     std::array<double, 3> g{0.0, 0.0, 0.0};
     for (int a = 0; a < 3; ++a) {
         const std::array<double, 3> row = cross(axes[(a + 1) % 3], axes[(a + 2) % 3]);

@@ -211,25 +211,24 @@ bool is_space(char c) {
     return c == ' ' || c == '\t' || c == '\n' || c == '\r';
 }
 
-template <class S> S load(const unsigned char* p, bool swap) {
+template <class S> S load(const unsigned char* p) {
     S v;
     std::memcpy(&v, p, sizeof(S));
-    if (swap) swap_bytes(&v, 1, sizeof(S));
     return v;
 }
 
 /// One value of VTK type `type` at p (host byte order) as T.
 template <class T> T decode(std::string_view type, const unsigned char* p) {
-    if (type == "Float32") return static_cast<T>(load<float>(p, false));
-    if (type == "Float64") return static_cast<T>(load<double>(p, false));
-    if (type == "Int8") return static_cast<T>(load<std::int8_t>(p, false));
-    if (type == "UInt8") return static_cast<T>(load<std::uint8_t>(p, false));
-    if (type == "Int16") return static_cast<T>(load<std::int16_t>(p, false));
-    if (type == "UInt16") return static_cast<T>(load<std::uint16_t>(p, false));
-    if (type == "Int32") return static_cast<T>(load<std::int32_t>(p, false));
-    if (type == "UInt32") return static_cast<T>(load<std::uint32_t>(p, false));
-    if (type == "Int64") return static_cast<T>(load<std::int64_t>(p, false));
-    const std::uint64_t u = load<std::uint64_t>(p, false);
+    if (type == "Float32") return static_cast<T>(load<float>(p));
+    if (type == "Float64") return static_cast<T>(load<double>(p));
+    if (type == "Int8") return static_cast<T>(load<std::int8_t>(p));
+    if (type == "UInt8") return static_cast<T>(load<std::uint8_t>(p));
+    if (type == "Int16") return static_cast<T>(load<std::int16_t>(p));
+    if (type == "UInt16") return static_cast<T>(load<std::uint16_t>(p));
+    if (type == "Int32") return static_cast<T>(load<std::int32_t>(p));
+    if (type == "UInt32") return static_cast<T>(load<std::uint32_t>(p));
+    if (type == "Int64") return static_cast<T>(load<std::int64_t>(p));
+    const std::uint64_t u = load<std::uint64_t>(p);
     if constexpr (std::is_integral_v<T>) {
         if (u > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) return -1;
     }

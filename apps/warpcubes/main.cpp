@@ -150,6 +150,19 @@ std::array<double, 3> parse_triple(const std::string& option, const std::string&
     return {parse_double(option, parts[0]), parse_double(option, parts[1]), parse_double(option, parts[2])};
 }
 
+/// Calls fn(arg, value) for each argument in turn; value() takes the next argument as the option's
+/// value (a bad option when there is none).
+template <class Fn> void for_each_argument(const std::vector<std::string>& args, Fn&& fn) {
+    for (std::size_t n = 0; n < args.size(); ++n) {
+        const std::string& arg = args[n];
+        auto value = [&]() -> const std::string& {
+            if (n + 1 >= args.size()) bad_option(arg + ": missing value");
+            return args[++n];
+        };
+        fn(arg, value);
+    }
+}
+
 /// Where a volume comes from: a file, read by its extension, or raw samples with their layout.
 struct VolumeSource {
     bool raw = false;
@@ -230,12 +243,7 @@ struct ExtractArgs {
 
 ExtractArgs parse_extract(const std::vector<std::string>& args) {
     ExtractArgs a;
-    for (std::size_t n = 0; n < args.size(); ++n) {
-        const std::string& arg = args[n];
-        auto value = [&]() -> const std::string& {
-            if (n + 1 >= args.size()) bad_option(arg + ": missing value");
-            return args[++n];
-        };
+    for_each_argument(args, [&](const std::string& arg, auto&& value) {
         if (arg == "-o" || arg == "--output")
             a.output = value();
         else if (arg == "--field")
@@ -321,7 +329,7 @@ ExtractArgs parse_extract(const std::vector<std::string>& args) {
         } else if (!parse_source_option(arg, value, a.source)) {
             take_input(arg, a.input);
         }
-    }
+    });
     if (a.input.empty() == a.field.empty())
         bad_option("extract: give exactly one of INPUT or --field NAME[:RES]");
     if (a.each_label) {
@@ -792,17 +800,12 @@ int run_info(const std::vector<std::string>& args) {
     std::string input;
     bool json = false;
     VolumeSource source;
-    for (std::size_t n = 0; n < args.size(); ++n) {
-        const std::string& arg = args[n];
-        auto value = [&]() -> const std::string& {
-            if (n + 1 >= args.size()) bad_option(arg + ": missing value");
-            return args[++n];
-        };
+    for_each_argument(args, [&](const std::string& arg, auto&& value) {
         if (arg == "--json")
             json = true;
         else if (!parse_source_option(arg, value, source))
             take_input(arg, input);
-    }
+    });
     if (input.empty()) bad_option("info: missing INPUT");
     const Volume volume = read_source(input, source);
     const auto& d = volume.dims();

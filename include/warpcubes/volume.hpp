@@ -25,6 +25,10 @@ bool parse_scalar_type(const std::string& name, ScalarType& type);
 using AxisDirections = std::array<std::array<double, 3>, 3>;
 inline constexpr AxisDirections identity_axes{{{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}}};
 
+/// The determinant of the matrix whose columns are the axes: 1 for a rotation, -1 for a mirrored
+/// one, near 0 for axes that (nearly) lie in one plane.
+double axes_determinant(const AxisDirections& axes);
+
 /// The map from grid units (index space) to world coordinates:
 /// world = origin + i * spacing[0] * axes[0] + j * spacing[1] * axes[1] + k * spacing[2] * axes[2].
 /// With identity axes (an axis-aligned grid) that is origin + (i, j, k) * spacing per axis, exactly.
