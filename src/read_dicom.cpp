@@ -725,6 +725,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     volume.spacing = spacing;
     volume.origin = origin;
     volume.axes = axes;
+    volume.space = AnatomicalSpace::lps; // patient coordinates
     volume.description = prefix;
     return volume;
 }

@@ -399,6 +399,7 @@ Volume read_metaimage(const std::string& path) {
     volume.spacing = spacing;
     volume.origin = origin;
     volume.axes = axes;
+    volume.space = AnatomicalSpace::lps; // ITK's physical space
     volume.description = path;
     return volume;
 }

@@ -366,6 +366,8 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
     volume.spacing = spacing;
     volume.origin = origin;
     volume.axes = axes;
+    // The sform and qform place the grid in scanner space, RAS; pixdim alone places it nowhere.
+    volume.space = h.sform_code > 0 || h.qform_code > 0 ? AnatomicalSpace::ras : AnatomicalSpace::none;
     volume.description = path;
 
     const bool scaled =

@@ -132,6 +132,8 @@ struct Header {
     /// One entry per axis; empty vector for "none".
     std::optional<std::vector<std::vector<double>>> directions;
     std::optional<std::vector<double>> origin;
+    /// From the "space" field: the anatomical frame of space directions and origin.
+    AnatomicalSpace space = AnatomicalSpace::none;
     long long line_skip = 0;
     long long byte_skip = 0;
     std::optional<std::string> data_file;
@@ -284,6 +286,16 @@ Header parse_header(const std::string& path, const std::string& text) {
             h.endian = detail::to_lower(value);
         } else if (field == "spacings") {
             h.spacings = doubles(value);
+        } else if (field == "space") {
+            // The 3D anatomical spaces, by name or abbreviation; scanner-xyz, 3D-right-handed and the
+            // like name no anatomical frame.
+            const std::string name = detail::to_lower(value);
+            if (name == "right-anterior-superior" || name == "ras")
+                h.space = AnatomicalSpace::ras;
+            else if (name == "left-anterior-superior" || name == "las")
+                h.space = AnatomicalSpace::las;
+            else if (name == "left-posterior-superior" || name == "lps")
+                h.space = AnatomicalSpace::lps;
         } else if (field == "space directions") {
             h.directions = vector_list(value);
         } else if (field == "space origin") {
@@ -305,7 +317,7 @@ Header parse_header(const std::string& path, const std::string& text) {
                 h.data_file = std::string(value);
             }
         }
-        // Everything else (space, space dimension, kinds, centers, units, labels, content, min, max,
+        // Everything else (space dimension, kinds, centers, units, labels, content, min, max,
         // thicknesses, measurement frame, ...) does not affect the samples or the axis-aligned geometry.
     }
     return h;
@@ -579,6 +591,7 @@ Volume read_nrrd(const std::string& path) {
             volume.spacing = spacing;
             volume.origin = origin;
             volume.axes = axes;
+            volume.space = h.space;
             volume.description = path;
             return volume;
         }
@@ -608,6 +621,7 @@ Volume read_nrrd(const std::string& path) {
     volume.spacing = spacing;
     volume.origin = origin;
     volume.axes = axes;
+    volume.space = h.space;
     volume.description = path;
     return volume;
 }

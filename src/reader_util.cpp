@@ -96,6 +96,7 @@ Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
     out.spacing = volume.spacing;
     out.origin = volume.origin;
     out.axes = volume.axes;
+    out.space = volume.space;
     out.description = volume.description;
     return out;
 }

@@ -423,6 +423,7 @@ RunInfo run_info(const std::string& input, const Volume& volume) {
     info.spacing = volume.spacing;
     info.origin = volume.origin;
     info.axes = volume.axes;
+    info.space = info.file_space = volume.space;
     return info;
 }
 
@@ -437,6 +438,11 @@ std::string run_stats_json(const RunInfo& info, const PipelineOptions& options,
     j += "  \"origin\": " + triple(info.origin) + ",\n";
     j += "  \"axes\": [" + triple(info.axes[0]) + ", " + triple(info.axes[1]) + ", " + triple(info.axes[2]) +
          "],\n";
+    auto space_json = [](AnatomicalSpace space) {
+        return space == AnatomicalSpace::none ? std::string("null") : json_string(space_name(space));
+    };
+    j += "  \"space\": " + space_json(info.space) + ",\n";
+    if (info.file_space != info.space) j += "  \"file_space\": " + space_json(info.file_space) + ",\n";
     j += "  \"iso\": " + json_double(options.extract.iso) + ",\n";
     if (!info.labels.empty()) {
         j += "  \"labels\": [";
@@ -535,6 +541,16 @@ std::string run_report_html(const RunInfo& info, const PipelineOptions& options,
                       "\" data-value=\"" + json_double(info.axes[a][c]) + "\">" +
                       escape(show(info.axes[a][c])) + "</span>");
             }
+            h.raw(")");
+        }
+        h.raw("</td></tr>");
+    }
+    if (info.space != AnatomicalSpace::none) {
+        h.raw("<tr><th>anatomical frame</th><td>");
+        h.raw(space_name(info.space));
+        if (info.file_space != info.space) {
+            h.raw(" (converted from the file&#39;s ");
+            h.raw(space_name(info.file_space));
             h.raw(")");
         }
         h.raw("</td></tr>");

@@ -13,7 +13,8 @@
 namespace warpcubes::detail {
 
 struct UnfilledVolume {
-    /// Placed and described as the volume it was made like (spacing, origin, axes, description).
+    /// Placed and described as the volume it was made like (spacing, origin, axes, anatomical space,
+    /// description).
     Volume volume;
     /// Its samples, unwritten.
     void* samples = nullptr;
@@ -28,6 +29,7 @@ inline UnfilledVolume unfilled_volume(ScalarType type, const std::array<std::siz
     out.volume.spacing = like.spacing;
     out.volume.origin = like.origin;
     out.volume.axes = like.axes;
+    out.volume.space = like.space;
     out.volume.description = like.description;
     return out;
 }

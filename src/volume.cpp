@@ -1,6 +1,7 @@
 #include "warpcubes/volume.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -166,6 +167,74 @@ double dot(const std::array<double, 3>& a, const std::array<double, 3>& b) {
 }
 
 } // namespace
+
+const char* space_name(AnatomicalSpace space) {
+    switch (space) {
+    case AnatomicalSpace::ras:
+        return "RAS";
+    case AnatomicalSpace::las:
+        return "LAS";
+    case AnatomicalSpace::lps:
+        return "LPS";
+    case AnatomicalSpace::none:
+        break;
+    }
+    return "none";
+}
+
+bool parse_space(const std::string& name, AnatomicalSpace& space) {
+    std::string lower = name;
+    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    for (AnatomicalSpace s : {AnatomicalSpace::ras, AnatomicalSpace::las, AnatomicalSpace::lps}) {
+        std::string known = space_name(s);
+        for (char& c : known) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        if (lower == known) {
+            space = s;
+            return true;
+        }
+    }
+    return false;
+}
+
+namespace {
+
+/// The sign of world x, y and z in `space` against RAS.
+std::array<double, 3> signs_from_ras(AnatomicalSpace space) {
+    switch (space) {
+    case AnatomicalSpace::las:
+        return {-1.0, 1.0, 1.0};
+    case AnatomicalSpace::lps:
+        return {-1.0, -1.0, 1.0};
+    default:
+        return {1.0, 1.0, 1.0};
+    }
+}
+
+} // namespace
+
+void change_space(Volume& volume, AnatomicalSpace to) {
+    if (to == volume.space) return;
+    if (volume.space == AnatomicalSpace::none)
+        throw InputError(std::string("the coordinates are in no anatomical frame the file names, so they "
+                                     "cannot be given in ") +
+                         space_name(to));
+    if (to == AnatomicalSpace::none) {
+        volume.space = to;
+        return;
+    }
+    const std::array<double, 3> from = signs_from_ras(volume.space), want = signs_from_ras(to);
+    const bool aligned = volume.axes == identity_axes;
+    for (int r = 0; r < 3; ++r) {
+        const double flip = from[r] * want[r];
+        volume.origin[r] *= flip;
+        if (aligned) {
+            volume.spacing[r] *= flip; // grid axis r runs along world axis r
+        } else {
+            for (int a = 0; a < 3; ++a) volume.axes[a][r] *= flip;
+        }
+    }
+    volume.space = to;
+}
 
 double axes_determinant(const AxisDirections& axes) {
     return dot(axes[0], cross(axes[1], axes[2]));

@@ -49,8 +49,11 @@ std::string accessor(int view, int component, std::uint64_t count, const char* t
            ",\"count\":" + std::to_string(count) + ",\"type\":\"" + type + "\"" + bounds + "}";
 }
 
-std::string glb_json(const Mesh& mesh, bool normals, std::uint64_t bin_length) {
-    std::string j = "{\"asset\":{\"version\":\"2.0\",\"generator\":\"warpcubes\"},\"scene\":0";
+std::string glb_json(const Mesh& mesh, bool normals, std::uint64_t bin_length, AnatomicalSpace space) {
+    std::string j = "{\"asset\":{\"version\":\"2.0\",\"generator\":\"warpcubes\"";
+    if (space != AnatomicalSpace::none)
+        j += std::string(",\"extras\":{\"SPACE\":\"") + space_name(space) + "\"}";
+    j += "},\"scene\":0";
     if (mesh.triangles.empty()) return j + ",\"scenes\":[{}]}";
     const std::size_t nv = mesh.vertex_count();
     float lo[3], hi[3];
@@ -116,7 +119,8 @@ void write_floats_le(AtomicFileWriter& out, const float* values, std::size_t cou
     }
 }
 
-void write_glb(const std::string& path, AtomicFileWriter& out, const Mesh& mesh, bool normals) {
+void write_glb(const std::string& path, AtomicFileWriter& out, const Mesh& mesh, bool normals,
+               AnatomicalSpace space) {
     for (float x : mesh.positions) {
         if (!std::isfinite(x)) throw_input_error(path, "mesh has a non-finite vertex coordinate");
     }
@@ -124,7 +128,7 @@ void write_glb(const std::string& path, AtomicFileWriter& out, const Mesh& mesh,
     const std::uint64_t vec_bytes = 12 * std::uint64_t{mesh.vertex_count()};
     const std::uint64_t bin_length =
         has_geometry ? vec_bytes * (normals ? 2 : 1) + 4 * std::uint64_t{mesh.triangles.size()} : 0;
-    std::string json = glb_json(mesh, normals, bin_length);
+    std::string json = glb_json(mesh, normals, bin_length, space);
     while (json.size() % 4 != 0) json += ' ';
     const std::uint64_t total = 12 + 8 + json.size() + (has_geometry ? 8 + bin_length : 0);
     if (total > std::numeric_limits<std::uint32_t>::max())

@@ -7,6 +7,7 @@
 
 #include "file_util.hpp"
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/volume.hpp"
 
 namespace warpcubes::detail {
 
@@ -26,10 +27,13 @@ template <class T> inline char* put_le(char* p, T v) {
 /// Writes `count` floats little-endian, in batches through the writer's buffer.
 void write_floats_le(AtomicFileWriter& out, const float* values, std::size_t count);
 
-/// glTF 2.0 binary (.glb): one mesh, one primitive, one node, one scene. `path` names errors.
-void write_glb(const std::string& path, AtomicFileWriter& out, const Mesh& mesh, bool normals);
+/// glTF 2.0 binary (.glb): one mesh, one primitive, one node, one scene. `path` names errors. An
+/// anatomical `space` is named in the asset's extras ({"SPACE": "RAS"}).
+void write_glb(const std::string& path, AtomicFileWriter& out, const Mesh& mesh, bool normals,
+               AnatomicalSpace space);
 
-/// VTK XML PolyData (.vtp) with appended raw data; CellData "B" and "min_angle_deg" when `quality`.
-void write_vtp(AtomicFileWriter& out, const Mesh& mesh, bool normals, bool quality);
+/// VTK XML PolyData (.vtp) with appended raw data; CellData "B" and "min_angle_deg" when `quality`;
+/// an anatomical `space` as the string array SPACE of the field data, as 3D Slicer writes it.
+void write_vtp(AtomicFileWriter& out, const Mesh& mesh, bool normals, bool quality, AnatomicalSpace space);
 
 } // namespace warpcubes::detail

@@ -69,7 +69,7 @@ template <class T> void write_indices(AtomicFileWriter& out, const Mesh& mesh, b
 
 } // namespace
 
-void write_vtp(AtomicFileWriter& out, const Mesh& mesh, bool normals, bool quality) {
+void write_vtp(AtomicFileWriter& out, const Mesh& mesh, bool normals, bool quality, AnatomicalSpace space) {
     const std::uint64_t nv = mesh.vertex_count();
     const std::uint64_t nt = mesh.triangle_count();
     constexpr std::uint64_t int32_max = std::numeric_limits<std::int32_t>::max();
@@ -95,6 +95,16 @@ void write_vtp(AtomicFileWriter& out, const Mesh& mesh, bool normals, bool quali
     std::string x = "<?xml version=\"1.0\"?>\n";
     x += "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n";
     x += "  <PolyData>\n";
+    if (space != AnatomicalSpace::none) {
+        // A VTK string array in ascii: each character's code, the string ended by a 0.
+        x += "    <FieldData>\n      <Array type=\"String\" Name=\"SPACE\" NumberOfTuples=\"1\" "
+             "format=\"ascii\">\n       ";
+        for (const char* c = space_name(space); *c; ++c) {
+            x += ' ';
+            x += std::to_string(int(*c));
+        }
+        x += " 0\n      </Array>\n    </FieldData>\n";
+    }
     x += "    <Piece NumberOfPoints=\"" + std::to_string(nv) +
          "\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"" +
          std::to_string(nt) + "\">\n";

@@ -107,6 +107,10 @@ DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several
 OpenVDB input (.vdb, meshed block by block; no --normals):
   --grid NAME              the float or double grid to read (default: the first one)
+medical input (NIfTI, NRRD with a 'space' field, MetaImage, DICOM):
+  --space ras|lps          world coordinates in this anatomical frame (default: the file's own,
+                           NIfTI RAS, DICOM and MetaImage LPS, NRRD as its 'space' says); mesh
+                           files name it as 3D Slicer reads it (SPACE=RAS or SPACE=LPS)
 raw input (any other extension):
   --dims X,Y,Z --type u8|i8|u16|i16|u32|i32|f32|f64 [--spacing X,Y,Z] [--origin X,Y,Z]
   [--endian little|big] [--header-bytes N]
@@ -168,6 +172,8 @@ struct VolumeSource {
     bool raw = false;
     RawVolumeOptions raw_options;
     VolumeReadOptions read_options;
+    /// --space: the anatomical frame to give world coordinates in (the file's own when unset).
+    std::optional<AnatomicalSpace> space;
 };
 
 /// Parses the options that say how to read the input (raw layout, DICOM series, OpenVDB grid,
@@ -199,6 +205,11 @@ template <class Value> bool parse_source_option(const std::string& arg, Value&& 
         source.read_options.vdb_grid = value();
     } else if (arg == "--header-bytes") {
         source.raw_options.header_bytes = parse_size(arg, value());
+    } else if (arg == "--space") {
+        const std::string& name = value();
+        AnatomicalSpace space{};
+        if (!parse_space(name, space)) bad_option("--space: expected ras, lps or las, got '" + name + "'");
+        source.space = space;
     } else {
         return false;
     }
@@ -212,11 +223,32 @@ void take_input(const std::string& arg, std::string& input) {
     input = arg;
 }
 
-/// Reads a volume densely (an OpenVDB grid too: its bounding box).
-Volume read_source(const std::string& input, const VolumeSource& source) {
-    if (!source.raw) return read_volume(input, source.read_options);
-    if (source.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
-    return read_raw(input, source.raw_options);
+/// The refusal of --space for an input whose coordinates are in no anatomical frame.
+[[noreturn]] void no_space(const std::string& what, AnatomicalSpace wanted) {
+    std::string name = space_name(wanted);
+    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    bad_option(what + ": --space " + name +
+               ": the input names no anatomical frame for its coordinates (NIfTI with an sform or qform, "
+               "NRRD with a 'space' field, MetaImage and DICOM do)");
+}
+
+/// Reads a volume densely (an OpenVDB grid too: its bounding box), its coordinates in the frame
+/// --space asks for; `file_space` (when not null) gets the file's own frame.
+Volume read_source(const std::string& input, const VolumeSource& source,
+                   AnatomicalSpace* file_space = nullptr) {
+    Volume volume;
+    if (!source.raw) {
+        volume = read_volume(input, source.read_options);
+    } else {
+        if (source.raw_options.dims[0] == 0) bad_option("raw input needs --dims X,Y,Z and --type T");
+        volume = read_raw(input, source.raw_options);
+    }
+    if (file_space) *file_space = volume.space;
+    if (source.space) {
+        if (volume.space == AnatomicalSpace::none) no_space(input, *source.space);
+        change_space(volume, *source.space);
+    }
+    return volume;
 }
 
 struct ExtractArgs {
@@ -239,6 +271,8 @@ struct ExtractArgs {
     unsigned threads = 0;
     std::optional<std::uint64_t> max_memory;
     VolumeSource source;
+    /// The anatomical frame of the file's coordinates (set once it is read).
+    AnatomicalSpace file_space = AnatomicalSpace::none;
 };
 
 ExtractArgs parse_extract(const std::vector<std::string>& args) {
@@ -534,6 +568,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
         MeshWriteOptions write_options;
         write_options.ascii = a.ascii;
         write_options.triangle_quality = a.quality_attribute;
+        if (!blocks) write_options.space = volume.space;
         write_mesh(a.output, result.mesh, write_options);
         write_s = seconds_now() - t;
     }
@@ -552,6 +587,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
     } else {
         info = run_info(input_name, volume);
         info.sample_type = scalar_name(input_type); // the input's, not its label mask's
+        info.file_space = a.file_space;
     }
     info.labels = a.labels;
     info.smooth = a.smooth;
@@ -599,6 +635,11 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
             std::cout << ", volume " << *a.source.read_options.frame << " of the file";
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         if (!blocks && volume.axes != identity_axes) std::cout << ", grid axes turned in world space";
+        if (!blocks && volume.space != AnatomicalSpace::none) {
+            std::cout << ", coordinates in " << space_name(volume.space);
+            if (a.file_space != volume.space)
+                std::cout << " (the file's are " << space_name(a.file_space) << ")";
+        }
         std::cout << ", topology " << (a.topology == Topology::mc33 ? "mc33" : "classic")
                   << (a.close_border ? ", closed at the border" : "") << "\n";
         if (result.warped) {
@@ -678,7 +719,7 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
 }
 
 int run_extract(const std::vector<std::string>& args) {
-    const ExtractArgs a = parse_extract(args);
+    ExtractArgs a = parse_extract(args);
     const std::uint64_t available = a.max_memory ? 0 : available_memory();
     const double start = seconds_now();
     // The progress bar: only for a terminal, never with --quiet; cleared before anything else prints.
@@ -688,6 +729,7 @@ int run_extract(const std::vector<std::string>& args) {
     std::optional<BlockVolume> blocks; // a sparse OpenVDB grid, meshed block by block
     if (!a.field.empty()) {
         check_field_memory(a, available);
+        if (a.source.space) no_space("field " + a.field, *a.source.space);
         volume = make_field_from_spec(a.field, a.threads);
     } else if (!a.source.raw && is_block_volume_path(a.input)) {
         if (a.normals) bad_option(a.input + ": --normals is not supported for OpenVDB input");
@@ -696,9 +738,10 @@ int run_extract(const std::vector<std::string>& args) {
             bad_option(a.input + ": --label is not supported for OpenVDB input");
         if (a.smooth > 0) bad_option(a.input + ": --smooth is not supported for OpenVDB input");
         if (a.step > 1) bad_option(a.input + ": --step is not supported for OpenVDB input");
+        if (a.source.space) no_space(a.input, *a.source.space);
         blocks = read_openvdb(a.input, a.source.read_options.vdb_grid);
     } else {
-        volume = read_source(a.input, a.source);
+        volume = read_source(a.input, a.source, &a.file_space);
     }
     const double read_s = seconds_now() - start;
     if (!a.each_label) return run_job(a, std::move(volume), blocks, start, read_s, available, bar, false);
@@ -831,10 +874,12 @@ int run_info(const std::vector<std::string>& args) {
                   << "\", \"spacing\": " << json_triple(volume.spacing)
                   << ", \"origin\": " << json_triple(volume.origin) << ", \"axes\": ["
                   << json_triple(volume.axes[0]) << ", " << json_triple(volume.axes[1]) << ", "
-                  << json_triple(volume.axes[2]) << "], \"world_box\": [" << json_triple(box_lo) << ", "
-                  << json_triple(box_hi) << "], \"min\": " << json_value(lo)
-                  << ", \"max\": " << json_value(hi) << ", \"non_finite\": " << non_finite
-                  << ", \"default_iso\": " << json_value(iso) << "}\n";
+                  << json_triple(volume.axes[2]) << "], \"space\": "
+                  << (volume.space == AnatomicalSpace::none ? std::string("null")
+                                                            : json_string(space_name(volume.space)))
+                  << ", \"world_box\": [" << json_triple(box_lo) << ", " << json_triple(box_hi)
+                  << "], \"min\": " << json_value(lo) << ", \"max\": " << json_value(hi)
+                  << ", \"non_finite\": " << non_finite << ", \"default_iso\": " << json_value(iso) << "}\n";
         return 0;
     }
     const double mib = double(volume.byte_size()) / double(1 << 20);
@@ -851,6 +896,10 @@ int run_info(const std::vector<std::string>& args) {
         std::cout << "axes turned in world space: i (" << triple(volume.axes[0]) << "), j ("
                   << triple(volume.axes[1]) << "), k (" << triple(volume.axes[2]) << ")\n";
     }
+    if (volume.space != AnatomicalSpace::none)
+        std::cout << "coordinates in " << space_name(volume.space) << " (anatomical frame)\n";
+    else
+        std::cout << "coordinates in no anatomical frame the file names\n";
     std::cout << "world box [" << number_text(box_lo[0]) << ", " << number_text(box_hi[0]) << "] x ["
               << number_text(box_lo[1]) << ", " << number_text(box_hi[1]) << "] x [" << number_text(box_lo[2])
               << ", " << number_text(box_hi[2]) << "]\n";

@@ -25,6 +25,10 @@ struct RunInfo {
     std::array<double, 3> origin{0.0, 0.0, 0.0};
     /// Volume::axes: the world directions of the grid axes.
     AxisDirections axes = identity_axes;
+    /// The anatomical frame of the world coordinates (Volume::space), and the file's own when the
+    /// run converted them (--space); file_space equals space otherwise.
+    AnatomicalSpace space = AnatomicalSpace::none;
+    AnatomicalSpace file_space = AnatomicalSpace::none;
     /// The mesh file written ("" when none) and whether normals were requested.
     std::string output;
     bool normals = false;
@@ -47,10 +51,12 @@ struct RunInfo {
 /// A JSON string literal of `s`: quoted, with quotes, backslashes and control characters escaped.
 std::string json_string(const std::string& s);
 
-/// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin, axes).
+/// Fills the volume fields of a RunInfo (description, dims, type, spacing, origin, axes, space, and
+/// file_space the same).
 RunInfo run_info(const std::string& input, const Volume& volume);
 
-/// The --stats JSON: input, dims, spacing, origin, axes, iso, (when set) labels, smoothing, step, frame,
+/// The --stats JSON: input, dims, spacing, origin, axes, space (the anatomical frame, null for none;
+/// file_space too when it differs), iso, (when set) labels, smoothing, step, frame,
 /// topology, sizes, timings_s per stage, the warp statistics and quality before warping (when warped), world
 /// quality (when anisotropic), quality.
 std::string run_stats_json(const RunInfo& info, const PipelineOptions& options, const PipelineResult& result);

@@ -52,6 +52,17 @@ struct GridToWorld {
     std::array<double, 3> gradient_to_world(const std::array<double, 3>& per_axis) const;
 };
 
+/// The anatomical frame a volume's world coordinates are in, when its file names one. Each letter
+/// is the direction its axis grows toward, seen from the subject: RAS (NIfTI's scanner space) has +x
+/// toward the subject's right, +y anterior, +z superior; LPS (DICOM's patient space, ITK's, most NRRD
+/// files') has +x toward the left and +y posterior; LAS has +x toward the left, +y anterior. `none`:
+/// the coordinates are not anatomical, or the file does not say (.vti, .vtk, TIFF, .npy, raw, VDB).
+enum class AnatomicalSpace : std::uint8_t { none, ras, las, lps };
+/// "RAS", "LAS", "LPS", or "none".
+const char* space_name(AnatomicalSpace space);
+/// Parses "ras", "las" or "lps" (any case); returns false for anything else.
+bool parse_space(const std::string& name, AnatomicalSpace& space);
+
 /// A 3D grid of samples stored x-fastest: sample (i, j, k) is at i + dims[0] * (j + dims[1] * k).
 /// World position of sample (i, j, k): see GridToWorld (origin + (i, j, k) * spacing per axis for
 /// the usual axis-aligned grid).
@@ -92,6 +103,8 @@ public:
     /// one wherever the file's orientation is axis-aligned, its flips as negative spacings); the
     /// file's unit directions, and positive spacings, for an oblique or permuted one.
     AxisDirections axes = identity_axes;
+    /// The anatomical frame of the world coordinates (set by the readers from the file).
+    AnatomicalSpace space = AnatomicalSpace::none;
     /// spacing, origin and axes as one map.
     GridToWorld grid_to_world() const { return {spacing, origin, axes}; }
     /// Free-form description of where the data came from (file name, field name), for reports.
@@ -110,6 +123,13 @@ private:
     std::shared_ptr<const void> keep_alive_;
     bool file_mapping_ = false;
 };
+
+/// Re-expresses `volume`'s placement in the anatomical frame `to`: world x (and y) change sign
+/// between frames that disagree on them (RAS and LPS differ in both, a half turn about z; LAS differs
+/// from RAS in x alone, a mirror), applied to the origin and to the spacings (an axis-aligned grid)
+/// or the axes (a turned one). The samples do not change. Throws InputError when the volume's space
+/// is none and `to` is not: nothing says which way its axes point in the body.
+void change_space(Volume& volume, AnatomicalSpace to);
 
 /// Calls `fn(const T* samples)` with the volume's samples typed as their C++ type.
 template <class Fn> decltype(auto) visit_samples(const Volume& volume, Fn&& fn) {

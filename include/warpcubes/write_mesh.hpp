@@ -5,6 +5,7 @@
 #include <string_view>
 
 #include "warpcubes/mesh.hpp"
+#include "warpcubes/volume.hpp"
 
 namespace warpcubes {
 
@@ -16,6 +17,10 @@ struct MeshWriteOptions {
     /// PLY and VTP: add each triangle's B = circumradius / shortest edge, measured in the mesh's own
     /// coordinates (PLY: face property `float quality`; VTP: CellData "B" and "min_angle_deg").
     bool triangle_quality = false;
+    /// The anatomical frame the positions are in, named in the file the way 3D Slicer reads it:
+    /// "SPACE=RAS" or "SPACE=LPS" in a PLY comment, an OBJ or OFF comment line and the STL header; a
+    /// string array SPACE in VTP field data; asset.extras.SPACE in glTF. Nothing for none.
+    AnatomicalSpace space = AnatomicalSpace::none;
 };
 
 /// Writes `mesh` in the format named by the extension of `path` (.ply, .obj, .stl, .off, .glb, .vtp;
