@@ -238,13 +238,23 @@ py::dict quality_py(const py::object& verts, const py::object& faces, int thread
     return d;
 }
 
-py::tuple read_volume_py(const std::string& path, bool with_axes, std::optional<std::size_t> frame) {
+py::tuple read_volume_py(const std::string& path, bool with_axes, std::optional<std::size_t> frame,
+                         std::optional<std::string> space) {
+    AnatomicalSpace wanted = AnatomicalSpace::none;
+    if (space && !parse_space(*space, wanted))
+        throw py::value_error("space: expected 'ras', 'lps' or 'las', got '" + *space + "'");
     auto volume = std::make_shared<Volume>();
     {
         py::gil_scoped_release release;
         VolumeReadOptions options;
         options.frame = frame;
         *volume = read_volume(path, options);
+    }
+    if (space) {
+        if (volume->space == AnatomicalSpace::none)
+            throw py::value_error(path + ": space='" + *space +
+                                  "': the file names no anatomical frame for its coordinates");
+        change_space(*volume, wanted);
     }
     const Volume& v = *volume;
     const auto size = static_cast<py::ssize_t>(scalar_size(v.type()));
@@ -323,12 +333,14 @@ drops every piece of fewer than N faces. The GIL is released while meshing. Rais
     m.def("quality", &quality_py, py::arg("verts"), py::arg("faces"), py::kw_only(), py::arg("threads") = 0,
           "Triangle shape and topology statistics of a mesh (the library's measure_quality) as a dict.");
     m.def("read_volume", &read_volume_py, py::arg("path"), py::kw_only(), py::arg("with_axes") = false,
-          py::arg("frame") = py::none(),
+          py::arg("frame") = py::none(), py::arg("space") = py::none(),
           "Reads a volume file (NRRD, NIfTI, MetaImage, VTK, NumPy, TIFF, DICOM, ...): (array, spacing, "
           "origin), or with with_axes=True (array, spacing, origin, axes), axes[a] the world direction "
           "of index axis a (world = origin + sum of index[a] * spacing[a] * axes[a]). Without "
           "with_axes, a grid whose axes are turned in world space raises ValueError. frame: which "
-          "volume of a NIfTI file holding several (4D) to read. The array is read-only, indexed "
+          "volume of a NIfTI file holding several (4D) to read. space: 'ras' or 'lps', the anatomical "
+          "frame to give spacing, origin and axes in (the file's own by default: NIfTI RAS, DICOM and "
+          "MetaImage LPS, NRRD as its space field says; a file that names none raises ValueError). The array is read-only, indexed "
           "[i, j, k] for sample (i, j, k).");
     m.def("view_info", &view_info, py::arg("volume"),
           "How marching_cubes reads `volume`: whether it is copied, whether its axes are read reversed, "

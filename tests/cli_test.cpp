@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -363,6 +364,74 @@ TEST(Cli, InfoTellsWhatAVolumeHoldsAndWhereItLies) {
         const CliRun r = run(bad);
         EXPECT_EQ(r.status, 2) << bad;
         EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << bad << "\n" << r.err;
+    }
+}
+
+TEST(Cli, SpaceGivesCoordinatesInTheFrameAskedAndTheFileNamesIt) {
+    // A ball of 12^3 u8 samples in LPS, its grid placed by space directions and an origin.
+    std::string samples;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 12; ++j)
+            for (int i = 0; i < 12; ++i)
+                samples += char(
+                    (i - 5.2) * (i - 5.2) + (j - 6.1) * (j - 6.1) + (k - 5.7) * (k - 5.7) < 16 ? 200 : 10);
+    const std::string geometry =
+        "space directions: (0.5,0,0) (0,0.75,0) (0,0,1.5)\nspace origin: (10,-20,30)\n"
+        "encoding: raw\n\n";
+    const fs::path lps = scratch("ball_lps.nrrd"), bare = scratch("ball_bare.nrrd");
+    warpcubes::testing::write_file(lps.string(), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 12 12 12\n"
+                                                 "space: left-posterior-superior\n" +
+                                                     geometry + samples);
+    warpcubes::testing::write_file(bare.string(), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 12 12 12\n"
+                                                  "space dimension: 3\n" +
+                                                      geometry + samples);
+    const fs::path a = scratch("ball_lps.ply"), b = scratch("ball_ras.ply"), as = scratch("ball_lps.json"),
+                   bs = scratch("ball_ras.json");
+    const CliRun own = run("extract " + lps.string() + " -o " + a.string() + " --stats " + as.string());
+    ASSERT_EQ(own.status, 0) << own.err;
+    EXPECT_NE(own.out.find(", coordinates in LPS,"), std::string::npos) << own.out;
+    EXPECT_NE(read_text(a).find("\ncomment SPACE=LPS\n"), std::string::npos);
+    EXPECT_NE(read_text(as).find("\"space\": \"LPS\","), std::string::npos);
+    EXPECT_EQ(read_text(as).find("file_space"), std::string::npos);
+    const CliRun ras =
+        run("extract " + lps.string() + " --space RAS -o " + b.string() + " --stats " + bs.string());
+    ASSERT_EQ(ras.status, 0) << ras.err;
+    EXPECT_NE(ras.out.find(", coordinates in RAS (the file's are LPS),"), std::string::npos) << ras.out;
+    EXPECT_NE(read_text(b).find("\ncomment SPACE=RAS\n"), std::string::npos);
+    EXPECT_NE(read_text(bs).find("\"space\": \"RAS\",\n  \"file_space\": \"LPS\","), std::string::npos);
+    // The same mesh with x and y negated (a half turn about z), bit for bit, and as many triangles.
+    EXPECT_EQ(json_number(read_text(as), "triangles"), json_number(read_text(bs), "triangles"));
+    auto ply_positions = [](const std::string& bytes) {
+        const std::size_t at = bytes.find("end_header\n") + 11;
+        const std::size_t nv = std::stoul(bytes.substr(bytes.find("element vertex ") + 15));
+        std::vector<float> p(3 * nv);
+        std::memcpy(p.data(), bytes.data() + at, 12 * nv);
+        return p;
+    };
+    const std::vector<float> pa = ply_positions(read_text(a)), pb = ply_positions(read_text(b));
+    ASSERT_EQ(pa.size(), pb.size());
+    ASSERT_GT(pa.size(), 300u);
+    for (std::size_t i = 0; i < pa.size(); ++i) ASSERT_EQ(pb[i], i % 3 == 2 ? pa[i] : -pa[i]) << i;
+    // info gives the geometry in the frame asked for.
+    const CliRun info = run("info " + lps.string() + " --space ras --json");
+    ASSERT_EQ(info.status, 0) << info.err;
+    EXPECT_NE(info.out.find("\"spacing\": [-0.5, -0.75, 1.5], \"origin\": [-10, 20, 30]"), std::string::npos)
+        << info.out;
+    EXPECT_NE(info.out.find("\"space\": \"RAS\""), std::string::npos) << info.out;
+    EXPECT_NE(run("info " + bare.string()).out.find("coordinates in no anatomical frame"), std::string::npos);
+    // No frame to convert from, or none named right: one line, exit 2, no file written.
+    const fs::path none = scratch("ball_none.ply");
+    for (const std::string& bad : {"extract " + bare.string() + " --space lps -o " + none.string(),
+                                   "extract --field sphere:16 --space ras -o " + none.string(),
+                                   "extract " + lps.string() + " --space rai -o " + none.string(),
+                                   "info " + bare.string() + " --space ras"}) {
+        const CliRun r = run(bad);
+        EXPECT_EQ(r.status, 2) << bad;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << bad << "\n" << r.err;
+        EXPECT_TRUE(r.err.find("names no anatomical frame") != std::string::npos ||
+                    r.err.find("expected ras, lps or las") != std::string::npos)
+            << r.err;
+        EXPECT_FALSE(fs::exists(none)) << bad;
     }
 }
 

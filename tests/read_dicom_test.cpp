@@ -56,6 +56,7 @@ TEST(DicomReader, SeriesChosenByUidWithRescale) {
     EXPECT_EQ(v.type(), ScalarType::i16);
     EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 0.5, 1.0}));
     EXPECT_EQ(v.origin, (std::array<double, 3>{0, 0, 0}));
+    EXPECT_EQ(v.space, AnatomicalSpace::lps); // patient coordinates
     // Stored pixel n of each slice is 7 n mod 200; RescaleIntercept -1024.
     EXPECT_EQ(v.value(0, 0, 0), -1024.0);
     EXPECT_EQ(v.value(1, 0, 0), -1017.0);

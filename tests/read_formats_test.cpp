@@ -183,9 +183,10 @@ template <class T> void nifti_type_round_trip(NiftiReader& test, int datatype, S
             const Volume v = warpcubes::read_nifti(path);
             EXPECT_EQ(v.type(), type);
             expect_samples(v, samples);
-            // No sform or qform: pixdim alone, origin 0.
+            // No sform or qform: pixdim alone, origin 0, in no anatomical frame.
             EXPECT_EQ(v.spacing, (std::array<double, 3>{1.5, 2.0, 2.5}));
             EXPECT_EQ(v.origin, (std::array<double, 3>{0, 0, 0}));
+            EXPECT_EQ(v.space, warpcubes::AnatomicalSpace::none);
         }
     }
 }
@@ -217,6 +218,7 @@ TEST_F(NiftiReader, SformGivesSignedSpacingAndOrigin) {
         const Volume v = warpcubes::read_nifti(write("s.nii", n, std::string(n_samples, '\1')));
         EXPECT_EQ(v.spacing, (std::array<double, 3>{-0.75, 1.25, 3.5}));
         EXPECT_EQ(v.origin, (std::array<double, 3>{12.5, -3, 7}));
+        EXPECT_EQ(v.space, warpcubes::AnatomicalSpace::ras); // scanner space
     }
 }
 
@@ -234,6 +236,7 @@ TEST_F(NiftiReader, QformRotationAndQfac) {
     EXPECT_NEAR(v.spacing[1], -2.0, 1e-12);
     EXPECT_NEAR(v.spacing[2], -2.5, 1e-12);
     EXPECT_EQ(v.origin, (std::array<double, 3>{4, 5, -6}));
+    EXPECT_EQ(v.space, warpcubes::AnatomicalSpace::ras);
 }
 
 TEST_F(NiftiReader, MetreUnitsBecomeMillimetres) {
@@ -456,6 +459,7 @@ template <class T> void meta_type_round_trip(MetaImageReader& test, const char* 
         expect_samples(v, samples);
         EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 1, 2}));
         EXPECT_EQ(v.origin, (std::array<double, 3>{-1, 2.5, 3}));
+        EXPECT_EQ(v.space, warpcubes::AnatomicalSpace::lps); // ITK's physical space
     }
 }
 

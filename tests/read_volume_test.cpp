@@ -299,6 +299,30 @@ TEST_F(NrrdReader, SpaceDirectionsAndOrigin) {
     EXPECT_EQ(v.origin, (std::array<double, 3>{-10.5, 20.0, 3.25}));
 }
 
+TEST_F(NrrdReader, SpaceFieldNamesTheAnatomicalFrame) {
+    using warpcubes::AnatomicalSpace;
+    const std::string geometry = "space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (1,2,3)\n";
+    const std::pair<const char*, AnatomicalSpace> cases[] = {
+        {"left-posterior-superior", AnatomicalSpace::lps},
+        {"LPS", AnatomicalSpace::lps},
+        {"Right-Anterior-Superior", AnatomicalSpace::ras},
+        {"ras", AnatomicalSpace::ras},
+        {"left-anterior-superior", AnatomicalSpace::las},
+        {"LAS", AnatomicalSpace::las},
+        {"scanner-xyz", AnatomicalSpace::none},
+        {"3D-right-handed", AnatomicalSpace::none}};
+    for (const auto& [name, space] : cases) {
+        const Volume v =
+            warpcubes::read_nrrd(attached_u8("s.nrrd", std::string("space: ") + name + "\n" + geometry));
+        EXPECT_EQ(v.space, space) << name;
+        EXPECT_EQ(v.origin, (std::array<double, 3>{1, 2, 3})) << name;
+    }
+    // No space field (spacings alone, or a space dimension): no anatomical frame.
+    EXPECT_EQ(warpcubes::read_nrrd(attached_u8("n.nrrd", "spacings: 1 1 1\n")).space, AnatomicalSpace::none);
+    EXPECT_EQ(warpcubes::read_nrrd(attached_u8("d.nrrd", "space dimension: 3\n" + geometry)).space,
+              AnatomicalSpace::none);
+}
+
 TEST_F(NrrdReader, SpaceOriginWithSpacings) {
     const std::string path =
         attached_u8("origin.nrrd", "spacings: 2 2 2\nspace dimension: 3\nspace origin: (1,2,3)\n");

@@ -266,6 +266,30 @@ class ReadVolume(unittest.TestCase):
             _, _, _, axes = warpcubes.read_volume(path, with_axes=True)
             self.assertEqual(axes, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
 
+    def test_read_volume_in_another_anatomical_frame(self):
+        # An LPS NRRD read in RAS: x and y change sign in spacing and origin; a file naming no
+        # frame, or a frame by a wrong name, raises.
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "lps.nrrd")
+            geometry = "space directions: (0.5,0,0) (0,1.5,0) (0,0,2.5)\nspace origin: (1,2,3)\n\n"
+            with open(path, "wb") as f:
+                f.write(("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 3 4\nencoding: raw\n"
+                         "space: left-posterior-superior\n" + geometry).encode() + bytes(range(24)))
+            array, spacing, origin = warpcubes.read_volume(path)
+            self.assertEqual((spacing, origin), ((0.5, 1.5, 2.5), (1.0, 2.0, 3.0)))
+            array, spacing, origin = warpcubes.read_volume(path, space="ras")
+            self.assertEqual((spacing, origin), ((-0.5, -1.5, 2.5), (-1.0, -2.0, 3.0)))
+            self.assertEqual(int(array[1, 2, 3]), 1 + 2 * (2 + 3 * 3))
+            self.assertEqual(warpcubes.read_volume(path, space="LPS")[2], (1.0, 2.0, 3.0))
+            with self.assertRaisesRegex(ValueError, "expected 'ras', 'lps' or 'las'"):
+                warpcubes.read_volume(path, space="rai")
+            bare = os.path.join(tmp, "bare.nrrd")
+            with open(bare, "wb") as f:
+                f.write(("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 3 4\nencoding: raw\n"
+                         "space dimension: 3\n" + geometry).encode() + bytes(range(24)))
+            with self.assertRaisesRegex(ValueError, "names no anatomical frame"):
+                warpcubes.read_volume(bare, space="lps")
+
     def test_nifti_frame(self):
         # A 4D NIfTI-1 of two volumes (header written here): frame=1 reads the second alone.
         import struct
