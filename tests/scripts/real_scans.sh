@@ -102,6 +102,10 @@ nibdata=/usr/lib/python3/dist-packages/nibabel/tests/data
 geometry=()
 [ -f "$ch2" ] && geometry+=("ch2|$ch2|50|$work/ch2-geometry.ply|-")
 [ -f "$itk" ] && geometry+=("itk-t1-permuted|$itk|45|$work/itk-t1.ply|-")
+# The same T1 and ch2 given in LPS (--space lps): the affine then has x and y negated, and the file
+# must say so.
+[ -f "$itk" ] && geometry+=("itk-t1-in-lps|$itk|45|$work/itk-t1-lps.ply|-|lps")
+[ -f "$ch2" ] && geometry+=("ch2-in-lps|$ch2|50|$work/ch2-lps.ply|-|lps")
 for f in anatomical.nii reoriented_anat_moved.nii; do
     [ -f "$nibdata/$f" ] && geometry+=("$f|$nibdata/$f|auto|$work/$f.ply|-")
 done
@@ -109,22 +113,24 @@ done
 [ -f "$nibdata/example4d.nii.gz" ] && geometry+=("example4d-frame1|$nibdata/example4d.nii.gz|auto|$work/example4d.ply|1")
 if [ ${#geometry[@]} -gt 0 ] && /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
     for g in "${geometry[@]}"; do
-        IFS='|' read -r name file iso ply frame <<<"$g"
+        IFS='|' read -r name file iso ply frame space <<<"$g"
+        space=${space:--}
         if [ ! -f "$ply" ]; then
             isoargs=()
             [ "$iso" != auto ] && isoargs=(--iso "$iso")
             [ "$frame" != - ] && isoargs+=(--frame "$frame")
+            [ "$space" != - ] && isoargs+=(--space "$space")
             if ! "$cli" extract "$file" "${isoargs[@]}" --no-warp -o "$ply" --quiet; then
                 echo "FAIL geometry $name: warpcubes exited non-zero"
                 failed=$((failed + 1))
                 continue
             fi
         fi
-        if /usr/bin/python3 - "$file" "$ply" "$iso" "$name" "$frame" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
+        if /usr/bin/python3 - "$file" "$ply" "$iso" "$name" "$frame" "$space" <<'PY'; then passed=$((passed + 1)); else failed=$((failed + 1)); fi
 import sys
 import nibabel as nib
 import numpy as np
-path, ply, iso, name, frame = sys.argv[1:6]
+path, ply, iso, name, frame, space = sys.argv[1:7]
 img = nib.load(path)
 data = np.asarray(img.dataobj, dtype=np.float64)
 if frame != "-":
@@ -134,6 +140,8 @@ if iso == "auto":
 else:
     iso = float(iso)
 a = img.affine
+if space == "lps":
+    a = np.diag([-1.0, -1.0, 1.0, 1.0]) @ a  # RAS to LPS: x and y the other way
 dims = np.array(data.shape[:3])
 blob = open(ply, "rb").read()
 end = blob.index(b"end_header\n") + len(b"end_header\n")
@@ -143,6 +151,10 @@ nf = int([l.split()[2] for l in header if l.startswith("element face")][0])
 v = np.frombuffer(blob, "<f4", 3 * nv, end).reshape(nv, 3).astype(np.float64)
 faces = np.frombuffer(blob, np.dtype([("n", "u1"), ("i", "<i4", 3)]), nf, end + 12 * nv)["i"]
 problems = []
+# The frame the file names, as 3D Slicer reads it.
+wanted = "comment SPACE=" + ("LPS" if space == "lps" else "RAS")
+if wanted not in header:
+    problems.append(f"the header does not say '{wanted}'")
 # Back to voxel indices through the header's affine.
 ijk = (v - a[:3, 3]) @ np.linalg.inv(a[:3, :3]).T
 scale = np.abs(v).max() * 1e-6 / np.abs(np.linalg.svd(a[:3, :3], compute_uv=False)).min() + 1e-4

@@ -297,6 +297,36 @@ def check_writers(cli, tmp):
     else:
         print("note: this VTK has no vtkGLTFReader; the GLB was checked by the parser here only")
 
+    # The anatomical frame, named as 3D Slicer reads it: a ball in an LPS NRRD, written to each format.
+    n = 16
+    g = np.mgrid[0:n, 0:n, 0:n].astype(np.float64)
+    ball = (36.0 - ((g[0] - 7.3) ** 2 + (g[1] - 8.1) ** 2 + (g[2] - 7.7) ** 2)).astype("<f4")
+    nrrd = os.path.join(tmp, "ball_lps.nrrd")
+    with open(nrrd, "wb") as f:
+        f.write(("NRRD0004\ntype: float\ndimension: 3\nsizes: %d %d %d\nendian: little\nencoding: raw\n"
+                 "space: left-posterior-superior\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,0.5)\n"
+                 "space origin: (10,20,30)\n\n" % (n, n, n)).encode() + ball.transpose(2, 1, 0).tobytes())
+    for ext in ("vtp", "ply", "stl", "glb", "obj"):
+        run(cli, "extract", nrrd, "--iso", "0", "-o", os.path.join(tmp, "lps." + ext))
+    spaces = read_vtk(vtk.vtkXMLPolyDataReader, os.path.join(tmp, "lps.vtp")).GetFieldData().GetAbstractArray("SPACE")
+    check(spaces is not None and spaces.GetNumberOfValues() == 1 and spaces.GetValue(0) == "LPS",
+          "vtp: field data SPACE = LPS, read by vtkXMLPolyDataReader")
+    ply = vtk.vtkPLYReader()
+    ply.SetFileName(os.path.join(tmp, "lps.ply"))
+    ply.Update()
+    comments = ply.GetComments()
+    check(any(comments.GetValue(i) == "SPACE=LPS" for i in range(comments.GetNumberOfValues())),
+          "ply: comment SPACE=LPS, read by vtkPLYReader")
+    stl = vtk.vtkSTLReader()
+    stl.SetFileName(os.path.join(tmp, "lps.stl"))
+    stl.Update()
+    check("SPACE=LPS" in stl.GetHeader() and stl.GetOutput().GetNumberOfCells() > 100,
+          "stl: SPACE=LPS in the header vtkSTLReader reads")
+    doc, _, _, _ = parse_glb(os.path.join(tmp, "lps.glb"), "lps.glb")
+    check(doc["asset"].get("extras", {}).get("SPACE") == "LPS", "glb: asset.extras.SPACE = LPS")
+    with open(os.path.join(tmp, "lps.obj")) as f:
+        check("# SPACE=LPS" in f.read(200), "obj: a comment line SPACE=LPS")
+
     if failures:
         print(f"{len(failures)} check(s) failed")
         return 1
