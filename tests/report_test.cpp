@@ -164,6 +164,25 @@ TEST(Report, NamesTheAxesOfATurnedGrid) {
     EXPECT_NE(html.find("data-key=\"axes.1.0\" data-value=\"-1\""), std::string::npos);
 }
 
+TEST(Report, NamesTheAnatomicalFrameAndTheFilesWhenConverted) {
+    Fixture f = torus(false, "frame.nrrd");
+    // No frame: null in the stats, no row in the report.
+    EXPECT_NE(run_stats_json(f.info, f.options, f.result).find("\"space\": null,\n"), std::string::npos);
+    EXPECT_EQ(run_report_html(f.info, f.options, f.result).find("anatomical frame"), std::string::npos);
+    f.info.space = f.info.file_space = warpcubes::AnatomicalSpace::lps;
+    std::string json = run_stats_json(f.info, f.options, f.result);
+    EXPECT_NE(json.find("\"space\": \"LPS\",\n"), std::string::npos) << json;
+    EXPECT_EQ(json.find("file_space"), std::string::npos) << json;
+    EXPECT_NE(run_report_html(f.info, f.options, f.result).find("<th>anatomical frame</th><td>LPS</td>"),
+              std::string::npos);
+    f.info.file_space = warpcubes::AnatomicalSpace::ras;
+    json = run_stats_json(f.info, f.options, f.result);
+    EXPECT_NE(json.find("\"space\": \"LPS\",\n  \"file_space\": \"RAS\",\n"), std::string::npos) << json;
+    EXPECT_NE(
+        run_report_html(f.info, f.options, f.result).find("<td>LPS (converted from the file&#39;s RAS)</td>"),
+        std::string::npos);
+}
+
 TEST(ReportCli, WritesTheReportAndRejectsBadRequests) {
     TempDir dir;
     const std::string page = dir.file("r.html");
