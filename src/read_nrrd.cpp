@@ -2,6 +2,7 @@
 // raw and gzip encodings. A large raw block in host byte order is memory-mapped, not read.
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -131,6 +132,8 @@ struct Header {
     std::optional<std::vector<double>> spacings;
     /// One entry per axis; empty vector for "none".
     std::optional<std::vector<std::vector<double>>> directions;
+    /// One per axis: "domain", "space", "list", "vector", "time", ... (lowercase).
+    std::optional<std::vector<std::string>> kinds;
     std::optional<std::vector<double>> origin;
     /// From the "space" field: the anatomical frame of space directions and origin.
     AnatomicalSpace space = AnatomicalSpace::none;
@@ -298,6 +301,10 @@ Header parse_header(const std::string& path, const std::string& text) {
                 h.space = AnatomicalSpace::lps;
         } else if (field == "space directions") {
             h.directions = vector_list(value);
+        } else if (field == "kinds") {
+            std::vector<std::string> kinds;
+            for (const auto& word : split_words(value)) kinds.push_back(detail::to_lower(std::string(word)));
+            h.kinds = std::move(kinds);
         } else if (field == "space origin") {
             const auto vectors = vector_list(value);
             if (vectors.size() != 1 || vectors[0].empty()) bad_value();
@@ -317,7 +324,7 @@ Header parse_header(const std::string& path, const std::string& text) {
                 h.data_file = std::string(value);
             }
         }
-        // Everything else (space dimension, kinds, centers, units, labels, content, min, max,
+        // Everything else (space dimension, centers, units, labels, content, min, max,
         // thicknesses, measurement frame, ...) does not affect the samples or the axis-aligned geometry.
     }
     return h;
@@ -394,7 +401,7 @@ PieceLocation locate(const InputFile& file, std::uint64_t start, const Header& h
 
 } // namespace
 
-Volume read_nrrd(const std::string& path) {
+Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
     using namespace detail;
     InputFile header_file(path);
     const HeaderText header_text = read_header_text(header_file);
@@ -421,16 +428,52 @@ Volume read_nrrd(const std::string& path) {
         throw_input_error(path, "'sizes' has " + std::to_string(h.sizes->size()) +
                                     " values but dimension is " + std::to_string(dimension));
     }
-    // A 4D volume whose first axis has a single sample is a 3D volume.
-    std::size_t first_axis = 0;
-    if (dimension == 4 && (*h.sizes)[0] == 1) {
-        first_axis = 1;
-    } else if (dimension != 3) {
-        throw_input_error(path, "only 3d volumes are supported, got dimension " + std::to_string(dimension));
+    // A 4D file holds several 3D volumes along its one axis that is not in space: the axis whose
+    // space direction is none, else the one whose kind is not domain or space (list, vector, time,
+    // ... as in diffusion and time series), else a first axis of a single sample.
+    if (dimension != 3 && dimension != 4)
+        throw_input_error(path, "only 3d volumes are supported (and 4d files of several), got dimension " +
+                                    std::to_string(dimension));
+    int list_axis = -1;
+    if (dimension == 4) {
+        std::vector<int> candidates;
+        if (h.directions && static_cast<long long>(h.directions->size()) == dimension) {
+            for (int axis = 0; axis < 4; ++axis)
+                if ((*h.directions)[static_cast<std::size_t>(axis)].empty()) candidates.push_back(axis);
+        } else if (h.kinds && static_cast<long long>(h.kinds->size()) == dimension) {
+            for (int axis = 0; axis < 4; ++axis) {
+                const std::string& kind = (*h.kinds)[static_cast<std::size_t>(axis)];
+                if (kind != "domain" && kind != "space") candidates.push_back(axis);
+            }
+        } else if ((*h.sizes)[0] == 1) {
+            candidates.push_back(0);
+        }
+        if (candidates.size() != 1)
+            throw_input_error(path, "a 4d file needs exactly one axis that is not in space (a 'none' space "
+                                    "direction, or a kind other than domain), found " +
+                                        std::to_string(candidates.size()));
+        list_axis = candidates[0];
     }
-    const std::array<std::size_t, 3> dims{(*h.sizes)[first_axis], (*h.sizes)[first_axis + 1],
-                                          (*h.sizes)[first_axis + 2]};
-    const std::size_t bytes = checked_volume_bytes(path, dims, sample_size);
+    // The three axes in space, in file order.
+    std::array<std::size_t, 3> spatial{0, 1, 2};
+    for (std::size_t axis = 0, n = 0; axis < static_cast<std::size_t>(dimension); ++axis)
+        if (static_cast<int>(axis) != list_axis) spatial[n++] = axis;
+    const std::array<std::size_t, 3> dims{(*h.sizes)[spatial[0]], (*h.sizes)[spatial[1]],
+                                          (*h.sizes)[spatial[2]]};
+    const std::size_t frame_bytes = checked_volume_bytes(path, dims, sample_size);
+    const std::size_t frames = list_axis < 0 ? 1 : (*h.sizes)[static_cast<std::size_t>(list_axis)];
+    if (frames > 1 && !frame)
+        throw_input_error(path, "a 4d file of " + std::to_string(frames) +
+                                    " volumes: choose one with --frame N (0 to " +
+                                    std::to_string(frames - 1) + ")");
+    if (frame && *frame >= frames)
+        throw_input_error(path, "--frame " + std::to_string(*frame) +
+                                    " is past the last volume (the file has " + std::to_string(frames) +
+                                    ", 0 to " + std::to_string(frames - 1) + ")");
+    if (frames > 1 && frame_bytes > std::numeric_limits<std::size_t>::max() / 2 / frames)
+        throw_input_error(path, "volume is too large");
+    // All the file's samples; one volume of them is kept.
+    const std::size_t bytes = frame_bytes * frames;
 
     const std::string& encoding = *h.encoding;
     bool gzip = false;
@@ -461,10 +504,10 @@ Volume read_nrrd(const std::string& path) {
                                         " entries but dimension is " + std::to_string(dimension));
         }
         for (std::size_t axis = 0; axis < 3; ++axis) {
-            const std::vector<double>& v = dirs[first_axis + axis];
+            const std::vector<double>& v = dirs[spatial[axis]];
             if (v.empty()) {
-                throw_input_error(path, "space direction of axis " + std::to_string(first_axis + axis) +
-                                            " is none");
+                throw_input_error(path,
+                                  "space direction of axis " + std::to_string(spatial[axis]) + " is none");
             }
             if (v.size() != 3) throw_input_error(path, "only 3d spaces are supported in 'space directions'");
             bool zero = true;
@@ -475,7 +518,7 @@ Volume read_nrrd(const std::string& path) {
             }
             if (zero)
                 throw_input_error(path, "space directions: the direction of axis " +
-                                            std::to_string(first_axis + axis) + " is the zero vector");
+                                            std::to_string(spatial[axis]) + " is the zero vector");
         }
         const detail::GridAxes grid = detail::grid_axes(path, columns);
         spacing = grid.spacing;
@@ -486,7 +529,7 @@ Volume read_nrrd(const std::string& path) {
             throw_input_error(path, "'spacings' has " + std::to_string(sp.size()) +
                                         " values but dimension is " + std::to_string(dimension));
         }
-        for (std::size_t axis = 0; axis < 3; ++axis) spacing[axis] = sp[first_axis + axis];
+        for (std::size_t axis = 0; axis < 3; ++axis) spacing[axis] = sp[spatial[axis]];
     }
     if (h.origin) {
         if (h.origin->size() != 3) throw_input_error(path, "only 3d spaces are supported in 'space origin'");
@@ -576,7 +619,7 @@ Volume read_nrrd(const std::string& path) {
     }
 
     const bool swap = sample_size > 1 && big_endian == host_is_little_endian();
-    if (!gzip && pieces.size() == 1) {
+    if (!gzip && pieces.size() == 1 && frames == 1) {
         // One raw block in host byte order: viewed in place when large.
         std::unique_ptr<InputFile> opened;
         if (!pieces[0].attached) opened = std::make_unique<InputFile>(pieces[0].path, pieces[0].prefix);
@@ -598,7 +641,10 @@ Volume read_nrrd(const std::string& path) {
     }
 
     Volume volume(type, dims);
-    unsigned char* out = static_cast<unsigned char*>(volume.mutable_data());
+    // Several volumes are read whole, then the one asked for is gathered.
+    std::unique_ptr<unsigned char[]> all;
+    if (frames > 1) all.reset(new unsigned char[bytes]);
+    unsigned char* out = frames > 1 ? all.get() : static_cast<unsigned char*>(volume.mutable_data());
     for (const Piece& piece : pieces) {
         std::unique_ptr<InputFile> opened;
         if (!piece.attached) opened = std::make_unique<InputFile>(piece.path, piece.prefix);
@@ -614,6 +660,17 @@ Volume read_nrrd(const std::string& path) {
             file.read_exact(loc.start, out, piece_bytes);
         }
         out += piece_bytes;
+    }
+    if (frames > 1) {
+        // Samples of the file are x-fastest over its four axes: the list axis has stride `inner`
+        // samples (the product of the sizes before it), and one volume's samples come in runs of
+        // `inner`, `frames * inner` apart.
+        std::size_t inner = 1;
+        for (int axis = 0; axis < list_axis; ++axis) inner *= (*h.sizes)[static_cast<std::size_t>(axis)];
+        const std::size_t run = inner * sample_size, runs = frame_bytes / run;
+        const unsigned char* from = all.get() + *frame * run;
+        unsigned char* to = static_cast<unsigned char*>(volume.mutable_data());
+        for (std::size_t r = 0; r < runs; ++r) std::memcpy(to + r * run, from + r * frames * run, run);
     }
     if (swap) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);

@@ -16,7 +16,7 @@ Volume read_volume(const std::string& path) {
 
 Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     const std::string ext = detail::lowercase_extension(path);
-    if (ext == ".nrrd" || ext == ".nhdr") return read_nrrd(path);
+    if (ext == ".nrrd" || ext == ".nhdr") return read_nrrd(path, options.frame);
     if (ext == ".npy") return read_npy(path);
     if (ext == ".nii" || (ext == ".gz" && detail::to_lower(path).ends_with(".nii.gz")))
         return read_nifti(path, options.frame);

@@ -384,6 +384,72 @@ TEST_F(NrrdReader, FourDimensionalWithLeadingUnitAxis) {
     EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 0.5, 4}));
 }
 
+TEST_F(NrrdReader, FrameReadsOneVolumeOfAFourDimensionalFile) {
+    // Three volumes of 3 x 4 x 5 u16 samples, value 1000 t + the sample's 3D index, with the axis of
+    // volumes first (a diffusion list, interleaved), in the middle, or last (a time series).
+    const std::size_t frames = 3;
+    struct Layout {
+        int list_axis;
+        std::string fields;
+        bool gzipped;
+    };
+    const Layout layouts[] = {
+        {0,
+         "kinds: list domain domain domain\nspace: LPS\nspace directions: none (0.5,0,0) (0,1,0) (0,0,2)\n",
+         true},
+        {1, "space: RAS\nspace directions: (0.5,0,0) none (0,1,0) (0,0,2)\n", false},
+        {3, "kinds: domain domain domain time\nspacings: 0.5 1 2 nan\n", false},
+    };
+    for (const Layout& layout : layouts) {
+        SCOPED_TRACE("axis of volumes " + std::to_string(layout.list_axis));
+        std::array<std::size_t, 4> sizes{};
+        for (int a = 0, n = 0; a < 4; ++a)
+            sizes[a] = a == layout.list_axis ? frames : (n++ == 0 ? nx : n == 2 ? ny : nz);
+        // Samples in file order (axis 0 fastest).
+        std::vector<std::uint16_t> file;
+        for (std::size_t d = 0; d < sizes[3]; ++d)
+            for (std::size_t c = 0; c < sizes[2]; ++c)
+                for (std::size_t b = 0; b < sizes[1]; ++b)
+                    for (std::size_t a = 0; a < sizes[0]; ++a) {
+                        std::array<std::size_t, 4> at{a, b, c, d};
+                        std::size_t t = 0, spatial[3], n = 0;
+                        for (int axis = 0; axis < 4; ++axis) {
+                            if (axis == layout.list_axis)
+                                t = at[axis];
+                            else
+                                spatial[n++] = at[axis];
+                        }
+                        file.push_back(static_cast<std::uint16_t>(1000 * t + spatial[0] +
+                                                                  nx * (spatial[1] + ny * spatial[2])));
+                    }
+        const std::string data = encode(file, false);
+        const std::string path = dir.file("four_" + std::to_string(layout.list_axis) + ".nrrd");
+        write_file(path, nrrd_header("ushort",
+                                     std::string("endian: little\nencoding: ") +
+                                         (layout.gzipped ? "gzip" : "raw") + "\n" + layout.fields,
+                                     std::to_string(sizes[0]) + " " + std::to_string(sizes[1]) + " " +
+                                         std::to_string(sizes[2]) + " " + std::to_string(sizes[3]),
+                                     4) +
+                             "\n" + (layout.gzipped ? gzip(data) : data));
+        EXPECT_INPUT_ERROR(path, warpcubes::read_nrrd(path),
+                           "a 4d file of 3 volumes: choose one with --frame N (0 to 2)");
+        EXPECT_INPUT_ERROR(path, warpcubes::read_nrrd(path, 3),
+                           "--frame 3 is past the last volume (the file has 3, 0 to 2)");
+        for (std::size_t t = 0; t < frames; ++t) {
+            const Volume v = warpcubes::read_volume(path, {"", "", t});
+            ASSERT_EQ(v.dims(), (std::array<std::size_t, 3>{nx, ny, nz}));
+            for (std::size_t n = 0; n < n_samples; ++n)
+                ASSERT_EQ(v.value(n), double(1000 * t + n)) << "frame " << t;
+            EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 1, 2}));
+        }
+    }
+    // Two axes not in space, or none that says so: refused.
+    const std::string two = dir.file("two_lists.nrrd");
+    write_file(two, nrrd_header("uchar", "encoding: raw\nkinds: list domain domain list\n", "2 3 4 2", 4) +
+                        "\n" + std::string(48, '\0'));
+    EXPECT_INPUT_ERROR(two, warpcubes::read_nrrd(two, 0), "found 2");
+}
+
 TEST_F(NrrdReader, CommentsKeyValuesCrLfAndFieldCase) {
     const auto samples = make_samples<std::int8_t>(n_samples);
     const std::string path = dir.file("crlf.nrrd");
@@ -429,7 +495,8 @@ TEST_F(NrrdReader, RejectsBadSizesAndDimensions) {
 
     const std::string four = dir.file("four.nrrd");
     write_file(four, nrrd_header("uchar", "encoding: raw\n", "2 3 4 5", 4) + "\n" + std::string(120, '\0'));
-    EXPECT_INPUT_ERROR(four, warpcubes::read_nrrd(four), "only 3d volumes are supported");
+    EXPECT_INPUT_ERROR(four, warpcubes::read_nrrd(four),
+                       "a 4d file needs exactly one axis that is not in space");
 
     const std::string mismatch = dir.file("mismatch.nrrd");
     write_file(mismatch, nrrd_header("uchar", "encoding: raw\n", "3 4") + "\n" + std::string(12, '\0'));

@@ -23,11 +23,14 @@ struct RawVolumeOptions {
 };
 
 /// Reads a NRRD file: attached (.nrrd) or detached (.nhdr, with the data file resolved relative to the
-/// header's folder; "data file: LIST" and "%d" patterns are supported). Encodings raw and gzip; 3D
-/// only (a 4D volume whose first axis has size 1 is accepted). Space directions that are not
-/// axis-aligned give Volume::axes (GridToWorld); a singular set is refused.
-/// Throws InputError("PATH: description") for anything malformed or unsupported.
-Volume read_nrrd(const std::string& path);
+/// header's folder; "data file: LIST" and "%d" patterns are supported). Encodings raw and gzip. 3D,
+/// or 4D with one axis not in space (its space direction none, else its kind not domain or space,
+/// else a first axis of size 1: diffusion lists, vectors, time series), which counts the file's
+/// volumes: `frame` reads that one (needed when there are several; InputError names how many).
+/// Space directions that are not axis-aligned give Volume::axes (GridToWorld); a singular set is
+/// refused. The "space" field gives Volume::space. Throws InputError("PATH: description") for
+/// anything malformed or unsupported.
+Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
 
 /// Reads a NumPy .npy file (format versions 1, 2 and 3) holding a 3D array of u1, i1, u2, i2, u4, i4,
 /// f4, f8 (either byte order) or b1 (read as u8). Array axis k becomes volume axis k, so element
@@ -112,7 +115,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name =
 struct VolumeReadOptions {
     std::string dicom_series;
     std::string vdb_grid;
-    /// Which 3D volume of a NIfTI file holding several to read (read_nifti); none for a 3D file.
+    /// Which 3D volume of a NIfTI or NRRD file holding several to read (read_nifti, read_nrrd); none
+    /// for a 3D file.
     std::optional<std::size_t> frame;
 };
 

@@ -69,6 +69,10 @@ def main():
     put("read_nrrd", "four_d.nrrd",
         nrrd_header(["type: float", "dimension: 4", "sizes: 1 2 2 2", "encoding: raw", "byte skip: 4"]) +
         ramp(36))
+    put("read_nrrd", "dwi_list.nrrd",
+        nrrd_header(["type: uchar", "dimension: 4", "sizes: 3 2 2 2", "encoding: raw",
+                     "kinds: list domain domain domain", "space: left-posterior-superior",
+                     "space directions: none (1,0,0) (0,1,0) (0,0,1)"]) + ramp(24))
     put("read_nhdr", "self.nhdr",
         nrrd_header(["type: uchar", "dimension: 3", "sizes: 2 2 2", "encoding: raw", "data file: input.nhdr",
                      "byte skip: -1"]) + ramp(8))

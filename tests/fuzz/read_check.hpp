@@ -129,7 +129,16 @@ inline std::string check_read_input(const ReadHarness& harness, const std::files
         case ReadKind::volume: {
             const auto path = dir / (std::string("input") + harness.extension);
             detail::write_bytes(path, bytes);
-            return detail::check_volume(read_volume(path.string()));
+            try {
+                return detail::check_volume(read_volume(path.string()));
+            } catch (const InputError& e) {
+                // A file of several volumes (NIfTI, NRRD): its second, gathered from the others.
+                if (std::string_view(e.what()).find("choose one with --frame") == std::string_view::npos)
+                    throw;
+            }
+            VolumeReadOptions second;
+            second.frame = 1;
+            return detail::check_volume(read_volume(path.string(), second));
         }
         case ReadKind::mesh: {
             const auto path = dir / (std::string("input") + harness.extension);
