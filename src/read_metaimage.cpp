@@ -170,12 +170,6 @@ std::array<double, 3> three_numbers(const std::string& path, const char* field,
     return out;
 }
 
-std::string resolve(const std::string& header_path, const std::string& name) {
-    const std::filesystem::path p(name);
-    if (p.is_absolute()) return name;
-    return (std::filesystem::path(header_path).parent_path() / p).string();
-}
-
 /// Expands "name%03d.raw first last step" into file names.
 bool expand_pattern(const std::string& pattern, long long first, long long last, long long step,
                     std::vector<std::string>& names) {
@@ -345,7 +339,7 @@ Volume read_metaimage(const std::string& path) {
     } else if (equals_ignoring_case(words[0], "LIST")) {
         if (h.data_file_list.empty()) throw_input_error(path, "ElementDataFile = LIST names no files");
         for (const std::string& name : h.data_file_list)
-            pieces.push_back({resolve(path, name), path + ": data file " + name, false});
+            pieces.push_back({detail::resolve_beside(path, name), path + ": data file " + name, false});
     } else if (value.find('%') != std::string::npos && words.size() >= 4) {
         long long first, last, step;
         std::vector<std::string> names;
@@ -355,9 +349,9 @@ Volume read_metaimage(const std::string& path) {
             throw_input_error(path, "invalid ElementDataFile pattern " + quote_text(value));
         }
         for (const std::string& name : names)
-            pieces.push_back({resolve(path, name), path + ": data file " + name, false});
+            pieces.push_back({detail::resolve_beside(path, name), path + ": data file " + name, false});
     } else {
-        pieces.push_back({resolve(path, value), path + ": data file " + value, false});
+        pieces.push_back({detail::resolve_beside(path, value), path + ": data file " + value, false});
     }
     if (bytes % pieces.size() != 0) {
         throw_input_error(path, std::to_string(pieces.size()) + " data files cannot split " +

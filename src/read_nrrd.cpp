@@ -337,12 +337,6 @@ struct Piece {
     bool attached = false;
 };
 
-std::string resolve(const std::string& header_path, std::string_view name) {
-    const std::filesystem::path p(name);
-    if (p.is_absolute()) return std::string(name);
-    return (std::filesystem::path(header_path).parent_path() / p).string();
-}
-
 /// Where the bytes of one piece are and how they are encoded.
 struct PieceLocation {
     std::uint64_t start = 0;  // first byte of the (raw or compressed) data
@@ -561,7 +555,7 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
         }
         if (h.data_file_list.empty()) throw_input_error(path, "'data file: LIST' names no files");
         for (const std::string& name : h.data_file_list) {
-            pieces.push_back({resolve(path, name), path + ": data file " + name, false});
+            pieces.push_back({detail::resolve_beside(path, name), path + ": data file " + name, false});
         }
     } else {
         const std::string& value = *h.data_file;
@@ -586,10 +580,10 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
                 if (!detail::format_pattern(words[0], first + n * step, name)) {
                     throw_input_error(path, "unsupported data file pattern " + quote_text(words[0]));
                 }
-                pieces.push_back({resolve(path, name), path + ": data file " + name, false});
+                pieces.push_back({detail::resolve_beside(path, name), path + ": data file " + name, false});
             }
         } else {
-            pieces.push_back({resolve(path, value), path + ": data file " + value, false});
+            pieces.push_back({detail::resolve_beside(path, value), path + ": data file " + value, false});
         }
     }
     if (bytes % pieces.size() != 0) {

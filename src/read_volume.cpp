@@ -23,6 +23,7 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     if (ext == ".mhd" || ext == ".mha") return read_metaimage(path);
     if (ext == ".vtk") return read_vtk(path);
     if (ext == ".vti") return read_vti(path);
+    if (ext == ".pvti") return read_pvti(path);
     if (ext == ".tif" || ext == ".tiff") return read_tiff(path);
     std::error_code ec;
     if (ext == ".dcm" || std::filesystem::is_directory(path, ec))

@@ -1,6 +1,9 @@
-// VTK XML ImageData (.vti) reader: the grid of one piece, and one scalar point array of it, in any
-// of VTK's array encodings (vtk_xml.hpp).
+// VTK XML ImageData readers: .vti (the grid of one piece, and one scalar point array of it, in any
+// of VTK's array encodings, vtk_xml.hpp) and .pvti (a parallel writer's summary file naming one
+// .vti per piece of the whole grid, put together here).
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <type_traits>
@@ -39,6 +42,21 @@ std::vector<double> numbers(const VtkXmlFile& vti, const detail::XmlTag& tag, co
     return out;
 }
 
+/// An extent attribute: first and last index per axis, whole numbers, last >= first.
+std::array<std::array<long long, 2>, 3> extent_of(const VtkXmlFile& file, const detail::XmlTag& tag,
+                                                  const char* key) {
+    const std::vector<double> e = numbers(file, tag, key, 6, {});
+    std::array<std::array<long long, 2>, 3> out{};
+    for (int a = 0; a < 3; ++a) {
+        const double lo = e[std::size_t(2 * a)], hi = e[std::size_t(2 * a + 1)];
+        if (lo != std::floor(lo) || hi != std::floor(hi) || hi < lo || std::abs(lo) >= 1e12 ||
+            std::abs(hi) >= 1e12)
+            file.fail(std::string(key) + " is not an index range per axis");
+        out[std::size_t(a)] = {static_cast<long long>(lo), static_cast<long long>(hi)};
+    }
+    return out;
+}
+
 bool scalar_type_of(const std::string& vtk, ScalarType& type) {
     static const std::pair<const char*, ScalarType> types[] = {
         {"Int8", ScalarType::i8},     {"UInt8", ScalarType::u8},   {"Int16", ScalarType::i16},
@@ -62,19 +80,17 @@ Volume read_vti(const std::string& path) {
     const detail::XmlTag& image = vti.dataset();
 
     // The grid: its extent (first and last index per axis), the piece's the same.
-    const std::vector<double> whole = numbers(vti, image, "WholeExtent", 6, {});
+    const auto whole = extent_of(vti, image, "WholeExtent");
     std::array<std::size_t, 3> dims{};
     std::array<double, 3> first{};
-    for (int a = 0; a < 3; ++a) {
-        const double lo = whole[2 * a], hi = whole[2 * a + 1];
-        if (lo != std::floor(lo) || hi != std::floor(hi) || hi < lo || hi - lo >= 1e12)
-            vti.fail("WholeExtent is not an index range per axis");
-        dims[std::size_t(a)] = static_cast<std::size_t>(hi - lo) + 1;
-        first[std::size_t(a)] = lo;
+    for (std::size_t a = 0; a < 3; ++a) {
+        dims[a] = static_cast<std::size_t>(whole[a][1] - whole[a][0]) + 1;
+        first[a] = double(whole[a][0]);
     }
     if (vti.piece().name.empty()) vti.fail("no Piece");
-    if (numbers(vti, vti.piece(), "Extent", 6, {}) != whole)
-        vti.fail("the piece does not cover WholeExtent (pieces of a larger grid are not supported)");
+    if (extent_of(vti, vti.piece(), "Extent") != whole)
+        vti.fail("the piece does not cover WholeExtent (a parallel writer's pieces are read through their "
+                 ".pvti)");
 
     // The array meshed: the point data's active scalars, else its first one-component array.
     const detail::XmlTag* point_data = vti.element("PointData");
@@ -147,6 +163,113 @@ Volume read_vti(const std::string& path) {
     volume.spacing = grid.spacing;
     volume.origin = world_origin;
     volume.axes = grid.axes;
+    volume.description = path;
+    return volume;
+}
+
+Volume read_pvti(const std::string& path) {
+    const detail::InputFile file(path);
+    const detail::FileBytes bytes = detail::read_all(file);
+    const char* begin = reinterpret_cast<const char*>(bytes.data.get());
+    const VtkXmlFile pvti(path, begin, begin + bytes.size, "PImageData", "pvti", true);
+    const detail::XmlTag& image = pvti.dataset();
+    const auto whole = extent_of(pvti, image, "WholeExtent");
+    const std::vector<detail::XmlTag>& pieces = pvti.pieces();
+    if (pieces.empty()) pvti.fail("no Piece");
+    if (pieces.size() > 100000) pvti.fail("more than 100000 pieces");
+
+    std::array<std::size_t, 3> dims{};
+    for (std::size_t a = 0; a < 3; ++a) dims[a] = static_cast<std::size_t>(whole[a][1] - whole[a][0]) + 1;
+    detail::checked_volume_bytes(path, dims, 1);
+    const std::size_t count = dims[0] * dims[1] * dims[2];
+
+    // What the summary says first: every piece inside the whole grid, each from a file of its own (so
+    // that what is read is bounded by the files there are), together covering it.
+    struct Part {
+        std::array<std::array<long long, 2>, 3> extent;
+        std::string source;
+        Volume volume;
+    };
+    std::vector<Part> parts;
+    double claimed = 0;
+    for (const detail::XmlTag& tag : pieces) {
+        const auto extent = extent_of(pvti, tag, "Extent");
+        double samples = 1;
+        for (std::size_t a = 0; a < 3; ++a) {
+            if (extent[a][0] < whole[a][0] || extent[a][1] > whole[a][1])
+                pvti.fail("a piece's Extent lies outside WholeExtent");
+            samples *= double(extent[a][1] - extent[a][0] + 1);
+        }
+        claimed += samples;
+        const std::string* source = tag.attribute("Source");
+        if (source == nullptr || source->empty()) pvti.fail("a Piece has no Source file");
+        for (const Part& p : parts)
+            if (p.source == *source) pvti.fail("two pieces name the same Source file " + *source);
+        parts.push_back({extent, *source, Volume()});
+    }
+    if (claimed < double(count)) pvti.fail("the pieces leave samples of WholeExtent uncovered");
+
+    // Each piece is a .vti of its own (its extent the piece's, placed like the whole), read and
+    // checked before the whole grid is allocated.
+    for (Part& part : parts) {
+        Volume piece = read_vti(detail::resolve_beside(path, part.source));
+        for (std::size_t a = 0; a < 3; ++a)
+            if (piece.dims()[a] != static_cast<std::size_t>(part.extent[a][1] - part.extent[a][0]) + 1)
+                pvti.fail(part.source + " does not hold the piece's Extent");
+        if (&part != &parts.front()) {
+            const Volume& first = parts.front().volume;
+            if (piece.type() != first.type())
+                pvti.fail(part.source + " holds another sample type than the first piece");
+            if (piece.spacing != first.spacing || piece.axes != first.axes)
+                pvti.fail(part.source + " is placed with another spacing or direction than the first piece");
+        }
+        part.volume = std::move(piece);
+    }
+    const Volume& first = parts.front().volume;
+    const std::size_t sample_size = scalar_size(first.type());
+
+    // The whole grid, each piece copied in row by row (pieces share their boundary samples); every
+    // sample must be covered by one.
+    Volume volume(first.type(), dims);
+    std::vector<bool> covered(count, false);
+    std::size_t covered_count = 0;
+    unsigned char* out = static_cast<unsigned char*>(volume.mutable_data());
+    for (const Part& part : parts) {
+        const auto& d = part.volume.dims();
+        const auto* in = static_cast<const unsigned char*>(part.volume.data());
+        const std::size_t x0 = std::size_t(part.extent[0][0] - whole[0][0]);
+        for (std::size_t k = 0; k < d[2]; ++k)
+            for (std::size_t j = 0; j < d[1]; ++j) {
+                const std::size_t y = std::size_t(part.extent[1][0] - whole[1][0]) + j;
+                const std::size_t z = std::size_t(part.extent[2][0] - whole[2][0]) + k;
+                const std::size_t at = x0 + dims[0] * (y + dims[1] * z);
+                std::memcpy(out + at * sample_size, in + (d[0] * (j + d[1] * k)) * sample_size,
+                            d[0] * sample_size);
+                for (std::size_t i = 0; i < d[0]; ++i)
+                    if (!covered[at + i]) covered[at + i] = true, ++covered_count;
+            }
+    }
+    if (covered_count != count) pvti.fail("the pieces leave samples of WholeExtent uncovered");
+
+    // Placed as the pieces are: the first sample of the whole is the first piece's origin moved back
+    // by its offset in the whole grid.
+    const GridToWorld map = first.grid_to_world();
+    const std::array<double, 3> back{double(whole[0][0] - parts.front().extent[0][0]),
+                                     double(whole[1][0] - parts.front().extent[1][0]),
+                                     double(whole[2][0] - parts.front().extent[2][0])};
+    volume.spacing = first.spacing;
+    volume.axes = first.axes;
+    volume.origin = map(back);
+    // Every piece where the whole grid puts it (within rounding).
+    for (const Part& part : parts) {
+        const std::array<double, 3> at = volume.grid_to_world()({double(part.extent[0][0] - whole[0][0]),
+                                                                 double(part.extent[1][0] - whole[1][0]),
+                                                                 double(part.extent[2][0] - whole[2][0])});
+        for (std::size_t r = 0; r < 3; ++r)
+            if (std::abs(at[r] - part.volume.origin[r]) > 1e-6 * (1 + std::abs(at[r])))
+                pvti.fail("the pieces are not placed on one grid (their origins disagree)");
+    }
+    detail::check_signed_geometry(path, volume.spacing, volume.origin);
     volume.description = path;
     return volume;
 }

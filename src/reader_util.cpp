@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "file_util.hpp"
 
@@ -84,6 +85,12 @@ GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]) {
     if (!(std::abs(axes_determinant(out.axes)) > 1e-6))
         throw_input_error(prefix, "orientation matrix is singular (the index axes lie in one plane)");
     return out;
+}
+
+std::string resolve_beside(const std::string& header_path, std::string_view name) {
+    const std::filesystem::path p(name);
+    if (p.is_absolute()) return std::string(name);
+    return (std::filesystem::path(header_path).parent_path() / p).string();
 }
 
 Volume scaled_to_float(const Volume& volume, double slope, double intercept) {

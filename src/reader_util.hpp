@@ -23,6 +23,10 @@ bool equals_ignoring_case(std::string_view a, std::string_view b);
 /// True when the lowercased path ends with `suffix` (given in lowercase).
 bool path_ends_with(const std::string& path, std::string_view suffix);
 
+/// A file name read in a header, as a path: an absolute name as it is, a relative one from the
+/// header's folder (detached NRRD data, MetaImage data files, the pieces of a .pvti).
+std::string resolve_beside(const std::string& header_path, std::string_view name);
+
 /// Checks the geometry of an axis-aligned volume whose spacing may be negative (an axis pointing the
 /// other way): every |spacing| finite and non-zero, every origin component finite.
 void check_signed_geometry(const std::string& prefix, const std::array<double, 3>& spacing,

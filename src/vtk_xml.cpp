@@ -261,7 +261,7 @@ void VtkXmlFile::fail(const std::string& what) const {
 }
 
 VtkXmlFile::VtkXmlFile(const std::string& path, const char* begin, const char* end, std::string_view dataset,
-                       std::string_view kind)
+                       std::string_view kind, bool several_pieces)
     : path_(path), kind_(kind), begin_(begin), end_(end) {
     XmlScanner scanner(*this, begin, end);
     XmlTag tag;
@@ -297,8 +297,9 @@ VtkXmlFile::VtkXmlFile(const std::string& path, const char* begin, const char* e
                 in_piece = false;
                 continue;
             }
-            if (++pieces > 1) fail("more than one piece is not supported");
-            piece_ = tag;
+            if (++pieces > 1 && !several_pieces) fail("more than one piece is not supported");
+            if (pieces == 1) piece_ = tag;
+            pieces_.push_back(tag);
             in_piece = !tag.self_closing;
             continue;
         }

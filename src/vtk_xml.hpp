@@ -43,9 +43,11 @@ struct VtkDataArray {
 class VtkXmlFile {
 public:
     /// Parses the markup of a file whose VTKFile type must be `dataset` ("PolyData", "ImageData");
-    /// `kind` ("vtp", "vti") names the format in messages. More than one piece is refused.
+    /// `kind` ("vtp", "vti") names the format in messages. More than one piece is refused unless
+    /// `several_pieces` (the summary file of a parallel dataset, "PImageData", whose pieces name
+    /// their files): then pieces() lists them all.
     VtkXmlFile(const std::string& path, const char* begin, const char* end, std::string_view dataset,
-               std::string_view kind);
+               std::string_view kind, bool several_pieces = false);
 
     /// InputError "PATH: invalid KIND: WHAT".
     [[noreturn]] void fail(const std::string& what) const;
@@ -54,6 +56,7 @@ public:
     /// piece (PointData, CellData, Points, Polys, ...), as their opening tags.
     const XmlTag& dataset() const { return dataset_; }
     const XmlTag& piece() const { return piece_; }
+    const std::vector<XmlTag>& pieces() const { return pieces_; }
     const XmlTag* element(std::string_view name) const;
 
     /// The first array in `section` named `name` (any name when empty), or null.
@@ -79,6 +82,7 @@ private:
     const char* end_;
     bool swap_ = false, header64_ = false, zlib_ = false;
     XmlTag dataset_, piece_;
+    std::vector<XmlTag> pieces_;
     std::vector<XmlTag> elements_;
     std::vector<VtkDataArray> arrays_;
     const char* appended_ = nullptr; // just after AppendedData's '_'

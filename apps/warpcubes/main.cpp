@@ -41,7 +41,8 @@ const char* const usage_text =
 
 usage:
   warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk .vti
-                                                   .tif[f] .npy .vdb, a DICOM folder or .dcm file, or raw)
+                                                   .pvti .tif[f] .npy .vdb, a DICOM folder or .dcm file,
+                                                   or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes info INPUT [--json] [input options]    what a volume file holds and where it lies: dims,
                                                    type, spacing, origin, axes, world box, range

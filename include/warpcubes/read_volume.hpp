@@ -69,6 +69,12 @@ Volume read_metaimage(const std::string& path);
 /// that is not axis-aligned gives Volume::axes. Throws InputError("PATH: invalid vti: ...").
 Volume read_vti(const std::string& path);
 
+/// Reads the summary file of a parallel VTK ImageData dataset (.pvti, as ParaView and
+/// vtkXMLPImageDataWriter write it): each Piece's Source, a .vti of that piece's extent, read by
+/// read_vti and put into the WholeExtent grid (pieces share their boundary samples; together they must
+/// cover it, with one sample type and one placement). Throws InputError("PATH: invalid pvti: ...").
+Volume read_pvti(const std::string& path);
+
 /// Reads a VTK legacy file (.vtk) holding DATASET STRUCTURED_POINTS with one scalar point array
 /// (SCALARS name type [1]), BINARY (big-endian) or ASCII. DIMENSIONS, SPACING (or ASPECT_RATIO) and
 /// ORIGIN give the geometry.
@@ -125,7 +131,7 @@ bool is_block_volume_path(const std::string& path);
 
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
 /// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .vtk ->
-/// read_vtk, .vti -> read_vti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
+/// read_vtk, .vti -> read_vti, .pvti -> read_pvti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
 /// read_openvdb densified (refused over 2^31 samples). Anything else throws InputError.
 Volume read_volume(const std::string& path);
 Volume read_volume(const std::string& path, const VolumeReadOptions& options);

@@ -249,6 +249,34 @@ if vtk is not None:
         passed += 1
         print(f"ok   vtkXMLImageDataWriter turned Direction: {len(tv)} vertices, turned back within {err:.2g}")
 
+    # A parallel writer's summary (.pvti) and its five piece files, which share their boundary
+    # samples: VTK splits only what a source makes piece by piece, so its wavelet source, placed by
+    # vtkImageChangeInformation; the mesh must be that of the same samples in one .vti.
+    wavelet = vtk.vtkRTAnalyticSource()
+    wavelet.SetWholeExtent(-10, 10, -8, 9, -7, 7)
+    placed = vtk.vtkImageChangeInformation()
+    placed.SetInputConnection(wavelet.GetOutputPort())
+    placed.SetOutputSpacing(*SPACING)
+    placed.SetOutputOrigin(*ORIGIN)
+    pw = vtk.vtkXMLPImageDataWriter()
+    pw.SetInputConnection(placed.GetOutputPort())
+    pw.SetFileName(os.path.join(work, "wavelet.pvti"))
+    pw.SetNumberOfPieces(5)
+    pw.SetStartPiece(0)
+    pw.SetEndPiece(4)
+    pw.Write()
+    ww = vtk.vtkXMLImageDataWriter()
+    ww.SetInputConnection(placed.GetOutputPort())
+    ww.SetFileName(os.path.join(work, "wavelet.vti"))
+    ww.Write()
+    with open(os.path.join(work, "wavelet.pvti")) as f:
+        piece_count = f.read().count("<Piece ")
+    if piece_count != 5:
+        print(f"FAIL vtkXMLPImageDataWriter: {piece_count} pieces written, not 5")
+        failures += 1
+    compare("vtkXMLPImageDataWriter 5 pieces (wavelet)", os.path.join(work, "wavelet.pvti"),
+            mesh(os.path.join(work, "wavelet.vti"), iso="150"), iso="150")
+
 if tifffile is not None:
     # TIFF has no origin: compared with the reference moved to the origin.
     p = os.path.join(work, "imagej.tif")
