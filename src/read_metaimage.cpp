@@ -157,10 +157,13 @@ bool parse_bool(const std::string& path, const char* field, const std::optional<
     throw_input_error(path, std::string("invalid value for ") + field + ": " + quote_text(*value));
 }
 
+/// The first three of the `count` numbers of a field (one per axis: of a 4D file, the three of space,
+/// which it may give alone).
 std::array<double, 3> three_numbers(const std::string& path, const char* field,
-                                    const std::vector<std::string>& words) {
-    if (words.size() != 3) {
-        throw_input_error(path, std::string(field) + " needs 3 values, got " + std::to_string(words.size()));
+                                    const std::vector<std::string>& words, std::size_t count) {
+    if (words.size() != count && words.size() != 3) { // a 4D file's may name space alone
+        throw_input_error(path, std::string(field) + " needs " + std::to_string(count) + " values, got " +
+                                    std::to_string(words.size()));
     }
     std::array<double, 3> out{};
     for (std::size_t i = 0; i < 3; ++i) {
@@ -239,7 +242,7 @@ Location locate(const InputFile& file, std::uint64_t start, long long header_siz
 
 } // namespace
 
-Volume read_metaimage(const std::string& path) {
+Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame) {
     using namespace detail;
     InputFile header_file(path);
     const MetaHeader h = parse_header(header_file);
@@ -248,37 +251,58 @@ Volume read_metaimage(const std::string& path) {
         throw_input_error(path, "unsupported ObjectType " + quote_text(*h.object_type) + " (only Image)");
     }
     if (!h.ndims) throw_input_error(path, "missing required field 'NDims'");
-    if (*h.ndims != 3)
-        throw_input_error(path, "only 3d volumes are supported, got NDims " + std::to_string(*h.ndims));
+    if (*h.ndims != 3 && *h.ndims != 4)
+        throw_input_error(path, "only 3d volumes are supported (and 4d ones of several), got NDims " +
+                                    std::to_string(*h.ndims));
+    const std::size_t ndims = static_cast<std::size_t>(*h.ndims);
     if (h.dim_size.empty()) throw_input_error(path, "missing required field 'DimSize'");
-    if (h.dim_size.size() != 3) {
-        throw_input_error(path, "DimSize needs 3 values, got " + std::to_string(h.dim_size.size()));
+    if (h.dim_size.size() != ndims) {
+        throw_input_error(path, "DimSize needs " + std::to_string(ndims) + " values, got " +
+                                    std::to_string(h.dim_size.size()));
     }
-    std::array<std::size_t, 3> dims{};
-    for (std::size_t i = 0; i < 3; ++i) {
+    std::array<std::size_t, 4> sizes{1, 1, 1, 1};
+    for (std::size_t i = 0; i < ndims; ++i) {
         long long d;
         if (!parse_integer(h.dim_size[i], d) || d < 0)
             throw_input_error(path, "invalid value for DimSize: " + quote_text(h.dim_size[i]));
-        dims[i] = static_cast<std::size_t>(d);
+        sizes[i] = static_cast<std::size_t>(d);
     }
+    const std::array<std::size_t, 3> dims{sizes[0], sizes[1], sizes[2]};
     if (!h.element_type) throw_input_error(path, "missing required field 'ElementType'");
     ScalarType type{};
     if (!meta_type(*h.element_type, type)) {
         throw_input_error(path, "unsupported ElementType " + quote_text(*h.element_type));
     }
+    // The file's 3D volumes: its channels (interleaved per sample, as ITK writes a vector image),
+    // times the fourth axis (a time series); volume n is channel n % channels of the 4D step n / channels.
+    std::size_t channels = 1;
     if (h.channels) {
         long long c;
-        if (!parse_integer(*h.channels, c) || c != 1) {
-            throw_input_error(path,
-                              "only one channel per element is supported, got ElementNumberOfChannels " +
-                                  quote_text(*h.channels));
+        if (!parse_integer(*h.channels, c) || c < 1 || c > 4096) {
+            throw_input_error(path, "invalid value for ElementNumberOfChannels: " + quote_text(*h.channels));
         }
+        channels = static_cast<std::size_t>(c);
     }
+    if (sizes[3] > (std::size_t{1} << 40) / channels) throw_input_error(path, "too many volumes");
+    const std::size_t frames = channels * sizes[3];
+    if (frames > 1 && !frame)
+        throw_input_error(path, "a file of " + std::to_string(frames) + " volumes (" +
+                                    std::to_string(channels) + (channels == 1 ? " channel" : " channels") +
+                                    " of " + std::to_string(sizes[3]) + (sizes[3] == 1 ? " step" : " steps") +
+                                    "): choose one with --frame N (0 to " + std::to_string(frames - 1) + ")");
+    if (frame && *frame >= frames)
+        throw_input_error(path, "--frame " + std::to_string(*frame) +
+                                    " is past the last volume (the file has " + std::to_string(frames) +
+                                    ", 0 to " + std::to_string(frames - 1) + ")");
     if (h.binary_data && !parse_bool(path, "BinaryData", h.binary_data)) {
         throw_input_error(path, "BinaryData False (text samples) is not supported");
     }
     const std::size_t sample_size = scalar_size(type);
-    const std::size_t bytes = checked_volume_bytes(path, dims, sample_size);
+    const std::size_t frame_bytes = checked_volume_bytes(path, dims, sample_size);
+    if (frames > 1 && frame_bytes > std::numeric_limits<std::size_t>::max() / 2 / frames)
+        throw_input_error(path, "volume is too large");
+    // All the file's samples; one volume of them is kept.
+    const std::size_t bytes = frame_bytes * frames;
     const bool big_endian = parse_bool(path, "BinaryDataByteOrderMSB", h.msb);
     const bool compressed = parse_bool(path, "CompressedData", h.compressed);
     std::uint64_t compressed_size = no_size;
@@ -297,26 +321,27 @@ Volume read_metaimage(const std::string& path) {
 
     std::array<double, 3> spacing{1, 1, 1};
     if (!h.spacing.empty()) {
-        spacing = three_numbers(path, "ElementSpacing", h.spacing);
+        spacing = three_numbers(path, "ElementSpacing", h.spacing, ndims);
     } else if (!h.element_size.empty()) {
-        spacing = three_numbers(path, "ElementSize", h.element_size);
+        spacing = three_numbers(path, "ElementSize", h.element_size, ndims);
     }
     check_geometry(path, spacing, {0, 0, 0});
     std::array<double, 3> origin{0, 0, 0};
     AxisDirections axes = identity_axes;
-    if (!h.offset.empty()) origin = three_numbers(path, "Offset", h.offset);
+    if (!h.offset.empty()) origin = three_numbers(path, "Offset", h.offset, ndims);
     if (!h.transform.empty()) {
-        if (h.transform.size() != 9) {
-            throw_input_error(path,
-                              "TransformMatrix needs 9 values, got " + std::to_string(h.transform.size()));
+        if (h.transform.size() != ndims * ndims) {
+            throw_input_error(path, "TransformMatrix needs " + std::to_string(ndims * ndims) +
+                                        " values, got " + std::to_string(h.transform.size()));
         }
-        // MetaIO writes the direction matrix row by row; column k is where index axis k points.
+        // MetaIO writes the direction matrix row by row; column k is where index axis k points (of a
+        // 4D one, the rows and columns of space).
         double columns[3][3];
-        for (std::size_t i = 0; i < 9; ++i) {
+        for (std::size_t i = 0; i < ndims * ndims; ++i) {
             double v;
             if (!parse_number(h.transform[i], v))
                 throw_input_error(path, "invalid value for TransformMatrix: " + quote_text(h.transform[i]));
-            columns[i % 3][i / 3] = v;
+            if (i % ndims < 3 && i / ndims < 3) columns[i % ndims][i / ndims] = v;
         }
         for (int axis = 0; axis < 3; ++axis) {
             if (columns[axis][0] == 0.0 && columns[axis][1] == 0.0 && columns[axis][2] == 0.0)
@@ -372,7 +397,10 @@ Volume read_metaimage(const std::string& path) {
         locate(file, piece.local ? h.local_offset : 0, header_size, compressed, compressed_size, piece_bytes);
     }
     Volume volume(type, dims);
-    unsigned char* out = static_cast<unsigned char*>(volume.mutable_data());
+    // Several volumes are read whole, then the one asked for is gathered.
+    std::unique_ptr<unsigned char[]> all;
+    if (frames > 1) all.reset(new unsigned char[bytes]);
+    unsigned char* out = frames > 1 ? all.get() : static_cast<unsigned char*>(volume.mutable_data());
     for (const Piece& piece : pieces) {
         std::unique_ptr<InputFile> holder;
         const InputFile& file = open_piece(piece, holder);
@@ -386,6 +414,13 @@ Volume read_metaimage(const std::string& path) {
             file.read_exact(loc.start, out, piece_bytes);
         }
         out += piece_bytes;
+    }
+    if (frames > 1) {
+        // Step t of the fourth axis is one block of samples; channel c every channels-th sample in it.
+        const std::size_t t = *frame / channels, c = *frame % channels;
+        gather_runs(all.get() + (t * channels * volume.sample_count() + c) * sample_size, sample_size,
+                    channels * sample_size, volume.sample_count(),
+                    static_cast<unsigned char*>(volume.mutable_data()));
     }
     if (sample_size > 1 && big_endian == host_is_little_endian()) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);

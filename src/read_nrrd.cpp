@@ -661,10 +661,9 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
         // `inner`, `frames * inner` apart.
         std::size_t inner = 1;
         for (int axis = 0; axis < list_axis; ++axis) inner *= (*h.sizes)[static_cast<std::size_t>(axis)];
-        const std::size_t run = inner * sample_size, runs = frame_bytes / run;
-        const unsigned char* from = all.get() + *frame * run;
-        unsigned char* to = static_cast<unsigned char*>(volume.mutable_data());
-        for (std::size_t r = 0; r < runs; ++r) std::memcpy(to + r * run, from + r * frames * run, run);
+        const std::size_t run = inner * sample_size;
+        gather_runs(all.get() + *frame * run, run, frames * run, frame_bytes / run,
+                    static_cast<unsigned char*>(volume.mutable_data()));
     }
     if (swap) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);

@@ -20,7 +20,7 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     if (ext == ".npy") return read_npy(path);
     if (ext == ".nii" || (ext == ".gz" && detail::to_lower(path).ends_with(".nii.gz")))
         return read_nifti(path, options.frame);
-    if (ext == ".mhd" || ext == ".mha") return read_metaimage(path);
+    if (ext == ".mhd" || ext == ".mha") return read_metaimage(path, options.frame);
     if (ext == ".vtk") return read_vtk(path);
     if (ext == ".vti") return read_vti(path);
     if (ext == ".pvti") return read_pvti(path);

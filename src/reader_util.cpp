@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
 #include "file_util.hpp"
@@ -85,6 +86,15 @@ GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]) {
     if (!(std::abs(axes_determinant(out.axes)) > 1e-6))
         throw_input_error(prefix, "orientation matrix is singular (the index axes lie in one plane)");
     return out;
+}
+
+void gather_runs(const unsigned char* from, std::size_t run, std::size_t stride, std::size_t runs,
+                 unsigned char* to) {
+    if (run == stride) {
+        std::memcpy(to, from, run * runs);
+        return;
+    }
+    for (std::size_t r = 0; r < runs; ++r) std::memcpy(to + r * run, from + r * stride, run);
 }
 
 std::string resolve_beside(const std::string& header_path, std::string_view name) {

@@ -23,6 +23,12 @@ bool equals_ignoring_case(std::string_view a, std::string_view b);
 /// True when the lowercased path ends with `suffix` (given in lowercase).
 bool path_ends_with(const std::string& path, std::string_view suffix);
 
+/// Copies `runs` runs of `run` bytes, `stride` bytes apart from `from` on, one after another to `to`:
+/// one volume of a file holding several, its samples interleaved with the others' (NRRD's list axis,
+/// MetaImage's channels) or in one block (a slowest axis of volumes: one run).
+void gather_runs(const unsigned char* from, std::size_t run, std::size_t stride, std::size_t runs,
+                 unsigned char* to);
+
 /// A file name read in a header, as a path: an absolute name as it is, a relative one from the
 /// header's folder (detached NRRD data, MetaImage data files, the pieces of a .pvti).
 std::string resolve_beside(const std::string& header_path, std::string_view name);

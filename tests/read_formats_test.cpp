@@ -531,6 +531,38 @@ TEST_F(MetaImageReader, TransformMatrixFlipsAndTurns) {
     EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha), "orientation matrix is singular");
 }
 
+TEST_F(MetaImageReader, FrameReadsOneChannelOfOneStep) {
+    // 3 x 4 x 5 samples, 2 channels interleaved, 3 steps of a fourth axis: sample value
+    // 1000 step + 100 channel + its 3D index; ITK writes the 4D geometry with four values per axis.
+    const std::size_t channels = 2, steps = 3;
+    std::vector<std::int16_t> file;
+    for (std::size_t t = 0; t < steps; ++t)
+        for (std::size_t n = 0; n < n_samples; ++n)
+            for (std::size_t c = 0; c < channels; ++c)
+                file.push_back(static_cast<std::int16_t>(1000 * t + 100 * c + n));
+    const std::string mha = dir.file("four.mha");
+    write_file(mha, "ObjectType = Image\nNDims = 4\nDimSize = 3 4 5 3\nElementNumberOfChannels = 2\n"
+                    "ElementType = MET_SHORT\nElementSpacing = 0.5 1 2 7\nOffset = 1 2 3 0\n"
+                    "TransformMatrix = 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\nElementDataFile = LOCAL\n" +
+                        encode(file, false));
+    EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha), "a file of 6 volumes (2 channels of 3 steps)");
+    EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha, 6), "--frame 6 is past the last volume");
+    for (std::size_t f = 0; f < channels * steps; ++f) {
+        const Volume v = warpcubes::read_volume(mha, {"", "", f});
+        ASSERT_EQ(v.dims(), (std::array<std::size_t, 3>{nx, ny, nz}));
+        for (std::size_t n = 0; n < n_samples; ++n)
+            ASSERT_EQ(v.value(n), double(1000 * (f / channels) + 100 * (f % channels) + n)) << "frame " << f;
+        EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 1, 2}));
+        EXPECT_EQ(v.origin, (std::array<double, 3>{1, 2, 3}));
+    }
+    // Geometry of space alone in a 4D file is read too; a matrix of the wrong size is not.
+    write_file(mha,
+               "NDims = 4\nDimSize = 3 4 5 3\nElementNumberOfChannels = 2\nElementType = MET_SHORT\n"
+               "ElementSpacing = 0.5 1 2\nTransformMatrix = 1 0 0 0 1 0 0 0 1\nElementDataFile = LOCAL\n" +
+                   encode(file, false));
+    EXPECT_INPUT_ERROR(mha, warpcubes::read_metaimage(mha, 0), "TransformMatrix needs 16 values, got 9");
+}
+
 TEST_F(MetaImageReader, MalformedHeaders) {
     const std::string mha = dir.file("bad.mha");
     const std::string data(n_samples * 2, '\1');
@@ -555,7 +587,10 @@ TEST_F(MetaImageReader, MalformedHeaders) {
                  std::string(40, '\x55'), "gzip");
     expect_error("NDims = 3\nDimSize = 3 4 5\nElementType = MET_SHORT\n", "", "ElementDataFile");
     expect_error("NDims = 3\nDimSize = 3 4 5\nElementType = MET_SHORT\nElementNumberOfChannels = 3\n" + tail,
-                 data, "one channel");
+                 data, "a file of 3 volumes (3 channels of 1 step): choose one with --frame N (0 to 2)");
+    expect_error("NDims = 3\nDimSize = 3 4 5\nElementType = MET_SHORT\nElementNumberOfChannels = 0\n" + tail,
+                 data, "invalid value for ElementNumberOfChannels");
+    expect_error("NDims = 5\nDimSize = 3 4 5 1 1\nElementType = MET_SHORT\n" + tail, data, "only 3d");
     expect_error("NDims = 3\nDimSize = 3 4 5\nElementType = MET_SHORT\nElementDataFile = missing.raw\n", "",
                  "cannot open");
     expect_error("this is not a header\n", "", "invalid metaimage header line 1");

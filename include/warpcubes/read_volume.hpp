@@ -58,8 +58,10 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame = st
 /// MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE; either byte order;
 /// CompressedData (zlib); HeaderSize (-1: the data are the last bytes of the file). The origin is
 /// Offset (or Origin, Position); an axis-aligned TransformMatrix flips axes by negative spacings, any
-/// other (not singular) gives Volume::axes.
-Volume read_metaimage(const std::string& path);
+/// other (not singular) gives Volume::axes. Several 3D volumes (ElementNumberOfChannels > 1, a vector
+/// image's channels interleaved per sample, and NDims 4, a fourth axis of steps; volume n is channel
+/// n % channels of step n / channels) need `frame`, as read_nifti.
+Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
 
 /// Reads a VTK XML ImageData file (.vti, as ParaView and VTK write it): one piece covering the whole
 /// extent; the point data's active scalars (else its first one-component array) of any VTK numeric
@@ -121,8 +123,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name =
 struct VolumeReadOptions {
     std::string dicom_series;
     std::string vdb_grid;
-    /// Which 3D volume of a NIfTI or NRRD file holding several to read (read_nifti, read_nrrd); none
-    /// for a 3D file.
+    /// Which 3D volume of a NIfTI, NRRD or MetaImage file holding several to read (read_nifti,
+    /// read_nrrd, read_metaimage); none for a 3D file.
     std::optional<std::size_t> frame;
 };
 
