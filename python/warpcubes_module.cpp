@@ -332,18 +332,18 @@ drops every piece of fewer than N faces. The GIL is released while meshing. Rais
           "find_self_intersections): an (N, 2) int64 array of face indices, first < second, in order.");
     m.def("quality", &quality_py, py::arg("verts"), py::arg("faces"), py::kw_only(), py::arg("threads") = 0,
           "Triangle shape and topology statistics of a mesh (the library's measure_quality) as a dict.");
-    m.def(
-        "read_volume", &read_volume_py, py::arg("path"), py::kw_only(), py::arg("with_axes") = false,
-        py::arg("frame") = py::none(), py::arg("space") = py::none(),
-        "Reads a volume file (NRRD, NIfTI, MetaImage, VTK, NumPy, TIFF, DICOM, ...): (array, spacing, "
-        "origin), or with with_axes=True (array, spacing, origin, axes), axes[a] the world direction "
-        "of index axis a (world = origin + sum of index[a] * spacing[a] * axes[a]). Without "
-        "with_axes, a grid whose axes are turned in world space raises ValueError. frame: which "
-        "volume of a NIfTI or NRRD file holding several (4D) to read. space: 'ras' or 'lps', the anatomical "
-        "frame to give spacing, origin and axes in (the file's own by default: NIfTI RAS, DICOM and "
-        "MetaImage LPS, NRRD as its space field says; a file that names none raises ValueError). The array "
-        "is read-only, indexed "
-        "[i, j, k] for sample (i, j, k).");
+    m.def("read_volume", &read_volume_py, py::arg("path"), py::kw_only(), py::arg("with_axes") = false,
+          py::arg("frame") = py::none(), py::arg("space") = py::none(),
+          "Reads a volume file (NRRD, NIfTI, MetaImage, VTK, NumPy, TIFF, DICOM, ...): (array, spacing, "
+          "origin), or with with_axes=True (array, spacing, origin, axes), axes[a] the world direction "
+          "of index axis a (world = origin + sum of index[a] * spacing[a] * axes[a]). Without "
+          "with_axes, a grid whose axes are turned in world space raises ValueError. frame: which "
+          "volume of a NIfTI, NRRD or MetaImage file holding several (4D) to read. space: 'ras' or 'lps', "
+          "the anatomical "
+          "frame to give spacing, origin and axes in (the file's own by default: NIfTI RAS, DICOM and "
+          "MetaImage LPS, NRRD as its space field says; a file that names none raises ValueError). The array "
+          "is read-only, indexed "
+          "[i, j, k] for sample (i, j, k).");
     m.def("view_info", &view_info, py::arg("volume"),
           "How marching_cubes reads `volume`: whether it is copied, whether its axes are read reversed, "
           "the address of the samples it reads, their dims (x-fastest) and dtype.");

@@ -102,7 +102,8 @@ extract options:
                            measurement unless --stats or --report asks for it)
   --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
                            0 = no limit; default: the memory available, MemAvailable)
-NIfTI or NRRD input holding several volumes (4D: fMRI, diffusion, time series, 4D CT):
+NIfTI, NRRD or MetaImage input holding several volumes (4D: fMRI, diffusion, time series,
+4D CT; vector channels):
   --frame N                the volume to mesh, 0 for the first (refused without it)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several
