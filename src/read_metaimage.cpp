@@ -430,6 +430,7 @@ Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame)
     volume.axes = axes;
     volume.space = AnatomicalSpace::lps; // ITK's physical space
     volume.description = path;
+    volume.file_volumes = frames;
     return volume;
 }
 

@@ -369,6 +369,7 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
     // The sform and qform place the grid in scanner space, RAS; pixdim alone places it nowhere.
     volume.space = h.sform_code > 0 || h.qform_code > 0 ? AnatomicalSpace::ras : AnatomicalSpace::none;
     volume.description = path;
+    volume.file_volumes = static_cast<std::size_t>(frames);
 
     const bool scaled =
         std::isfinite(h.scl_slope) && h.scl_slope != 0.0 && !(h.scl_slope == 1.0 && h.scl_inter == 0.0);

@@ -630,6 +630,7 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
             volume.axes = axes;
             volume.space = h.space;
             volume.description = path;
+            volume.file_volumes = frames;
             return volume;
         }
     }
@@ -673,6 +674,7 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
     volume.axes = axes;
     volume.space = h.space;
     volume.description = path;
+    volume.file_volumes = frames;
     return volume;
 }
 

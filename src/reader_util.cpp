@@ -114,6 +114,7 @@ Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
     out.origin = volume.origin;
     out.axes = volume.axes;
     out.space = volume.space;
+    out.file_volumes = volume.file_volumes;
     out.description = volume.description;
     return out;
 }

@@ -30,6 +30,7 @@ inline UnfilledVolume unfilled_volume(ScalarType type, const std::array<std::siz
     out.volume.origin = like.origin;
     out.volume.axes = like.axes;
     out.volume.space = like.space;
+    out.volume.file_volumes = like.file_volumes;
     out.volume.description = like.description;
     return out;
 }

@@ -435,6 +435,48 @@ TEST(Cli, SpaceGivesCoordinatesInTheFrameAskedAndTheFileNamesIt) {
     }
 }
 
+TEST(Cli, InfoAndExtractNameTheVolumeOfAFourDimensionalFile) {
+    // Three volumes of 10^3 u8 samples interleaved per voxel (a diffusion list): volume t is a ball
+    // of radius 2 + t.
+    std::string samples;
+    for (int k = 0; k < 10; ++k)
+        for (int j = 0; j < 10; ++j)
+            for (int i = 0; i < 10; ++i)
+                for (int t = 0; t < 3; ++t) {
+                    const double r2 = (i - 4.5) * (i - 4.5) + (j - 4.5) * (j - 4.5) + (k - 4.5) * (k - 4.5);
+                    samples += char(r2 < (2 + t) * (2 + t) ? 100 : 0);
+                }
+    const fs::path four = scratch("dwi.nrrd");
+    warpcubes::testing::write_file(four.string(), "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 3 10 10 10\n"
+                                                  "kinds: list domain domain domain\nencoding: raw\n\n" +
+                                                      samples);
+    const CliRun info = run("info " + four.string());
+    ASSERT_EQ(info.status, 0) << info.err;
+    EXPECT_NE(info.out.find("a file of 3 volumes: this is volume 0 (--frame N for another)"),
+              std::string::npos)
+        << info.out;
+    const CliRun json = run("info " + four.string() + " --frame 2 --json");
+    ASSERT_EQ(json.status, 0) << json.err;
+    EXPECT_EQ(json_number(json.out, "volumes"), 3);
+    EXPECT_EQ(json_number(json.out, "frame"), 2);
+    // Each volume meshes its own ball: more triangles for a larger one.
+    double previous = 0;
+    for (int t = 0; t < 3; ++t) {
+        const fs::path stats = scratch("dwi" + std::to_string(t) + ".json");
+        const CliRun r = run("extract " + four.string() + " --iso 50 --frame " + std::to_string(t) +
+                             " --stats " + stats.string());
+        ASSERT_EQ(r.status, 0) << r.err;
+        EXPECT_NE(r.out.find(", volume " + std::to_string(t) + " of 3,"), std::string::npos) << r.out;
+        const double triangles = json_number(read_text(stats), "triangles");
+        EXPECT_GT(triangles, previous) << t;
+        previous = triangles;
+    }
+    const CliRun none = run("extract " + four.string() + " --iso 50");
+    EXPECT_EQ(none.status, 2);
+    EXPECT_NE(none.err.find("a 4d file of 3 volumes: choose one with --frame N (0 to 2)"), std::string::npos)
+        << none.err;
+}
+
 TEST(Cli, LargestComponentKeepsOnePiece) {
     const fs::path mesh = scratch("largest.ply"), stats = scratch("largest.json");
     const CliRun all = run("extract --field blobs:96 -o " + mesh.string() + " --quiet");

@@ -45,7 +45,8 @@ usage:
                                                    or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes info INPUT [--json] [input options]    what a volume file holds and where it lies: dims,
-                                                   type, spacing, origin, axes, world box, range
+                                                   type, spacing, origin, axes, anatomical frame,
+                                                   world box, range; of a 4D file, how many volumes
   warpcubes quality MESH [--json] [--intersections]
                                                    measure a mesh file (.ply .obj .stl .off .glb .vtp);
                                                    --intersections also counts triangles that meet
@@ -634,7 +635,8 @@ int run_job(const ExtractArgs& a, Volume volume, std::optional<BlockVolume>& blo
             std::cout << ", smoothed (Gaussian, sigma " << a.smooth << " world units: " << smooth_samples[0]
                       << ", " << smooth_samples[1] << ", " << smooth_samples[2] << " samples)";
         if (a.source.read_options.frame)
-            std::cout << ", volume " << *a.source.read_options.frame << " of the file";
+            std::cout << ", volume " << *a.source.read_options.frame << " of "
+                      << (blocks ? std::string("the file") : std::to_string(volume.file_volumes));
         if (a.step > 1) std::cout << ", one sample in " << a.step << " along each axis";
         if (!blocks && volume.axes != identity_axes) std::cout << ", grid axes turned in world space";
         if (!blocks && volume.space != AnatomicalSpace::none) {
@@ -852,7 +854,10 @@ int run_info(const std::vector<std::string>& args) {
             take_input(arg, input);
     });
     if (input.empty()) bad_option("info: missing INPUT");
+    // A file of several volumes tells about its first unless --frame names another.
+    if (!source.read_options.frame) source.read_options.frame = 0;
     const Volume volume = read_source(input, source);
+    const std::size_t frame = *source.read_options.frame;
     const auto& d = volume.dims();
     const auto [lo, hi] = finite_sample_range(volume);
     std::size_t non_finite = 0;
@@ -879,6 +884,7 @@ int run_info(const std::vector<std::string>& args) {
                   << json_triple(volume.axes[2]) << "], \"space\": "
                   << (volume.space == AnatomicalSpace::none ? std::string("null")
                                                             : json_string(space_name(volume.space)))
+                  << ", \"volumes\": " << volume.file_volumes << ", \"frame\": " << frame
                   << ", \"world_box\": [" << json_triple(box_lo) << ", " << json_triple(box_hi)
                   << "], \"min\": " << json_value(lo) << ", \"max\": " << json_value(hi)
                   << ", \"non_finite\": " << non_finite << ", \"default_iso\": " << json_value(iso) << "}\n";
@@ -891,6 +897,9 @@ int run_info(const std::vector<std::string>& args) {
     auto triple = [](const std::array<double, 3>& v) {
         return number_text(v[0]) + ", " + number_text(v[1]) + ", " + number_text(v[2]);
     };
+    if (volume.file_volumes > 1)
+        std::cout << "a file of " << volume.file_volumes << " volumes: this is volume " << frame
+                  << " (--frame N for another)\n";
     std::cout << "spacing " << triple(volume.spacing) << "; origin " << triple(volume.origin) << "\n";
     if (volume.axes == identity_axes) {
         std::cout << "axes along x, y, z (axis-aligned)\n";

@@ -105,6 +105,9 @@ public:
     AxisDirections axes = identity_axes;
     /// The anatomical frame of the world coordinates (set by the readers from the file).
     AnatomicalSpace space = AnatomicalSpace::none;
+    /// How many 3D volumes the file holds (a 4D NIfTI, NRRD or MetaImage: VolumeReadOptions::frame
+    /// chose this one); 1 for a 3D file.
+    std::size_t file_volumes = 1;
     /// spacing, origin and axes as one map.
     GridToWorld grid_to_world() const { return {spacing, origin, axes}; }
     /// Free-form description of where the data came from (file name, field name), for reports.
