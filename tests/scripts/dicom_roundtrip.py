@@ -155,6 +155,17 @@ check("axial int16 folder", reference, extract(f"{work}/i16", f"{work}/i16.off")
 one_file = sorted(os.listdir(f"{work}/i16"))[3]
 check("axial int16 via one .dcm", reference, extract(f"{work}/i16/{one_file}", f"{work}/i16_file.off"))
 
+# The series in RAS (--space ras): DICOM's patient frame is LPS, so x and y change sign, the
+# triangles stay (a half turn about z), and the file says so.
+ras = extract(f"{work}/i16", f"{work}/i16_ras.off", "--space", "ras")
+check("axial int16 folder in RAS", (reference[0] * np.array([-1.0, -1.0, 1.0]), reference[1]), ras)
+with open(f"{work}/i16_ras.off") as f:
+    if "# SPACE=RAS" not in f.read(200):
+        failures.append("the RAS mesh of a DICOM series does not say SPACE=RAS")
+with open(f"{work}/i16.off") as f:
+    if "# SPACE=LPS" not in f.read(200):
+        failures.append("the mesh of a DICOM series does not say SPACE=LPS")
+
 # 3: rows along -x, columns along -y (normal still +z): negative spacings, same world mesh.
 flipped_origin = (ox + 0.8 * (COLS - 1), oy + 0.7 * (ROWS - 1), oz)
 flip = hu[:, ::-1, ::-1]
