@@ -324,8 +324,11 @@ def check_writers(cli, tmp):
           "stl: SPACE=LPS in the header vtkSTLReader reads")
     doc, _, _, _ = parse_glb(os.path.join(tmp, "lps.glb"), "lps.glb")
     check(doc["asset"].get("extras", {}).get("SPACE") == "LPS", "glb: asset.extras.SPACE = LPS")
-    with open(os.path.join(tmp, "lps.obj")) as f:
-        check("# SPACE=LPS" in f.read(200), "obj: a comment line SPACE=LPS")
+    obj = vtk.vtkOBJReader()
+    obj.SetFileName(os.path.join(tmp, "lps.obj"))
+    obj.Update()
+    check("SPACE=LPS" in (obj.GetComment() or "") and obj.GetOutput().GetNumberOfCells() > 100,
+          "obj: SPACE=LPS in the comment vtkOBJReader reads")
 
     if failures:
         print(f"{len(failures)} check(s) failed")
