@@ -285,15 +285,11 @@ Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame)
     }
     if (sizes[3] > (std::size_t{1} << 40) / channels) throw_input_error(path, "too many volumes");
     const std::size_t frames = channels * sizes[3];
-    if (frames > 1 && !frame)
-        throw_input_error(path, "a file of " + std::to_string(frames) + " volumes (" +
-                                    std::to_string(channels) + (channels == 1 ? " channel" : " channels") +
-                                    " of " + std::to_string(sizes[3]) + (sizes[3] == 1 ? " step" : " steps") +
-                                    "): choose one with --frame N (0 to " + std::to_string(frames - 1) + ")");
-    if (frame && *frame >= frames)
-        throw_input_error(path, "--frame " + std::to_string(*frame) +
-                                    " is past the last volume (the file has " + std::to_string(frames) +
-                                    ", 0 to " + std::to_string(frames - 1) + ")");
+    const std::size_t frame_index =
+        chosen_frame(path, frames, frame,
+                     "a file of " + std::to_string(frames) + " volumes (" + std::to_string(channels) +
+                         (channels == 1 ? " channel" : " channels") + " of " + std::to_string(sizes[3]) +
+                         (sizes[3] == 1 ? " step" : " steps") + ")");
     if (h.binary_data && !parse_bool(path, "BinaryData", h.binary_data)) {
         throw_input_error(path, "BinaryData False (text samples) is not supported");
     }
@@ -417,7 +413,7 @@ Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame)
     }
     if (frames > 1) {
         // Step t of the fourth axis is one block of samples; channel c every channels-th sample in it.
-        const std::size_t t = *frame / channels, c = *frame % channels;
+        const std::size_t t = frame_index / channels, c = frame_index % channels;
         gather_runs(all.get() + (t * channels * volume.sample_count() + c) * sample_size, sample_size,
                     channels * sample_size, volume.sample_count(),
                     static_cast<unsigned char*>(volume.mutable_data()));

@@ -297,15 +297,9 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
             throw_input_error(path, "too many volumes (dim[4..] = " + std::to_string(h.dim[4]) + "...)");
         frames *= extent;
     }
-    if (frames > 1 && !frame)
-        throw_input_error(path, "a " + std::to_string(ndim) + "d file of " + std::to_string(frames) +
-                                    " volumes: choose one with --frame N (0 to " +
-                                    std::to_string(frames - 1) + ")");
-    if (frame && *frame >= frames)
-        throw_input_error(path, "--frame " + std::to_string(*frame) +
-                                    " is past the last volume (the file has " + std::to_string(frames) +
-                                    ", 0 to " + std::to_string(frames - 1) + ")");
-    const std::uint64_t frame_index = frame ? *frame : 0;
+    const std::uint64_t frame_index =
+        chosen_frame(path, frames, frame,
+                     "a " + std::to_string(ndim) + "d file of " + std::to_string(frames) + " volumes");
     ScalarType type{};
     if (!nifti_type(h.datatype, type)) {
         const char* name = nifti_type_name(h.datatype);

@@ -456,14 +456,8 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
                                           (*h.sizes)[spatial[2]]};
     const std::size_t frame_bytes = checked_volume_bytes(path, dims, sample_size);
     const std::size_t frames = list_axis < 0 ? 1 : (*h.sizes)[static_cast<std::size_t>(list_axis)];
-    if (frames > 1 && !frame)
-        throw_input_error(path, "a 4d file of " + std::to_string(frames) +
-                                    " volumes: choose one with --frame N (0 to " +
-                                    std::to_string(frames - 1) + ")");
-    if (frame && *frame >= frames)
-        throw_input_error(path, "--frame " + std::to_string(*frame) +
-                                    " is past the last volume (the file has " + std::to_string(frames) +
-                                    ", 0 to " + std::to_string(frames - 1) + ")");
+    const std::size_t frame_index =
+        chosen_frame(path, frames, frame, "a 4d file of " + std::to_string(frames) + " volumes");
     if (frames > 1 && frame_bytes > std::numeric_limits<std::size_t>::max() / 2 / frames)
         throw_input_error(path, "volume is too large");
     // All the file's samples; one volume of them is kept.
@@ -613,7 +607,12 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
     }
 
     const bool swap = sample_size > 1 && big_endian == host_is_little_endian();
-    if (!gzip && pieces.size() == 1 && frames == 1) {
+    // A volume of several that is one block of a single piece (the axis of volumes is the slowest,
+    // as in a time series): that block alone is read, from `block_offset` on.
+    const bool one_block = frames > 1 && pieces.size() == 1 && list_axis == static_cast<int>(dimension) - 1;
+    const std::size_t block_offset = one_block ? frame_index * frame_bytes : 0;
+    const std::size_t piece_read = one_block ? frame_bytes : piece_bytes;
+    if (!gzip && pieces.size() == 1 && (frames == 1 || one_block)) {
         // One raw block in host byte order: viewed in place when large.
         std::unique_ptr<InputFile> opened;
         if (!pieces[0].attached) opened = std::make_unique<InputFile>(pieces[0].path, pieces[0].prefix);
@@ -622,7 +621,8 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
             locate(file, pieces[0].attached ? header_text.data_offset : 0, h, false, piece_bytes);
         const void* mapped = nullptr;
         std::shared_ptr<const void> mapping;
-        if (worth_mapping(loc.start, bytes, sample_size, swap)) mapping = file.map(loc.start, bytes, mapped);
+        if (worth_mapping(loc.start + block_offset, frame_bytes, sample_size, swap))
+            mapping = file.map(loc.start + block_offset, frame_bytes, mapped);
         if (mapping) {
             Volume volume = Volume::view(type, dims, mapped, std::move(mapping), true);
             volume.spacing = spacing;
@@ -636,10 +636,11 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
     }
 
     Volume volume(type, dims);
-    // Several volumes are read whole, then the one asked for is gathered.
+    // Otherwise several volumes are read whole, then the one asked for is gathered.
+    const bool gather = frames > 1 && !one_block;
     std::unique_ptr<unsigned char[]> all;
-    if (frames > 1) all.reset(new unsigned char[bytes]);
-    unsigned char* out = frames > 1 ? all.get() : static_cast<unsigned char*>(volume.mutable_data());
+    if (gather) all.reset(new unsigned char[bytes]);
+    unsigned char* out = gather ? all.get() : static_cast<unsigned char*>(volume.mutable_data());
     for (const Piece& piece : pieces) {
         std::unique_ptr<InputFile> opened;
         if (!piece.attached) opened = std::make_unique<InputFile>(piece.path, piece.prefix);
@@ -650,20 +651,21 @@ Volume read_nrrd(const std::string& path, std::optional<std::size_t> frame) {
             if (loc.length > (std::numeric_limits<std::size_t>::max() >> 2)) file.fail("file is too large");
             const FileBytes compressed = read_range(file, loc.start, static_cast<std::size_t>(loc.length));
             inflate_exact(file.error_prefix(), compressed.data.get(), compressed.size,
-                          static_cast<std::uint64_t>(h.byte_skip), out, piece_bytes);
+                          static_cast<std::uint64_t>(h.byte_skip) + block_offset, out, piece_read,
+                          one_block && frame_index + 1 < frames);
         } else {
-            file.read_exact(loc.start, out, piece_bytes);
+            file.read_exact(loc.start + block_offset, out, piece_read);
         }
-        out += piece_bytes;
+        out += piece_read;
     }
-    if (frames > 1) {
+    if (gather) {
         // Samples of the file are x-fastest over its four axes: the list axis has stride `inner`
         // samples (the product of the sizes before it), and one volume's samples come in runs of
         // `inner`, `frames * inner` apart.
         std::size_t inner = 1;
         for (int axis = 0; axis < list_axis; ++axis) inner *= (*h.sizes)[static_cast<std::size_t>(axis)];
         const std::size_t run = inner * sample_size;
-        gather_runs(all.get() + *frame * run, run, frames * run, frame_bytes / run,
+        gather_runs(all.get() + frame_index * run, run, frames * run, frame_bytes / run,
                     static_cast<unsigned char*>(volume.mutable_data()));
     }
     if (swap) {

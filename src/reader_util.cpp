@@ -88,6 +88,18 @@ GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]) {
     return out;
 }
 
+std::size_t chosen_frame(const std::string& path, std::uint64_t frames, std::optional<std::size_t> frame,
+                         const std::string& described) {
+    if (frames > 1 && !frame)
+        throw_input_error(path, described + ": choose one with --frame N (0 to " +
+                                    std::to_string(frames - 1) + ")");
+    if (frame && *frame >= frames)
+        throw_input_error(path, "--frame " + std::to_string(*frame) +
+                                    " is past the last volume (the file has " + std::to_string(frames) +
+                                    ", 0 to " + std::to_string(frames - 1) + ")");
+    return frame ? *frame : 0;
+}
+
 void gather_runs(const unsigned char* from, std::size_t run, std::size_t stride, std::size_t runs,
                  unsigned char* to) {
     if (run == stride) {

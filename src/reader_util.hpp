@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -22,6 +23,12 @@ bool parse_integer(std::string_view s, long long& value);
 bool equals_ignoring_case(std::string_view a, std::string_view b);
 /// True when the lowercased path ends with `suffix` (given in lowercase).
 bool path_ends_with(const std::string& path, std::string_view suffix);
+
+/// The volume `frame` names of a file holding `frames` 3D volumes (`described` says so for the
+/// refusal: "a 4d file of 3 volumes"); 0 for a file of one. InputError when there are several and no
+/// frame is named ("DESCRIBED: choose one with --frame N (0 to T-1)"), or when it is past the last.
+std::size_t chosen_frame(const std::string& path, std::uint64_t frames, std::optional<std::size_t> frame,
+                         const std::string& described);
 
 /// Copies `runs` runs of `run` bytes, `stride` bytes apart from `from` on, one after another to `to`:
 /// one volume of a file holding several, its samples interleaved with the others' (NRRD's list axis,

@@ -1,7 +1,6 @@
 #include "warpcubes/volume.hpp"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -10,6 +9,7 @@
 #include <vector>
 
 #include "page_release.hpp"
+#include "reader_util.hpp"
 #include "parallel.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/mesh.hpp"
@@ -183,12 +183,8 @@ const char* space_name(AnatomicalSpace space) {
 }
 
 bool parse_space(const std::string& name, AnatomicalSpace& space) {
-    std::string lower = name;
-    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     for (AnatomicalSpace s : {AnatomicalSpace::ras, AnatomicalSpace::las, AnatomicalSpace::lps}) {
-        std::string known = space_name(s);
-        for (char& c : known) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-        if (lower == known) {
+        if (detail::equals_ignoring_case(name, space_name(s))) {
             space = s;
             return true;
         }

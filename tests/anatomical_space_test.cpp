@@ -107,13 +107,6 @@ double signed_volume6(const Mesh& m) {
     return sum;
 }
 
-std::string read_bytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
 } // namespace
 
 TEST(AnatomicalSpace, NamesParseAndPrint) {
@@ -215,12 +208,12 @@ TEST(AnatomicalSpace, EveryMeshFormatNamesTheFrameAndReadsBack) {
         warpcubes::MeshWriteOptions options;
         const std::string plain = dir.file(std::string("plain") + ext);
         warpcubes::write_mesh(plain, mesh, options);
-        EXPECT_EQ(read_bytes(plain).find("SPACE"), std::string::npos);
+        EXPECT_EQ(warpcubes::testing::read_file(plain).find("SPACE"), std::string::npos);
         for (AnatomicalSpace f : {AnatomicalSpace::lps, AnatomicalSpace::ras}) {
             options.space = f;
             const std::string path = dir.file(name);
             warpcubes::write_mesh(path, mesh, options);
-            const std::string bytes = read_bytes(path);
+            const std::string bytes = warpcubes::testing::read_file(path);
             const std::string frame = warpcubes::space_name(f);
             std::string expected = ext == ".ply"                    ? "\ncomment SPACE="
                                    : ext == ".obj" || ext == ".off" ? "\n# SPACE="

@@ -90,13 +90,6 @@ Reference reference_shape(const Mesh& m, std::size_t t) {
     return {R / c, std::asin(std::min(1.0, 2 * area / (a * b))) * 180.0 / M_PI};
 }
 
-std::string read_bytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
 std::uint32_t u32_at(const std::string& bytes, std::size_t at) {
     std::uint32_t v = 0;
     for (int i = 3; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(bytes.at(at + i));
@@ -161,7 +154,7 @@ TEST_F(MeshFormats, EmptyMeshRoundTrips) {
 TEST_F(MeshFormats, GlbContainerFollowsTheSpec) {
     const Mesh mesh = torus_mesh(false);
     write_mesh(dir.file("t.glb"), mesh);
-    const std::string bytes = read_bytes(dir.file("t.glb"));
+    const std::string bytes = warpcubes::testing::read_file(dir.file("t.glb"));
     ASSERT_GE(bytes.size(), 28u);
     EXPECT_EQ(bytes.substr(0, 4), "glTF");
     EXPECT_EQ(u32_at(bytes, 4), 2u);
@@ -303,8 +296,8 @@ TEST_F(MeshFormats, QualityAttributeDoesNotChangeTheOtherFormats) {
         options.triangle_quality = true;
         write_mesh(dir.file(std::string("quality_") + name), mesh, options);
         options.triangle_quality = false;
-        EXPECT_EQ(read_bytes(dir.file(std::string("plain_") + name)),
-                  read_bytes(dir.file(std::string("quality_") + name)))
+        EXPECT_EQ(warpcubes::testing::read_file(dir.file(std::string("plain_") + name)),
+                  warpcubes::testing::read_file(dir.file(std::string("quality_") + name)))
             << name;
     }
 }
@@ -313,7 +306,7 @@ TEST_F(MeshFormats, MalformedGlbIsInputError) {
     Mesh mesh = torus_mesh(false);
     mesh.normals.clear();
     write_mesh(dir.file("good.glb"), mesh);
-    const std::string good = read_bytes(dir.file("good.glb"));
+    const std::string good = warpcubes::testing::read_file(dir.file("good.glb"));
     const std::uint32_t json_length = u32_at(good, 12);
     const std::string json = good.substr(20, json_length);
     auto with_json = [&](std::string j) {
@@ -374,7 +367,7 @@ TEST_F(MeshFormats, MalformedVtpIsInputError) {
     MeshWriteOptions options;
     options.triangle_quality = true;
     write_mesh(dir.file("good.vtp"), mesh, options);
-    const std::string good = read_bytes(dir.file("good.vtp"));
+    const std::string good = warpcubes::testing::read_file(dir.file("good.vtp"));
     auto replaced = [&](const std::string& from, const std::string& to) {
         std::string s = good;
         const std::size_t at = s.find(from);

@@ -399,6 +399,7 @@ TEST_F(NrrdReader, FrameReadsOneVolumeOfAFourDimensionalFile) {
          true},
         {1, "space: RAS\nspace directions: (0.5,0,0) none (0,1,0) (0,0,2)\n", false},
         {3, "kinds: domain domain domain time\nspacings: 0.5 1 2 nan\n", false},
+        {3, "kinds: domain domain domain time\nspacings: 0.5 1 2 nan\n", true},
     };
     for (const Layout& layout : layouts) {
         SCOPED_TRACE("axis of volumes " + std::to_string(layout.list_axis));
