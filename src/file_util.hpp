@@ -113,6 +113,12 @@ inline constexpr std::uint64_t max_deflate_ratio = 1032;
 void inflate_exact(const std::string& error_prefix, const unsigned char* src, std::size_t src_size,
                    std::uint64_t skip, void* dst, std::size_t n, bool more_follows = false);
 
+/// Inflates the first `n` bytes of gzip (or zlib) data in `src` into `dst`: a header read before the
+/// rest. Returns how many it got (fewer when the stream is shorter); throws InputError("PATH: corrupt
+/// gzip data: ...") when the stream is corrupt before them.
+std::size_t inflate_prefix(const std::string& path, const unsigned char* src, std::size_t src_size,
+                           unsigned char* dst, std::size_t n);
+
 /// A file written through a large buffer into a temporary file next to `path`, renamed into place by
 /// commit(). Destroying it without commit() removes the temporary file. Write failures throw
 /// RuntimeError("PATH: cannot write: REASON").

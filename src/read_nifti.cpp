@@ -23,30 +23,6 @@ using detail::throw_input_error;
 constexpr std::size_t nifti1_header_size = 348;
 constexpr std::size_t nifti2_header_size = 540;
 
-/// The first `n` inflated bytes of a gzip stream (fewer when the stream is shorter).
-std::size_t inflate_prefix(const std::string& path, const unsigned char* src, std::size_t src_size,
-                           unsigned char* dst, std::size_t n) {
-    z_stream zs{};
-    if (inflateInit2(&zs, 15 + 32) != Z_OK) throw RuntimeError(path + ": cannot initialize zlib");
-    zs.next_in = const_cast<Bytef*>(src);
-    zs.avail_in = static_cast<uInt>(std::min<std::size_t>(src_size, std::numeric_limits<uInt>::max()));
-    zs.next_out = dst;
-    zs.avail_out = static_cast<uInt>(n);
-    int rc = Z_OK;
-    while (zs.avail_out > 0) {
-        rc = inflate(&zs, Z_NO_FLUSH);
-        if (rc != Z_OK) break;
-    }
-    const std::size_t got = n - zs.avail_out;
-    std::string message = zs.msg != nullptr ? zs.msg : "";
-    inflateEnd(&zs);
-    if (rc != Z_OK && rc != Z_STREAM_END && rc != Z_BUF_ERROR) {
-        throw_input_error(path,
-                          "corrupt gzip data: " + detail::to_lower(message.empty() ? "zlib error" : message));
-    }
-    return got;
-}
-
 /// Reads numbers out of the header bytes in the file's byte order.
 class HeaderBytes {
 public:

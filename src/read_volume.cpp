@@ -21,6 +21,8 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     if (ext == ".nii" || (ext == ".gz" && detail::to_lower(path).ends_with(".nii.gz")))
         return read_nifti(path, options.frame);
     if (ext == ".mhd" || ext == ".mha") return read_metaimage(path, options.frame);
+    if (ext == ".mgh" || ext == ".mgz" || (ext == ".gz" && detail::to_lower(path).ends_with(".mgh.gz")))
+        return read_mgh(path, options.frame);
     if (ext == ".vtk") return read_vtk(path);
     if (ext == ".vti") return read_vti(path);
     if (ext == ".pvti") return read_pvti(path);

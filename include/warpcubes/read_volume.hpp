@@ -53,6 +53,14 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 /// alone; without it, or out of range, InputError names how many there are.
 Volume read_nifti(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
 
+/// Reads a FreeSurfer MGH volume: .mgh, or gzip-compressed .mgz / .mgh.gz (told by the gzip magic,
+/// whatever the name). Big-endian; MRI_UCHAR, MRI_SHORT, MRI_USHRT, MRI_INT and MRI_FLOAT samples.
+/// With good_ras_flag > 0 the voxel sizes, direction cosines and centre place the grid in scanner
+/// RAS (AnatomicalSpace::ras; the centre is the point at half the extents); otherwise FreeSurfer's
+/// default (1 mm coronal slices, "LIA", centred on the origin) in no named frame. A file of several
+/// frames needs `frame`, as read_nifti; only that frame's bytes are read.
+Volume read_mgh(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
+
 /// Reads a MetaImage volume: .mhd with ElementDataFile naming a file, a LIST of files or a numbered
 /// "name%03d.raw first last step" pattern, or .mha with ElementDataFile = LOCAL. NDims 3; MET_UCHAR,
 /// MET_CHAR, MET_USHORT, MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE; either byte order;
@@ -123,8 +131,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name =
 struct VolumeReadOptions {
     std::string dicom_series;
     std::string vdb_grid;
-    /// Which 3D volume of a NIfTI, NRRD or MetaImage file holding several to read (read_nifti,
-    /// read_nrrd, read_metaimage); none for a 3D file.
+    /// Which 3D volume of a NIfTI, NRRD, MetaImage or MGH file holding several to read (read_nifti,
+    /// read_nrrd, read_metaimage, read_mgh); none for a 3D file.
     std::optional<std::size_t> frame;
 };
 
@@ -132,7 +140,8 @@ struct VolumeReadOptions {
 bool is_block_volume_path(const std::string& path);
 
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
-/// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .vtk ->
+/// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .mgh, .mgz and
+/// .mgh.gz -> read_mgh, .vtk ->
 /// read_vtk, .vti -> read_vti, .pvti -> read_pvti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
 /// read_openvdb densified (refused over 2^31 samples). Anything else throws InputError.
 Volume read_volume(const std::string& path);
