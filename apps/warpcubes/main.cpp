@@ -40,9 +40,9 @@ const char* const usage_text =
     R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
-  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .vtk .vti
-                                                   .pvti .tif[f] .npy .vdb, a DICOM folder or .dcm file,
-                                                   or raw)
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .mgh .mgz
+                                                   .vtk .vti .pvti .tif[f] .npy .vdb, a DICOM folder or .dcm
+                                                   file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes info INPUT [--json] [input options]    what a volume file holds and where it lies: dims,
                                                    type, spacing, origin, axes, anatomical frame,
@@ -103,8 +103,8 @@ extract options:
                            measurement unless --stats or --report asks for it)
   --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
                            0 = no limit; default: the memory available, MemAvailable)
-NIfTI, NRRD or MetaImage input holding several volumes (4D: fMRI, diffusion, time series,
-4D CT; vector channels):
+NIfTI, NRRD, MetaImage or MGH input holding several volumes (4D: fMRI, diffusion, time series,
+4D CT; vector channels; frames):
   --frame N                the volume to mesh, 0 for the first (refused without it)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several

@@ -352,7 +352,35 @@ def make_vti():
     d.save()
 
 
+def mgh(type_code, dims, frames, data, good_ras=1, delta=(1, 1, 1),
+        cosines=((1, 0, 0), (0, 1, 0), (0, 0, 1)), centre=(0, 0, 0), version=1):
+    """A FreeSurfer MGH file: the 284-byte big-endian header, then `data`."""
+    head = struct.pack(">7ih", version, *dims, frames, type_code, 0, good_ras)
+    head += struct.pack(">15f", *delta, *(c for axis in cosines for c in axis), *centre)
+    return head + bytes(284 - len(head)) + data
+
+
+def make_mgh():
+    d = Folder("mgh")
+    d.add("truncated.mgh", mgh(3, (4, 4, 4), 1, bytes(100)), None, 2, "truncated: expected 256 bytes of data")
+    d.add("header_lies.mgz", gzip.compress(mgh(0, (64, 64, 64), 1, ramp(100)), mtime=0), None, 2,
+          "truncated")
+    d.add("short_header.mgh", mgh(0, (2, 2, 2), 1, b"")[:60], None, 2, "truncated header")
+    d.add("not_mgh.mgz", gzip.compress(b"NRRD0004\n" + bytes(300), mtime=0), None, 2, "not an MGH file")
+    d.add("tensor.mgh", mgh(6, (2, 2, 2), 1, bytes(8)), None, 2, "unsupported type MRI_TENSOR")
+    d.add("unknown_type.mgh", mgh(77, (2, 2, 2), 1, bytes(8)), None, 2, "unknown type 77")
+    d.add("negative_depth.mgh", mgh(0, (2, 2, -3), 1, bytes(8)), None, 2, "invalid depth -3")
+    d.add("singular.mgh", mgh(0, (2, 2, 2), 1, bytes(8), cosines=((1, 0, 0), (0, 1, 0), (1, 0, 0))), None, 2,
+          "singular")
+    d.add("nan_size.mgh", mgh(0, (2, 2, 2), 1, bytes(8), delta=(1, float("nan"), 1)), None, 2, "finite")
+    d.add("frames.mgh", mgh(0, (2, 2, 2), 3, bytes(24)), None, 2, "a 4d file of 3 volumes: choose one with --frame N")
+    d.case("frames.mgh", "--frame 3", 2, "--frame 3 is past the last volume")
+    d.add("gzip_garbage.mgz", b"\x1f\x8b\x08\x00garbage" + bytes(300), None, 2, "corrupt gzip data")
+    d.save()
+
+
 def main():
+    make_mgh()
     make_vti()
     make_nrrd()
     make_npy()

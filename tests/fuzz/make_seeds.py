@@ -53,6 +53,14 @@ def vti_seeds():
         vti('<DataArray type="UInt8" Name="v" format="binary">' + base64.b64encode(raw).decode() + "</DataArray>"))
 
 
+def mgh(type_code, dims, frames, data, good_ras=1, delta=(1, 1, 1),
+        cosines=((1, 0, 0), (0, 1, 0), (0, 0, 1)), centre=(0, 0, 0), version=1):
+    """A FreeSurfer MGH file: the 284-byte big-endian header, then `data`."""
+    head = struct.pack(">7ih", version, *dims, frames, type_code, 0, good_ras)
+    head += struct.pack(">15f", *delta, *(c for axis in cosines for c in axis), *centre)
+    return head + bytes(284 - len(head)) + data
+
+
 def main():
     vti_seeds()
     base = ["type: uchar", "dimension: 3", "sizes: 3 3 3"]
@@ -122,6 +130,15 @@ def main():
     put("extract", "f32_nan_inf", bytes([1, 1, 1, 1]) + struct.pack("<f", 0.0) +
         struct.pack("<27f", *[float("nan") if i % 5 == 0 else float("inf") if i % 7 == 0 else
                               (-1.0) ** i * (i % 3) for i in range(27)]))
+
+    put("read_mgh", "u8.mgh", mgh(0, (3, 3, 3), 1, ramp(27), delta=(1, 2, 0.5), centre=(10, -5, 3)))
+    put("read_mgh", "short_frames.mgh", mgh(4, (2, 2, 2), 2, ramp(32)))
+    put("read_mgh", "oblique_float.mgh",
+        mgh(3, (2, 2, 2), 1, struct.pack(">8f", *[i * 0.5 - 1 for i in range(8)]),
+            cosines=((0.8, 0.6, 0), (-0.6, 0.8, 0), (0, 0, 1))) + bytes(20))
+    put("read_mgh", "no_ras.mgh", mgh(0, (2, 3, 2), 1, ramp(12), good_ras=0))
+    put("read_mgz", "f32.mgz", gzip.compress(mgh(3, (2, 2, 2), 1, struct.pack(">8f", *range(8))) + bytes(20), mtime=0))
+    put("read_mgz", "u16_frames.mgz", gzip.compress(mgh(10, (2, 2, 3), 2, ramp(48), version=(2 << 8) | 1), mtime=0))
 
 
 if __name__ == "__main__":

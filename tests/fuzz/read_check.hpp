@@ -49,6 +49,7 @@ inline constexpr ReadHarness read_harnesses[] = {
     {"vtp", ".vtp", ReadKind::mesh},        {"tif", ".tif", ReadKind::volume},
     {"dcm", ".dcm", ReadKind::volume},      {"dcmdir", ".dcm", ReadKind::series},
     {"vdb", ".vdb", ReadKind::blocks},      {"vti", ".vti", ReadKind::volume},
+    {"mgh", ".mgh", ReadKind::volume},      {"mgz", ".mgz", ReadKind::volume},
 };
 
 inline const ReadHarness* find_read_harness(std::string_view name) {

@@ -111,6 +111,29 @@ for f in anatomical.nii reoriented_anat_moved.nii; do
 done
 # nibabel's example4d: two volumes of an oblique EPI series (its sform turned about x); the second.
 [ -f "$nibdata/example4d.nii.gz" ] && geometry+=("example4d-frame1|$nibdata/example4d.nii.gz|auto|$work/example4d.ply|1")
+# FreeSurfer MGZ: nibabel's own test file (two frames of a 3x4x5 grid whose axes are neither unit
+# nor perpendicular; the second frame), and the T1, ch2 and example4d above written as .mgz by
+# nibabel (voxel sizes, direction cosines and centre, big-endian samples), checked the same way.
+[ -f "$nibdata/test.mgz" ] && geometry+=("nibabel-test-mgz-frame1|$nibdata/test.mgz|auto|$work/test-mgz.ply|1")
+if /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
+    /usr/bin/python3 - "$work" "$itk" "$ch2" "$nibdata/example4d.nii.gz" <<'PY'
+import os, sys
+import nibabel as nib
+import numpy as np
+work = sys.argv[1]
+for source, name in zip(sys.argv[2:], ("itk-t1.mgz", "ch2.mgz", "example4d.mgz")):
+    if not os.path.exists(source):
+        continue
+    img = nib.load(source)
+    data = np.asarray(img.dataobj)
+    if data.dtype not in (np.uint8, np.int16, np.int32, np.float32):
+        data = data.astype(np.float32)
+    nib.save(nib.MGHImage(data, img.affine), os.path.join(work, name))
+PY
+    [ -f "$work/itk-t1.mgz" ] && geometry+=("itk-t1-mgz|$work/itk-t1.mgz|45|$work/itk-t1-mgz.ply|-")
+    [ -f "$work/ch2.mgz" ] && geometry+=("ch2-mgz|$work/ch2.mgz|50|$work/ch2-mgz.ply|-")
+    [ -f "$work/example4d.mgz" ] && geometry+=("example4d-mgz-frame1|$work/example4d.mgz|auto|$work/example4d-mgz.ply|1")
+fi
 if [ ${#geometry[@]} -gt 0 ] && /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
     for g in "${geometry[@]}"; do
         IFS='|' read -r name file iso ply frame space <<<"$g"
@@ -203,6 +226,20 @@ sys.exit(1 if problems else 0)
 PY
     done
 fi
+# An axis-aligned or permuted NIfTI written as .mgz by nibabel (its affine exact in float) gives the
+# same mesh, byte for byte past the header.
+for pair in "ch2-geometry.ply|ch2-mgz.ply" "itk-t1.ply|itk-t1-mgz.ply"; do
+    a=$work/${pair%|*}
+    b=$work/${pair#*|}
+    [ -f "$a" ] && [ -f "$b" ] || continue
+    if cmp -s <(sed '1,/^end_header$/d' "$a") <(sed '1,/^end_header$/d' "$b"); then
+        echo "ok   ${pair#*|} equals ${pair%|*} past the header"
+        passed=$((passed + 1))
+    else
+        echo "FAIL ${pair#*|} differs from ${pair%|*}"
+        failed=$((failed + 1))
+    fi
+done
 # A real multi-frame DICOM (RT dose, 10x10 pixels of 10 mm, 15 frames 5 mm apart, DoseGridScaling):
 # the mesh's world bounding box must equal that of the edge crossings computed here from pydicom's
 # pixels, placed by the file's own position, pixel spacing and frame offsets.
