@@ -215,6 +215,12 @@ std::shared_ptr<const void> InputFile::map(std::uint64_t offset, std::size_t n, 
                                        [length](const void* p) { ::munmap(const_cast<void*>(p), length); });
 }
 
+bool starts_as_gzip(const InputFile& file) {
+    unsigned char magic[2] = {0, 0};
+    file.read_some(0, magic, 2);
+    return magic[0] == 0x1f && magic[1] == 0x8b;
+}
+
 bool worth_mapping(std::uint64_t offset, std::size_t n, std::size_t sample_size, bool needs_swap) {
     return n >= map_threshold && !needs_swap && sample_size > 0 && offset % sample_size == 0;
 }

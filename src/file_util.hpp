@@ -82,6 +82,9 @@ private:
     std::uint64_t size_ = 0;
 };
 
+/// Whether the file starts with the gzip magic (0x1f 0x8b), whatever its name.
+bool starts_as_gzip(const InputFile& file);
+
 /// Sample blocks at least this large are memory-mapped rather than read, when their layout allows
 /// (contiguous, aligned for the sample type, host byte order).
 inline constexpr std::size_t map_threshold = std::size_t{16} << 20;

@@ -84,9 +84,7 @@ bool mgh_type(std::int32_t code, ScalarType& type, const char*& name) {
 Volume read_mgh(const std::string& path, std::optional<std::size_t> frame) {
     using namespace detail;
     InputFile file(path);
-    unsigned char magic[2] = {0, 0};
-    file.read_some(0, magic, 2);
-    const bool gzip = magic[0] == 0x1f && magic[1] == 0x8b;
+    const bool gzip = starts_as_gzip(file);
 
     FileBytes compressed;
     unsigned char h[mgh_fields_size];

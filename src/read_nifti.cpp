@@ -1,12 +1,17 @@
-// NIfTI-1 and NIfTI-2 single-file volumes (.nii, .nii.gz), either byte order.
+// NIfTI-1 and NIfTI-2 volumes, either byte order: single files (.nii, .nii.gz) and .hdr/.img pairs
+// (each file possibly gzip-compressed).
 //
 // The header is parsed here rather than through nifti2_io: every size in it is checked against the
 // file (or against what the compressed stream can hold) before anything is allocated, and the gzip
 // data goes through the bounded inflate_exact.
+#include <cctype>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include <zlib.h>
 
@@ -57,6 +62,8 @@ struct NiftiHeader {
     double qoffset[3]{};
     double srow[3][4]{};
     int xyz_units = 0;
+    /// The magic says the samples are in a file of their own (ni1, ni2: a .hdr/.img pair).
+    bool pair = false;
 };
 
 NiftiHeader parse_header(const std::string& path, const unsigned char* bytes, std::size_t size) {
@@ -83,10 +90,15 @@ NiftiHeader parse_header(const std::string& path, const unsigned char* bytes, st
     const HeaderBytes hb(bytes, h.swap);
     if (h.version == 1) {
         const std::string magic(reinterpret_cast<const char*>(bytes) + 344, 4);
-        if (magic == std::string("ni1\0", 4))
+        h.pair = magic == std::string("ni1\0", 4);
+        if (!h.pair && magic != std::string("n+1\0", 4)) {
+            // An Analyze 7.5 header has the same size and no magic.
             throw_input_error(path,
-                              "two-file nifti (.hdr/.img pair) is not supported; give a single-file .nii");
-        if (magic != std::string("n+1\0", 4)) throw_input_error(path, "not a nifti-1 file (bad magic)");
+                              detail::path_ends_with(path, ".hdr") || detail::path_ends_with(path, ".hdr.gz")
+                                  ? "an Analyze 7.5 header (no nifti magic) is not supported; convert it "
+                                    "to nifti"
+                                  : "not a nifti-1 file (bad magic)");
+        }
         for (int i = 0; i < 8; ++i) {
             h.dim[i] = hb.get<std::int16_t>(40 + 2 * static_cast<std::size_t>(i));
             h.pixdim[i] = hb.get<float>(76 + 4 * static_cast<std::size_t>(i));
@@ -105,10 +117,8 @@ NiftiHeader parse_header(const std::string& path, const unsigned char* bytes, st
         }
     } else {
         const std::string magic(reinterpret_cast<const char*>(bytes) + 4, 8);
-        if (magic == std::string("ni2\0\r\n\032\n", 8))
-            throw_input_error(path,
-                              "two-file nifti (.hdr/.img pair) is not supported; give a single-file .nii");
-        if (magic != std::string("n+2\0\r\n\032\n", 8))
+        h.pair = magic == std::string("ni2\0\r\n\032\n", 8);
+        if (!h.pair && magic != std::string("n+2\0\r\n\032\n", 8))
             throw_input_error(path, "not a nifti-2 file (bad magic)");
         h.datatype = hb.get<std::int16_t>(12);
         for (std::size_t i = 0; i < 8; ++i) {
@@ -234,26 +244,63 @@ void nifti_geometry(const std::string& path, const NiftiHeader& h, std::array<do
     detail::check_signed_geometry(path, spacing, origin);
 }
 
+/// The files of a .hdr/.img pair when `path` names either (each may end in .gz): the header's and the
+/// samples' paths. For any other name, `path` and "". The other file's name has the same stem and its
+/// extension in the same case ("IMG" beside "HDR"), compressed or not, whichever is there.
+std::pair<std::string, std::string> pair_files(const std::string& path) {
+    const std::size_t gz = detail::path_ends_with(path, ".gz") ? 3 : 0;
+    if (path.size() < gz + 4) return {path, ""};
+    const std::size_t dot = path.size() - gz - 4;
+    const std::string ext = detail::to_lower(std::string_view(path).substr(dot, 4));
+    if (ext != ".hdr" && ext != ".img") return {path, ""};
+    std::string other = ext == ".hdr" ? "img" : "hdr";
+    if (std::isupper(static_cast<unsigned char>(path[dot + 1])))
+        for (char& c : other) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    const std::string stem = path.substr(0, dot + 1) + other;
+    std::string partner;
+    for (const std::string& candidate : {stem + path.substr(path.size() - gz), stem + (gz ? "" : ".gz")}) {
+        std::error_code ec;
+        if (std::filesystem::is_regular_file(candidate, ec)) {
+            partner = candidate;
+            break;
+        }
+    }
+    if (partner.empty())
+        throw_input_error(path, "the " + other + " file of its .hdr/.img pair is missing (" + stem + ")");
+    return ext == ".hdr" ? std::pair{path, partner} : std::pair{partner, path};
+}
+
 } // namespace
 
 Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
     using namespace detail;
-    InputFile file(path);
-    unsigned char magic[2] = {0, 0};
-    file.read_some(0, magic, 2);
-    const bool gzip = magic[0] == 0x1f && magic[1] == 0x8b;
-
+    // Named as either file of a .hdr/.img pair, the header is read from the .hdr; errors in it name
+    // that file.
+    const auto [header_path, image_path] = pair_files(path);
+    InputFile header_file(header_path);
+    bool gzip = starts_as_gzip(header_file);
     FileBytes compressed;
     unsigned char header_bytes[nifti2_header_size];
     std::size_t header_got;
     if (gzip) {
-        compressed = read_all(file);
-        header_got =
-            inflate_prefix(path, compressed.data.get(), compressed.size, header_bytes, sizeof header_bytes);
+        compressed = read_all(header_file);
+        header_got = inflate_prefix(header_path, compressed.data.get(), compressed.size, header_bytes,
+                                    sizeof header_bytes);
     } else {
-        header_got = file.read_some(0, header_bytes, sizeof header_bytes);
+        header_got = header_file.read_some(0, header_bytes, sizeof header_bytes);
     }
-    const NiftiHeader h = parse_header(path, header_bytes, header_got);
+    const NiftiHeader h = parse_header(header_path, header_bytes, header_got);
+    if (h.pair && image_path.empty())
+        throw_input_error(path, "the header of a .hdr/.img pair (its magic says the samples are in a file "
+                                "of their own): name it .hdr, beside its .img");
+    // The samples: in the .img of a pair (from vox_offset, usually 0), else after the header.
+    std::optional<InputFile> image_file;
+    if (h.pair) {
+        image_file.emplace(image_path);
+        gzip = starts_as_gzip(*image_file);
+        compressed = gzip ? read_all(*image_file) : FileBytes{};
+    }
+    const InputFile& file = h.pair ? *image_file : header_file;
 
     const long long ndim = h.dim[0];
     if (ndim < 1 || ndim > 7)
@@ -287,7 +334,7 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
                                           static_cast<std::size_t>(h.dim[3])};
     const std::size_t bytes = checked_volume_bytes(path, dims, scalar_size(type));
 
-    const std::size_t min_offset = h.version == 1 ? 352 : 544;
+    const std::size_t min_offset = h.pair ? 0 : h.version == 1 ? 352 : 544;
     if (!std::isfinite(h.vox_offset) || h.vox_offset < static_cast<double>(min_offset) ||
         h.vox_offset > 1e15 || h.vox_offset != std::floor(h.vox_offset)) {
         char text[64];
@@ -320,8 +367,8 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
                       std::to_string(compressed.size) + " bytes of gzip data cannot hold them");
         }
         volume = Volume(type, dims);
-        inflate_exact(path, compressed.data.get(), compressed.size, offset, volume.mutable_data(), bytes,
-                      frame_index + 1 < frames);
+        inflate_exact(file.path(), compressed.data.get(), compressed.size, offset, volume.mutable_data(),
+                      bytes, frame_index + 1 < frames);
     } else {
         const std::uint64_t available = file.size() > offset ? file.size() - offset : 0;
         if (available < bytes) {

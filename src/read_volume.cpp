@@ -18,7 +18,10 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     const std::string ext = detail::lowercase_extension(path);
     if (ext == ".nrrd" || ext == ".nhdr") return read_nrrd(path, options.frame);
     if (ext == ".npy") return read_npy(path);
-    if (ext == ".nii" || (ext == ".gz" && detail::to_lower(path).ends_with(".nii.gz")))
+    const std::string lower = detail::to_lower(path);
+    if (ext == ".nii" || ext == ".hdr" || ext == ".img" ||
+        (ext == ".gz" &&
+         (lower.ends_with(".nii.gz") || lower.ends_with(".hdr.gz") || lower.ends_with(".img.gz"))))
         return read_nifti(path, options.frame);
     if (ext == ".mhd" || ext == ".mha") return read_metaimage(path, options.frame);
     if (ext == ".mgh" || ext == ".mgz" || (ext == ".gz" && detail::to_lower(path).ends_with(".mgh.gz")))

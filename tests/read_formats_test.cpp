@@ -110,6 +110,8 @@ struct Nifti {
     double qoffset[3] = {0, 0, 0};
     double srow[3][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}};
     int xyz_units = 2;
+    /// A .hdr of a .hdr/.img pair (magic ni1 / ni2), the samples in the .img from vox_offset.
+    bool pair = false;
 
     std::string header() const {
         const bool be = big_endian;
@@ -121,7 +123,7 @@ struct Nifti {
             put<std::int16_t>(h, 70, static_cast<std::int16_t>(datatype), be);
             put<std::int16_t>(h, 72, static_cast<std::int16_t>(bitpix), be);
             for (std::size_t i = 0; i < 4; ++i) put<float>(h, 76 + 4 * i, static_cast<float>(pixdim[i]), be);
-            put<float>(h, 108, static_cast<float>(vox_offset < 0 ? 352 : vox_offset), be);
+            put<float>(h, 108, static_cast<float>(vox_offset < 0 ? (pair ? 0 : 352) : vox_offset), be);
             put<float>(h, 112, static_cast<float>(slope), be);
             put<float>(h, 116, static_cast<float>(inter), be);
             h[123] = static_cast<char>(xyz_units);
@@ -133,17 +135,18 @@ struct Nifti {
                 for (std::size_t j = 0; j < 4; ++j)
                     put<float>(h, 280 + 16 * i + 4 * j, static_cast<float>(srow[i][j]), be);
             }
-            h.replace(344, 4, std::string("n+1\0", 4));
+            h.replace(344, 4, std::string(pair ? "ni1\0" : "n+1\0", 4));
             return h;
         }
         std::string h(544, '\0');
         put<std::int32_t>(h, 0, 540, be);
-        h.replace(4, 8, std::string("n+2\0\r\n\032\n", 8));
+        h.replace(4, 8, std::string(pair ? "ni2\0\r\n\032\n" : "n+2\0\r\n\032\n", 8));
         put<std::int16_t>(h, 12, static_cast<std::int16_t>(datatype), be);
         put<std::int16_t>(h, 14, static_cast<std::int16_t>(bitpix), be);
         for (std::size_t i = 0; i < dims.size(); ++i) put<std::int64_t>(h, 16 + 8 * i, dims[i], be);
         for (std::size_t i = 0; i < 4; ++i) put<double>(h, 104 + 8 * i, pixdim[i], be);
-        put<std::int64_t>(h, 168, static_cast<std::int64_t>(vox_offset < 0 ? 544 : vox_offset), be);
+        put<std::int64_t>(h, 168, static_cast<std::int64_t>(vox_offset < 0 ? (pair ? 0 : 544) : vox_offset),
+                          be);
         put<double>(h, 176, slope, be);
         put<double>(h, 184, inter, be);
         put<std::int32_t>(h, 344, qform_code, be);
@@ -430,9 +433,82 @@ TEST_F(NiftiReader, MalformedHeaders) {
     EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path), "bad magic");
     h.replace(344, 4, std::string("ni1\0", 4));
     write_file(path, h + data);
-    EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path), "two-file");
+    EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path), "the header of a .hdr/.img pair");
     write_file(path, std::string(400, 'z'));
     EXPECT_INPUT_ERROR(path, warpcubes::read_nifti(path), "not a nifti file");
+}
+
+/// A .hdr/.img pair: the header alone in the .hdr, the samples in the .img from vox_offset, either
+/// file gzip-compressed or not, named by either file; the same samples and placement as one .nii.
+TEST_F(NiftiReader, PairsReadTheSamplesFromTheImageFile) {
+    const std::vector<std::int16_t> samples = make_samples<std::int16_t>();
+    for (int version : {1, 2}) {
+        for (bool big : {false, true}) {
+            SCOPED_TRACE("nifti-" + std::to_string(version) + (big ? " big" : " little"));
+            Nifti n;
+            n.version = version;
+            n.big_endian = big;
+            n.datatype = 4;
+            n.bitpix = 16;
+            n.sform_code = 1;
+            n.srow[0][0] = -2, n.srow[1][2] = 3, n.srow[2][1] = 2.5;
+            n.srow[0][3] = 10, n.srow[1][3] = -20, n.srow[2][3] = 30;
+            const Volume single = warpcubes::read_nifti(write("single.nii", n, encode(samples, big)));
+            n.pair = true;
+            for (double offset : {0.0, 16.0}) {
+                n.vox_offset = offset;
+                const std::string stem = dir.file("pair" + std::to_string(version) + (big ? "b" : "l") +
+                                                  std::to_string(int(offset)));
+                const std::string image = std::string(std::size_t(offset), '\x55') + encode(samples, big);
+                write_file(stem + ".hdr", n.header());
+                write_file(stem + ".img", image);
+                write_file(stem + "z.hdr.gz", gzip_bytes(n.header()));
+                write_file(stem + "z.img.gz", gzip_bytes(image));
+                write_file(stem + "m.hdr", n.header()); // a plain header beside a compressed image
+                write_file(stem + "m.img.gz", gzip_bytes(image));
+                for (const std::string& name : {stem + ".hdr", stem + ".img", stem + "z.hdr.gz",
+                                                stem + "z.img.gz", stem + "m.hdr", stem + "m.img.gz"}) {
+                    SCOPED_TRACE(name);
+                    const Volume v = warpcubes::read_volume(name);
+                    ASSERT_EQ(v.type(), ScalarType::i16);
+                    for (std::size_t i = 0; i < n_samples; ++i) ASSERT_EQ(v.value(i), single.value(i)) << i;
+                    EXPECT_EQ(v.spacing, single.spacing);
+                    EXPECT_EQ(v.origin, single.origin);
+                    EXPECT_EQ(v.axes, single.axes);
+                    EXPECT_EQ(v.space, warpcubes::AnatomicalSpace::ras);
+                }
+            }
+        }
+    }
+    // The other file's extension in the same case.
+    Nifti n;
+    n.pair = true;
+    write_file(dir.file("UPPER.HDR"), n.header());
+    write_file(dir.file("UPPER.IMG"), std::string(n_samples, '\7'));
+    EXPECT_EQ(warpcubes::read_volume(dir.file("UPPER.IMG")).value(n_samples - 1), 7.0);
+}
+
+TEST_F(NiftiReader, PairsWithAMissingOrWrongFileAreRefused) {
+    Nifti n;
+    n.pair = true;
+    const std::string lone = dir.file("lone.hdr");
+    write_file(lone, n.header());
+    EXPECT_INPUT_ERROR(lone, warpcubes::read_nifti(lone), "the img file of its .hdr/.img pair is missing");
+    const std::string orphan = dir.file("orphan.img");
+    write_file(orphan, std::string(n_samples, '\1'));
+    EXPECT_INPUT_ERROR(orphan, warpcubes::read_nifti(orphan),
+                       "the hdr file of its .hdr/.img pair is missing");
+    // The .img holds too few samples.
+    write_file(dir.file("short.hdr"), n.header());
+    write_file(dir.file("short.img"), std::string(n_samples - 1, '\1'));
+    EXPECT_INPUT_ERROR(dir.file("short.img"), warpcubes::read_nifti(dir.file("short.hdr")), "truncated");
+    // An Analyze 7.5 header: the NIfTI-1 size, no magic.
+    std::string analyze = Nifti{}.header();
+    analyze.replace(344, 4, std::string(4, '\0'));
+    write_file(dir.file("analyze.hdr"), analyze.substr(0, 348));
+    write_file(dir.file("analyze.img"), std::string(n_samples, '\1'));
+    EXPECT_INPUT_ERROR(dir.file("analyze.hdr"), warpcubes::read_nifti(dir.file("analyze.img")),
+                       "Analyze 7.5");
 }
 
 // ---------------------------------------------------------------------------------------------

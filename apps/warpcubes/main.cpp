@@ -40,9 +40,9 @@ const char* const usage_text =
     R"(warpcubes )" WARPCUBES_VERSION R"( - isosurface meshes with well-shaped triangles
 
 usage:
-  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .mhd .mha .mgh .mgz
-                                                   .vtk .vti .pvti .tif[f] .npy .vdb, a DICOM folder or .dcm
-                                                   file, or raw)
+  warpcubes extract INPUT [-o OUT] [options]       mesh a volume file (.nrrd .nhdr .nii[.gz] .hdr/.img .mhd .mha
+                                                   .mgh .mgz .vtk .vti .pvti .tif[f] .npy .vdb, a DICOM
+                                                   folder or .dcm file, or raw)
   warpcubes extract --field NAME[:RES] [options]   mesh a built-in field (default RES 64)
   warpcubes info INPUT [--json] [input options]    what a volume file holds and where it lies: dims,
                                                    type, spacing, origin, axes, anatomical frame,

@@ -41,8 +41,10 @@ Volume read_npy(const std::string& path);
 /// header_bytes + samples * sample size bytes.
 Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 
-/// Reads a single-file NIfTI-1 or NIfTI-2 volume (.nii, or .nii.gz gzip-compressed), either byte
-/// order; 3D, or 4D and up with every extent past the third equal to 1. Types u8 i8 u16 i16 u32 i32
+/// Reads a NIfTI-1 or NIfTI-2 volume, either byte order: a single file (.nii, or .nii.gz
+/// gzip-compressed) or a two-file pair (magic ni1 / ni2), named by its .hdr or its .img, either of
+/// them possibly gzip-compressed (.hdr.gz, .img.gz), the samples read from the .img at vox_offset.
+/// An Analyze 7.5 .hdr (no magic) is refused. 3D, or 4D and up with every extent past the third equal to 1. Types u8 i8 u16 i16 u32 i32
 /// f32 f64. Geometry comes from the sform (sform_code > 0), else the qform (qform_code > 0), else
 /// pixdim alone. An axis-aligned affine (diagonal, negative entries giving negative spacings) gives
 /// identity axes; an oblique or permuted one its columns' lengths as spacings and their directions as
@@ -140,7 +142,7 @@ struct VolumeReadOptions {
 bool is_block_volume_path(const std::string& path);
 
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
-/// .npy -> read_npy, .nii and .nii.gz -> read_nifti, .mhd and .mha -> read_metaimage, .mgh, .mgz and
+/// .npy -> read_npy, .nii, .nii.gz, .hdr, .img (and .hdr.gz, .img.gz) -> read_nifti, .mhd and .mha -> read_metaimage, .mgh, .mgz and
 /// .mgh.gz -> read_mgh, .vtk ->
 /// read_vtk, .vti -> read_vti, .pvti -> read_pvti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
 /// read_openvdb densified (refused over 2^31 samples). Anything else throws InputError.

@@ -121,18 +121,25 @@ import os, sys
 import nibabel as nib
 import numpy as np
 work = sys.argv[1]
-for source, name in zip(sys.argv[2:], ("itk-t1.mgz", "ch2.mgz", "example4d.mgz")):
+for source, name in zip(sys.argv[2:], ("itk-t1", "ch2", "example4d")):
     if not os.path.exists(source):
         continue
     img = nib.load(source)
     data = np.asarray(img.dataobj)
     if data.dtype not in (np.uint8, np.int16, np.int32, np.float32):
         data = data.astype(np.float32)
-    nib.save(nib.MGHImage(data, img.affine), os.path.join(work, name))
+    nib.save(nib.MGHImage(data, img.affine), os.path.join(work, name + ".mgz"))
+    # The NIfTI-1 and NIfTI-2 two-file forms: a .hdr and an .img (both gzip-compressed for ch2).
+    nib.save(nib.Nifti1Pair(data, img.affine), os.path.join(work, name + "-pair" + (".hdr.gz" if name == "ch2" else ".hdr")))
+    nib.save(nib.Nifti2Pair(data, img.affine), os.path.join(work, name + "-pair2.img"))
 PY
     [ -f "$work/itk-t1.mgz" ] && geometry+=("itk-t1-mgz|$work/itk-t1.mgz|45|$work/itk-t1-mgz.ply|-")
     [ -f "$work/ch2.mgz" ] && geometry+=("ch2-mgz|$work/ch2.mgz|50|$work/ch2-mgz.ply|-")
     [ -f "$work/example4d.mgz" ] && geometry+=("example4d-mgz-frame1|$work/example4d.mgz|auto|$work/example4d-mgz.ply|1")
+    [ -f "$work/itk-t1-pair.hdr" ] && geometry+=("itk-t1-pair|$work/itk-t1-pair.hdr|45|$work/itk-t1-pair.ply|-"
+                                                 "itk-t1-pair2-by-img|$work/itk-t1-pair2.img|45|$work/itk-t1-pair2.ply|-")
+    [ -f "$work/ch2-pair.hdr.gz" ] && geometry+=("ch2-pair-gz|$work/ch2-pair.hdr.gz|50|$work/ch2-pair.ply|-")
+    [ -f "$work/example4d-pair.hdr" ] && geometry+=("example4d-pair-frame1|$work/example4d-pair.hdr|auto|$work/example4d-pair.ply|1")
 fi
 if [ ${#geometry[@]} -gt 0 ] && /usr/bin/python3 -c 'import nibabel, numpy' 2>/dev/null; then
     for g in "${geometry[@]}"; do
@@ -226,9 +233,10 @@ sys.exit(1 if problems else 0)
 PY
     done
 fi
-# An axis-aligned or permuted NIfTI written as .mgz by nibabel (its affine exact in float) gives the
-# same mesh, byte for byte past the header.
-for pair in "ch2-geometry.ply|ch2-mgz.ply" "itk-t1.ply|itk-t1-mgz.ply"; do
+# An axis-aligned or permuted NIfTI written as .mgz or as a .hdr/.img pair by nibabel (its affine
+# exact in float) gives the same mesh, byte for byte past the header.
+for pair in "ch2-geometry.ply|ch2-mgz.ply" "itk-t1.ply|itk-t1-mgz.ply" "ch2-geometry.ply|ch2-pair.ply" \
+            "itk-t1.ply|itk-t1-pair.ply" "itk-t1.ply|itk-t1-pair2.ply" "example4d.ply|example4d-pair.ply"; do
     a=$work/${pair%|*}
     b=$work/${pair#*|}
     [ -f "$a" ] && [ -f "$b" ] || continue
