@@ -338,9 +338,9 @@ drops every piece of fewer than N faces. The GIL is released while meshing. Rais
           "origin), or with with_axes=True (array, spacing, origin, axes), axes[a] the world direction "
           "of index axis a (world = origin + sum of index[a] * spacing[a] * axes[a]). Without "
           "with_axes, a grid whose axes are turned in world space raises ValueError. frame: which "
-          "volume of a NIfTI, NRRD or MetaImage file holding several (4D) to read. space: 'ras' or 'lps', "
+          "volume of a NIfTI, NRRD, MetaImage or MGH file, or of a DICOM time series, holding several (4D) to read. space: 'ras' or 'lps', "
           "the anatomical "
-          "frame to give spacing, origin and axes in (the file's own by default: NIfTI RAS, DICOM and "
+          "frame to give spacing, origin and axes in (the file's own by default: NIfTI and MGH RAS, DICOM and "
           "MetaImage LPS, NRRD as its space field says; a file that names none raises ValueError). The array "
           "is read-only, indexed "
           "[i, j, k] for sample (i, j, k).");

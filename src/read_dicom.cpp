@@ -6,6 +6,7 @@
 #include "dicom_layout.hpp"
 #include "file_util.hpp"
 #include "isolated_call.hpp"
+#include "reader_util.hpp"
 #include "warpcubes/error.hpp"
 #include "warpcubes/read_volume.hpp"
 
@@ -20,6 +21,8 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <string_view>
+#include <tuple>
 #include <vector>
 
 #include <fcntl.h>
@@ -63,6 +66,9 @@ struct SliceHeader {
     double slope = 1.0, intercept = 0.0;
     std::vector<double> frame_offsets;
     std::optional<double> spacing_between_slices;
+    /// What orders the slices taken at one position in a time series: TemporalPositionIdentifier,
+    /// TriggerTime (a cardiac phase), InstanceNumber.
+    std::optional<double> temporal_position, trigger_time, instance_number;
 };
 
 std::vector<double> parse_numbers(const std::string& text, bool& ok) {
@@ -189,6 +195,9 @@ std::optional<SliceHeader> read_header(const std::string& path, std::string* why
     if (const auto intercept = tags.number(0x0028, 0x1052, "RescaleIntercept")) h.intercept = *intercept;
     h.frame_offsets = tags.numbers(0x3004, 0x000c, "GridFrameOffsetVector");
     h.spacing_between_slices = tags.number(0x0018, 0x0088, "SpacingBetweenSlices");
+    h.temporal_position = tags.number(0x0020, 0x0100, "TemporalPositionIdentifier");
+    h.trigger_time = tags.number(0x0018, 0x1060, "TriggerTime");
+    h.instance_number = tags.number(0x0020, 0x0013, "InstanceNumber");
     return h;
 }
 
@@ -217,6 +226,17 @@ template <class T, std::size_t N> void unpack(detail::Unpacker& in, std::optiona
     for (double& x : *v) x = in.f64();
 }
 
+void pack(detail::Packer& out, const std::optional<double>& v) {
+    out.u64(v.has_value());
+    out.f64(v.value_or(0.0));
+}
+
+void unpack(detail::Unpacker& in, std::optional<double>& v) {
+    const bool has = in.u64() != 0;
+    const double x = in.f64();
+    if (has) v = x;
+}
+
 std::string pack_header(const std::optional<SliceHeader>& header, const std::string& why) {
     detail::Packer out;
     out.u64(header.has_value());
@@ -243,8 +263,10 @@ std::string pack_header(const std::optional<SliceHeader>& header, const std::str
     out.f64(h.intercept);
     out.u64(h.frame_offsets.size());
     for (double x : h.frame_offsets) out.f64(x);
-    out.u64(h.spacing_between_slices.has_value());
-    out.f64(h.spacing_between_slices.value_or(0.0));
+    pack(out, h.spacing_between_slices);
+    pack(out, h.temporal_position);
+    pack(out, h.trigger_time);
+    pack(out, h.instance_number);
     return out.take();
 }
 
@@ -274,9 +296,10 @@ std::optional<SliceHeader> unpack_header(const std::string& bytes, std::string* 
     h.intercept = in.f64();
     const std::uint64_t offsets = in.u64();
     for (std::uint64_t n = 0; n < offsets; ++n) h.frame_offsets.push_back(in.f64());
-    const bool has_spacing = in.u64() != 0;
-    const double spacing = in.f64();
-    if (has_spacing) h.spacing_between_slices = spacing;
+    unpack(in, h.spacing_between_slices);
+    unpack(in, h.temporal_position);
+    unpack(in, h.trigger_time);
+    unpack(in, h.instance_number);
     return h;
 }
 
@@ -544,7 +567,54 @@ double dot(const std::array<double, 3>& a, const double* b) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files) {
+/// Of a series whose positions each hold several slices (a time series: cardiac phases, perfusion),
+/// the slices of volume `frame`; `volumes` gets how many there are (1 when no position repeats).
+/// The slices at one position are ordered by TemporalPositionIdentifier, then TriggerTime, then
+/// InstanceNumber, then file name; volume t takes the t-th of every position. `slices` is sorted by
+/// distance along the normal.
+std::vector<Slice> slices_of_volume(const std::string& prefix, const std::vector<Slice>& slices,
+                                    std::optional<std::size_t> frame, std::size_t& volumes) {
+    // Runs of slices at one position (within 1e-4 mm along the normal).
+    std::vector<std::size_t> run_start{0};
+    for (std::size_t k = 1; k < slices.size(); ++k)
+        if (slices[k].distance - slices[k - 1].distance >= 1e-4) run_start.push_back(k);
+    run_start.push_back(slices.size());
+    volumes = run_start[1] - run_start[0];
+    for (std::size_t r = 0; r + 1 < run_start.size(); ++r) {
+        const std::size_t here = run_start[r + 1] - run_start[r];
+        if (here == volumes) continue;
+        // Name two slices that share a position.
+        std::size_t repeated = 0;
+        while (run_start[repeated + 1] - run_start[repeated] < 2) ++repeated;
+        const std::size_t at = run_start[repeated];
+        throw_input_error(prefix, "two slices at the same position (" + quote_text(slices[at].header->path) +
+                                      ", " + quote_text(slices[at + 1].header->path) +
+                                      "), and not every position holds as many (" + std::to_string(volumes) +
+                                      " slices at one, " + std::to_string(here) + " at another)");
+    }
+    const std::size_t chosen =
+        detail::chosen_frame(prefix, volumes, frame,
+                             "a series of " + std::to_string(volumes) + " volumes (each position " +
+                                 std::to_string(volumes) + " times)");
+    if (volumes == 1) return slices;
+    constexpr double none = std::numeric_limits<double>::infinity();
+    auto key = [&](const Slice& a) {
+        const SliceHeader& h = *a.header;
+        return std::make_tuple(h.temporal_position.value_or(none), h.trigger_time.value_or(none),
+                               h.instance_number.value_or(none), std::string_view(h.path));
+    };
+    std::vector<Slice> run, out;
+    for (std::size_t r = 0; r + 1 < run_start.size(); ++r) {
+        run.assign(slices.begin() + std::ptrdiff_t(run_start[r]),
+                   slices.begin() + std::ptrdiff_t(run_start[r + 1]));
+        std::sort(run.begin(), run.end(), [&](const Slice& a, const Slice& b) { return key(a) < key(b); });
+        out.push_back(run[chosen]);
+    }
+    return out;
+}
+
+Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files,
+                std::optional<std::size_t> frame) {
     const SliceHeader& first = files.front();
     for (const SliceHeader& h : files) {
         if (h.samples_per_pixel != 1)
@@ -633,6 +703,22 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     if (slices.size() < 2) throw_input_error(prefix, "a single slice is not a volume");
     std::stable_sort(slices.begin(), slices.end(),
                      [](const Slice& a, const Slice& b) { return a.distance < b.distance; });
+    // A time series keeps the slices of the volume asked for, and decodes only their files.
+    std::size_t volumes = 1;
+    std::vector<SliceHeader> kept;
+    if (first.frames == 1) {
+        slices = slices_of_volume(prefix, slices, frame, volumes);
+        if (volumes > 1) {
+            kept.reserve(slices.size());
+            for (Slice& s : slices) {
+                kept.push_back(*s.header);
+                s.header = &kept.back();
+            }
+        }
+    } else {
+        detail::chosen_frame(prefix, 1, frame, "");
+    }
+    const std::vector<SliceHeader>& used = volumes > 1 ? kept : files;
     const double step = (slices.back().distance - slices.front().distance) / double(slices.size() - 1);
     const double tolerance = std::max(1e-3, 0.01 * step);
     for (std::size_t k = 0; k + 1 < slices.size(); ++k) {
@@ -666,7 +752,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     detail::check_geometry(prefix, {std::abs(spacing[0]), std::abs(spacing[1]), std::abs(spacing[2])},
                            origin);
     detail::checked_volume_bytes(prefix, dims, 4);
-    for (const SliceHeader& h : files) {
+    for (const SliceHeader& h : used) {
         const std::uint64_t stored =
             std::uint64_t(h.rows) * h.columns * h.frames * std::max(1, h.bits_allocated / 8);
         const std::uint64_t limit =
@@ -677,12 +763,12 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
                                           std::to_string(h.file_size) + " bytes) does not hold");
     }
 
-    // Decode, keeping each file's pixels once (pixels[f] for files[f]); find the range after rescaling.
-    const std::vector<Pixels> pixels = decode(files);
+    // Decode, keeping each file's pixels once (pixels[f] for used[f]); find the range after rescaling.
+    const std::vector<Pixels> pixels = decode(used);
     bool integral = true;
     double low = INFINITY, high = -INFINITY;
-    for (std::size_t f = 0; f < files.size(); ++f) {
-        const SliceHeader& h = files[f];
+    for (std::size_t f = 0; f < used.size(); ++f) {
+        const SliceHeader& h = used[f];
         const Pixels& px = pixels[f];
         const bool float_data =
             px.type == gdcm::PixelFormat::FLOAT32 || px.type == gdcm::PixelFormat::FLOAT64;
@@ -708,7 +794,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     void* out = volume.mutable_data();
     for (std::size_t k = 0; k < slices.size(); ++k) {
         const Slice& s = slices[k];
-        const Pixels& px = pixels[std::size_t(s.header - files.data())];
+        const Pixels& px = pixels[std::size_t(s.header - used.data())];
         const double slope = s.header->slope, intercept = s.header->intercept;
         for (std::size_t j = 0; j < first.rows; ++j)
             for (std::size_t i = 0; i < first.columns; ++i) {
@@ -727,6 +813,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     volume.axes = axes;
     volume.space = AnatomicalSpace::lps; // patient coordinates
     volume.description = prefix;
+    volume.file_volumes = volumes;
     return volume;
 }
 
@@ -743,9 +830,10 @@ void silence_gdcm() {
 } // namespace
 #endif
 
-Volume read_dicom(const std::string& path, const std::string& series_uid) {
+Volume read_dicom(const std::string& path, const std::string& series_uid, std::optional<std::size_t> frame) {
 #ifndef WARPCUBES_HAVE_GDCM
     (void)series_uid;
+    (void)frame;
     detail::throw_input_error(path, "built without DICOM support");
 #else
     namespace fs = std::filesystem;
@@ -754,7 +842,7 @@ Volume read_dicom(const std::string& path, const std::string& series_uid) {
     if (fs::is_directory(path, ec)) {
         std::vector<SliceHeader> headers = scan_folder(path);
         if (headers.empty()) throw_input_error(path, "no DICOM images in the folder");
-        return assemble(path, choose_series(path, std::move(headers), series_uid));
+        return assemble(path, choose_series(path, std::move(headers), series_uid), frame);
     }
     { const detail::InputFile probe(path); }
     std::string why;
@@ -763,7 +851,7 @@ Volume read_dicom(const std::string& path, const std::string& series_uid) {
     if (!series_uid.empty() && header->series != series_uid)
         throw_input_error(path, "the file belongs to series " + quote_text(header->series) + ", not " +
                                     quote_text(series_uid));
-    if (header->frames > 1) return assemble(path, {*header});
+    if (header->frames > 1) return assemble(path, {*header}, frame);
     // One slice of a series: the files of its folder with the same SeriesInstanceUID.
     std::string folder = fs::path(path).parent_path().string();
     if (folder.empty()) folder = ".";
@@ -772,7 +860,7 @@ Volume read_dicom(const std::string& path, const std::string& series_uid) {
                                  [&](const SliceHeader& h) { return h.series != header->series; }),
                   headers.end());
     if (headers.empty()) headers.push_back(*header);
-    return assemble(path, headers);
+    return assemble(path, headers, frame);
 #endif
 }
 

@@ -32,7 +32,7 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
     if (ext == ".tif" || ext == ".tiff") return read_tiff(path);
     std::error_code ec;
     if (ext == ".dcm" || std::filesystem::is_directory(path, ec))
-        return read_dicom(path, options.dicom_series);
+        return read_dicom(path, options.dicom_series, options.frame);
     if (ext == ".vdb") {
         const BlockVolume blocks = read_openvdb(path, options.vdb_grid);
         const auto& d = blocks.source.dims;

@@ -103,8 +103,8 @@ extract options:
                            measurement unless --stats or --report asks for it)
   --max-memory SIZE        refuse (exit 2) a job estimated to need more memory than SIZE (512M, 8G;
                            0 = no limit; default: the memory available, MemAvailable)
-NIfTI, NRRD, MetaImage or MGH input holding several volumes (4D: fMRI, diffusion, time series,
-4D CT; vector channels; frames):
+NIfTI, NRRD, MetaImage or MGH input, or a DICOM time series, holding several volumes (4D: fMRI,
+diffusion, time series, 4D CT, cardiac phases; vector channels; frames):
   --frame N                the volume to mesh, 0 for the first (refused without it)
 DICOM input (a folder, or a .dcm file: its series, or one multi-frame image):
   --series UID             the SeriesInstanceUID to read when the folder holds several

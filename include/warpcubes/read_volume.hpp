@@ -44,15 +44,15 @@ Volume read_raw(const std::string& path, const RawVolumeOptions& options);
 /// Reads a NIfTI-1 or NIfTI-2 volume, either byte order: a single file (.nii, or .nii.gz
 /// gzip-compressed) or a two-file pair (magic ni1 / ni2), named by its .hdr or its .img, either of
 /// them possibly gzip-compressed (.hdr.gz, .img.gz), the samples read from the .img at vox_offset.
-/// An Analyze 7.5 .hdr (no magic) is refused. 3D, or 4D and up with every extent past the third equal to 1. Types u8 i8 u16 i16 u32 i32
-/// f32 f64. Geometry comes from the sform (sform_code > 0), else the qform (qform_code > 0), else
-/// pixdim alone. An axis-aligned affine (diagonal, negative entries giving negative spacings) gives
-/// identity axes; an oblique or permuted one its columns' lengths as spacings and their directions as
-/// Volume::axes (a singular one is refused). World coordinates are the file's (RAS, in millimetres; metre and
-/// micron units are converted). A scl_slope that is finite and non-zero (and not the identity 1, 0) gives an
-/// f32 volume holding slope * value + scl_inter. A file of several 3D volumes (dims past the third, as fMRI,
-/// diffusion or 4D CT; counted over dim[4..7], the fourth fastest) needs `frame`, which reads that volume
-/// alone; without it, or out of range, InputError names how many there are.
+/// An Analyze 7.5 .hdr (no magic) is refused. 3D, or 4D and up with every extent past the third equal to 1.
+/// Types u8 i8 u16 i16 u32 i32 f32 f64. Geometry comes from the sform (sform_code > 0), else the qform
+/// (qform_code > 0), else pixdim alone. An axis-aligned affine (diagonal, negative entries giving negative
+/// spacings) gives identity axes; an oblique or permuted one its columns' lengths as spacings and their
+/// directions as Volume::axes (a singular one is refused). World coordinates are the file's (RAS, in
+/// millimetres; metre and micron units are converted). A scl_slope that is finite and non-zero (and not the
+/// identity 1, 0) gives an f32 volume holding slope * value + scl_inter. A file of several 3D volumes (dims
+/// past the third, as fMRI, diffusion or 4D CT; counted over dim[4..7], the fourth fastest) needs `frame`,
+/// which reads that volume alone; without it, or out of range, InputError names how many there are.
 Volume read_nifti(const std::string& path, std::optional<std::size_t> frame = std::nullopt);
 
 /// Reads a FreeSurfer MGH volume: .mgh, or gzip-compressed .mgz / .mgh.gz (told by the gzip magic,
@@ -112,9 +112,13 @@ Volume read_tiff(const std::string& path);
 /// Volume::axes (row and column must be unit vectors within 1e-2, perpendicular within 1e-3). Spacing:
 /// PixelSpacing (row spacing, column spacing) and the slice step; origin: the first voxel's position. Samples
 /// are RescaleSlope * stored + RescaleIntercept (DoseGridScaling for RT dose): i16 when that is exact and
-/// fits, else i32 for integer rescales, else f32. Needs GDCM (otherwise InputError "built without DICOM
-/// support"). Throws InputError("PATH: description").
-Volume read_dicom(const std::string& path, const std::string& series_uid = "");
+/// fits, else i32 for integer rescales, else f32. A series whose positions each hold T slices (a
+/// time series: cardiac phases, perfusion) holds T volumes and needs `frame`, as read_nifti; the slices
+/// at one position are ordered by TemporalPositionIdentifier, then TriggerTime, then InstanceNumber,
+/// then file name, and only volume `frame`'s files are decoded. Needs GDCM (otherwise InputError
+/// "built without DICOM support"). Throws InputError("PATH: description").
+Volume read_dicom(const std::string& path, const std::string& series_uid = "",
+                  std::optional<std::size_t> frame = std::nullopt);
 
 /// Reads a float or double grid of an OpenVDB file (`grid_name`, or the first float or double grid when
 /// empty) as a sparse block volume: the sample grid is the active voxel bounding box grown by one voxel
@@ -133,8 +137,8 @@ BlockVolume read_openvdb(const std::string& path, const std::string& grid_name =
 struct VolumeReadOptions {
     std::string dicom_series;
     std::string vdb_grid;
-    /// Which 3D volume of a NIfTI, NRRD, MetaImage or MGH file holding several to read (read_nifti,
-    /// read_nrrd, read_metaimage, read_mgh); none for a 3D file.
+    /// Which 3D volume of a NIfTI, NRRD, MetaImage or MGH file or a DICOM time series holding several
+    /// to read (read_nifti, read_nrrd, read_metaimage, read_mgh, read_dicom); none for a 3D file.
     std::optional<std::size_t> frame;
 };
 
@@ -142,10 +146,10 @@ struct VolumeReadOptions {
 bool is_block_volume_path(const std::string& path);
 
 /// Reads a volume chosen by the file extension (case-insensitive): .nrrd and .nhdr -> read_nrrd,
-/// .npy -> read_npy, .nii, .nii.gz, .hdr, .img (and .hdr.gz, .img.gz) -> read_nifti, .mhd and .mha -> read_metaimage, .mgh, .mgz and
-/// .mgh.gz -> read_mgh, .vtk ->
-/// read_vtk, .vti -> read_vti, .pvti -> read_pvti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb ->
-/// read_openvdb densified (refused over 2^31 samples). Anything else throws InputError.
+/// .npy -> read_npy, .nii, .nii.gz, .hdr, .img (and .hdr.gz, .img.gz) -> read_nifti, .mhd and .mha ->
+/// read_metaimage, .mgh, .mgz and .mgh.gz -> read_mgh, .vtk -> read_vtk, .vti -> read_vti, .pvti ->
+/// read_pvti, .tif and .tiff -> read_tiff, a folder or .dcm -> read_dicom, .vdb -> read_openvdb densified
+/// (refused over 2^31 samples). Anything else throws InputError.
 Volume read_volume(const std::string& path);
 Volume read_volume(const std::string& path, const VolumeReadOptions& options);
 

@@ -5,7 +5,8 @@ NRRD (header written here) must give the same mesh from `warpcubes extract --no-
 Cases: axial slices stored as uint16 and int16 (RescaleIntercept -1024), an axial series with both
 in-plane axes reversed (negative spacings), a coronal series (volume axes permuted onto the
 patient axes) and an oblique one (turned in space, read with its own axis directions). Files are written in shuffled order under random names. Also checks the folder with two
-series (an error without --series, the right one with it) and a single .dcm path.
+series (an error without --series, the right one with it), a single .dcm path, and a time series
+(each position three times: --frame N meshes phase N).
 
 Usage: dicom_roundtrip.py WARPCUBES WORKDIR. Exit 77 (skipped) without pydicom or numpy."""
 import os
@@ -47,7 +48,10 @@ def hounsfield():
     return np.maximum(hu + noise, -1024)  # stored values (HU + 1024) stay >= 0
 
 
-def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, pixel_spacing=PIXEL_SPACING):
+def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, pixel_spacing=PIXEL_SPACING,
+                 tags=None, first_instance=1):
+    """One file per slice of hu, in shuffled order under random names; `tags` (a dict) are set on
+    every file, and the instance numbers run from first_instance in the shuffled order."""
     os.makedirs(folder, exist_ok=True)
     order = list(range(len(positions)))
     rng.shuffle(order)
@@ -64,7 +68,7 @@ def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, p
         ds.Modality = "CT"
         ds.SeriesInstanceUID = series_uid
         ds.StudyInstanceUID = "1.2.826.0.1.3680043.8.498.1"
-        ds.InstanceNumber = n + 1
+        ds.InstanceNumber = first_instance + n
         ds.ImagePositionPatient = [f"{c:.6f}" for c in positions[k]]
         ds.ImageOrientationPatient = [f"{c:g}" for c in orientation]
         ds.PixelSpacing = [f"{pixel_spacing[0]:g}", f"{pixel_spacing[1]:g}"]
@@ -78,6 +82,8 @@ def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, p
         ds.RescaleSlope = "1"
         ds.RescaleIntercept = "-1024"
         ds.PixelData = (hu[k] + 1024).astype(stored_dtype).tobytes()
+        for name, value in (tags or {}).items():
+            setattr(ds, name, value)
         ds.save_as(os.path.join(folder, f"img{rng.randrange(10**8):08d}.dcm"), write_like_original=False)
 
 
@@ -220,6 +226,38 @@ r = subprocess.run([cli, "extract", f"{work}/mixed", "-o", f"{work}/mixed.off", 
 if r.returncode != 2 or uid_u16 not in r.stderr or uid_i16 not in r.stderr or os.path.exists(f"{work}/mixed.off"):
     failures.append(f"two series: exit {r.returncode}, stderr {r.stderr.strip()}")
 check("--series picks one of two", reference, extract(f"{work}/mixed", f"{work}/mixed.off", "--series", uid_i16))
+
+# A time series (cardiac phases, perfusion): each position three times in one series, the phases
+# told apart by TemporalPositionIdentifier, else TriggerTime, else InstanceNumber (phase-major). The
+# instance numbers run backward by phase where another tag decides, so that only the right key gives
+# the right order. `--frame p` gives the mesh of phase p written as a series of its own.
+phases = [hu + 160 * p for p in range(3)]  # the soft tissue crosses the iso value 200 from phase 1 on
+for p in range(3):
+    write_series(f"{work}/phase{p}", phases[p], np.int16, (1, 0, 0, 0, 1, 0), axial, generate_uid())
+alone = [extract(f"{work}/phase{p}", f"{work}/phase{p}.off") for p in range(3)]
+if len(alone[0][1]) == len(alone[1][1]) or len(alone[1][1]) == len(alone[2][1]):
+    failures.append("the phases of the time series do not differ")
+for case, tags, backward in (("TemporalPositionIdentifier", lambda p: {"TemporalPositionIdentifier": p + 1}, True),
+                             ("TriggerTime", lambda p: {"TriggerTime": f"{120.5 * p:g}"}, True),
+                             ("InstanceNumber", lambda p: {}, False)):
+    folder = f"{work}/time_{case}"
+    uid = generate_uid()
+    for p in range(3):
+        first = 1 + SLICES * ((2 - p) if backward else p)
+        write_series(folder, phases[p], np.int16, (1, 0, 0, 0, 1, 0), axial, uid, tags=tags(p), first_instance=first)
+    for p in range(3):
+        check(f"time series by {case}, --frame {p}", alone[p],
+              extract(folder, f"{work}/time_{case}_{p}.off", "--frame", str(p)))
+    r = subprocess.run([cli, "extract", folder, "-o", f"{work}/time.off", "--quiet"], capture_output=True, text=True)
+    if r.returncode != 2 or "a series of 3 volumes (each position 3 times): choose one with --frame N" not in r.stderr:
+        failures.append(f"time series without --frame: exit {r.returncode}, stderr {r.stderr.strip()}")
+    r = subprocess.run([cli, "info", folder, "--json"], capture_output=True, text=True)
+    if r.returncode != 0 or '"volumes": 3' not in r.stdout:
+        failures.append(f"info of the time series: exit {r.returncode}, {r.stdout.strip()[:200]} {r.stderr.strip()}")
+r = subprocess.run([cli, "extract", f"{work}/i16", "-o", f"{work}/past.off", "--frame", "1", "--quiet"],
+                   capture_output=True, text=True)
+if r.returncode != 2 or "--frame 1 is past the last volume" not in r.stderr:
+    failures.append(f"--frame 1 of a 3D series: exit {r.returncode}, stderr {r.stderr.strip()}")
 
 for f in failures:
     print("FAIL", f)
