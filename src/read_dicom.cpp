@@ -33,6 +33,7 @@
 #include <gdcmImage.h>
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
+#include <gdcmSequenceOfItems.h>
 #include <gdcmStringFilter.h>
 #include <gdcmTrace.h>
 #include <gdcmTransferSyntax.h>
@@ -69,6 +70,10 @@ struct SliceHeader {
     /// What orders the slices taken at one position in a time series: TemporalPositionIdentifier,
     /// TriggerTime (a cardiac phase), InstanceNumber.
     std::optional<double> temporal_position, trigger_time, instance_number;
+    /// An enhanced multi-frame image (per-frame functional groups): each frame's position, and its
+    /// TemporalPositionIndex (infinity when it has none). Empty otherwise.
+    std::vector<std::array<double, 3>> frame_positions;
+    std::vector<double> frame_temporal;
 };
 
 std::vector<double> parse_numbers(const std::string& text, bool& ok) {
@@ -136,6 +141,107 @@ private:
     gdcm::StringFilter filter_;
 };
 
+/// Items of nested sequences, kept alive while they are read (GDCM may build a sequence on request).
+class NestedItems {
+public:
+    /// Item `index` (from 0) of the sequence (group, element) in `ds`, or null when there is none.
+    const gdcm::DataSet* item(const gdcm::DataSet* ds, std::uint16_t group, std::uint16_t element,
+                              std::size_t index = 0) {
+        const gdcm::Tag tag(group, element);
+        if (ds == nullptr || !ds->FindDataElement(tag)) return nullptr;
+        gdcm::SmartPointer<gdcm::SequenceOfItems> sq = ds->GetDataElement(tag).GetValueAsSQ();
+        if (!sq || sq->GetNumberOfItems() <= index) return nullptr;
+        kept_.push_back(sq);
+        return &sq->GetItem(index + 1).GetNestedDataSet();
+    }
+
+private:
+    std::vector<gdcm::SmartPointer<gdcm::SequenceOfItems>> kept_;
+};
+
+/// The numbers of a text element (DS, IS) of a nested data set; empty when it is absent or empty.
+std::vector<double> nested_numbers(const gdcm::DataSet* ds, std::uint16_t group, std::uint16_t element,
+                                   const char* name, std::size_t count, const std::string& path) {
+    const gdcm::Tag tag(group, element);
+    if (ds == nullptr || !ds->FindDataElement(tag)) return {};
+    const gdcm::ByteValue* value = ds->GetDataElement(tag).GetByteValue();
+    if (value == nullptr || value->GetLength() == 0) return {};
+    const std::string text = trimmed(std::string(value->GetPointer(), value->GetLength()));
+    bool ok = false;
+    std::vector<double> v = parse_numbers(text, ok);
+    if (!ok || (count && v.size() != count))
+        throw_input_error(path, std::string("invalid ") + name + " " + quote_text(text));
+    return v;
+}
+
+/// An unsigned 32-bit element (UL) of a nested data set, stored little-endian; none when absent.
+std::optional<double> nested_ul(const gdcm::DataSet* ds, std::uint16_t group, std::uint16_t element) {
+    const gdcm::Tag tag(group, element);
+    if (ds == nullptr || !ds->FindDataElement(tag)) return std::nullopt;
+    const gdcm::ByteValue* value = ds->GetDataElement(tag).GetByteValue();
+    if (value == nullptr || value->GetLength() != 4) return std::nullopt;
+    const auto* b = reinterpret_cast<const unsigned char*>(value->GetPointer());
+    return double(std::uint32_t{b[0]} | std::uint32_t{b[1]} << 8 | std::uint32_t{b[2]} << 16 |
+                  std::uint32_t{b[3]} << 24);
+}
+
+/// An enhanced multi-frame image's functional groups (PS3.3 C.7.6.16): the shared ones and each
+/// frame's, the frame's own taking precedence. Sets the orientation, pixel spacing and rescale (which
+/// must be the same for every frame) and each frame's position and temporal position index.
+void read_functional_groups(const gdcm::DataSet& top, bool little_endian, SliceHeader& h) {
+    NestedItems items;
+    const gdcm::DataSet* shared = items.item(&top, 0x5200, 0x9229);
+    auto group_value = [&](const gdcm::DataSet* frame, std::uint16_t sq_group, std::uint16_t sq_element,
+                           std::uint16_t group, std::uint16_t element, const char* name, std::size_t count) {
+        std::vector<double> v =
+            nested_numbers(items.item(frame, sq_group, sq_element), group, element, name, count, h.path);
+        if (v.empty())
+            v = nested_numbers(items.item(shared, sq_group, sq_element), group, element, name, count, h.path);
+        return v;
+    };
+    for (std::size_t f = 0; f < h.frames; ++f) {
+        const gdcm::DataSet* frame = items.item(&top, 0x5200, 0x9230, f);
+        if (frame == nullptr && f == 0) return; // not an enhanced image
+        if (frame == nullptr)
+            throw_input_error(h.path, "PerFrameFunctionalGroupsSequence has fewer items than the " +
+                                          std::to_string(h.frames) + " frames");
+        const std::vector<double> position =
+            group_value(frame, 0x0020, 0x9113, 0x0020, 0x0032, "ImagePositionPatient", 3);
+        if (position.empty())
+            throw_input_error(h.path, "frame " + std::to_string(f + 1) + " has no ImagePositionPatient");
+        h.frame_positions.push_back({position[0], position[1], position[2]});
+        if (f == 0) h.position = h.frame_positions[0];
+        const std::vector<double> iop =
+            group_value(frame, 0x0020, 0x9116, 0x0020, 0x0037, "ImageOrientationPatient", 6);
+        const std::vector<double> ps = group_value(frame, 0x0028, 0x9110, 0x0028, 0x0030, "PixelSpacing", 2);
+        std::vector<double> slope = group_value(frame, 0x0028, 0x9145, 0x0028, 0x1053, "RescaleSlope", 1);
+        std::vector<double> intercept =
+            group_value(frame, 0x0028, 0x9145, 0x0028, 0x1052, "RescaleIntercept", 1);
+        if (slope.empty()) slope = {h.slope};
+        if (intercept.empty()) intercept = {h.intercept};
+        if (f == 0) {
+            if (iop.size() == 6)
+                h.orientation = std::array<double, 6>{iop[0], iop[1], iop[2], iop[3], iop[4], iop[5]};
+            if (ps.size() == 2) h.pixel_spacing = std::array<double, 2>{ps[0], ps[1]};
+            h.slope = slope[0];
+            h.intercept = intercept[0];
+        } else {
+            for (std::size_t c = 0; c < iop.size() && h.orientation; ++c)
+                if (std::abs(iop[c] - (*h.orientation)[c]) > 1e-4)
+                    throw_input_error(h.path, "frames have different orientations");
+            for (std::size_t c = 0; c < ps.size() && h.pixel_spacing; ++c)
+                if (std::abs(ps[c] - (*h.pixel_spacing)[c]) > 1e-4 * (*h.pixel_spacing)[c])
+                    throw_input_error(h.path, "frames have different PixelSpacing");
+            if (slope[0] != h.slope || intercept[0] != h.intercept)
+                throw_input_error(h.path,
+                                  "frames with different RescaleSlope or RescaleIntercept are not supported");
+        }
+        const std::optional<double> temporal =
+            little_endian ? nested_ul(items.item(frame, 0x0020, 0x9111), 0x0020, 0x9128) : std::nullopt;
+        h.frame_temporal.push_back(temporal.value_or(std::numeric_limits<double>::infinity()));
+    }
+}
+
 /// Reads the header of a file; returns nothing when GDCM cannot parse it or it holds no image.
 std::optional<SliceHeader> read_header(const std::string& path, std::string* why) {
     // GDCM trusts the lengths it reads (allocating them, or stopping the process with a failed
@@ -198,6 +304,8 @@ std::optional<SliceHeader> read_header(const std::string& path, std::string* why
     h.temporal_position = tags.number(0x0020, 0x0100, "TemporalPositionIdentifier");
     h.trigger_time = tags.number(0x0018, 0x1060, "TriggerTime");
     h.instance_number = tags.number(0x0020, 0x0013, "InstanceNumber");
+    if (h.frames > 1)
+        read_functional_groups(file.GetDataSet(), ts.GetSwapCode() == gdcm::SwapCode::LittleEndian, h);
     return h;
 }
 
@@ -267,6 +375,11 @@ std::string pack_header(const std::optional<SliceHeader>& header, const std::str
     pack(out, h.temporal_position);
     pack(out, h.trigger_time);
     pack(out, h.instance_number);
+    out.u64(h.frame_positions.size());
+    for (std::size_t f = 0; f < h.frame_positions.size(); ++f) {
+        for (double x : h.frame_positions[f]) out.f64(x);
+        out.f64(h.frame_temporal[f]);
+    }
     return out.take();
 }
 
@@ -300,6 +413,17 @@ std::optional<SliceHeader> unpack_header(const std::string& bytes, std::string* 
     unpack(in, h.temporal_position);
     unpack(in, h.trigger_time);
     unpack(in, h.instance_number);
+    const std::uint64_t placed = in.u64();
+    if (placed > h.frames) { // never more than the frames
+        if (why) *why = "a damaged header message";
+        return std::nullopt;
+    }
+    for (std::uint64_t f = 0; f < placed; ++f) {
+        std::array<double, 3> p{};
+        for (double& x : p) x = in.f64();
+        h.frame_positions.push_back(p);
+        h.frame_temporal.push_back(in.f64());
+    }
     return h;
 }
 
@@ -368,13 +492,32 @@ bool pixel_data_fits(const SliceHeader& h, std::uint64_t stored) {
     return false;
 }
 
+double dot(const std::array<double, 3>& a, const double* b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
 /// One slice of the volume: a frame of a file at a position along the slice normal.
 struct Slice {
     const SliceHeader* header;
     std::size_t frame;
     std::array<double, 3> position;
     double distance;
+    /// What orders the slices at one position of a time series: the temporal position, the trigger
+    /// time, the instance (or frame) number; infinity where absent.
+    std::array<double, 3> order;
 };
+
+constexpr double unordered = std::numeric_limits<double>::infinity();
+
+/// A single-frame file's slice.
+Slice file_slice(const SliceHeader& h, const double* normal) {
+    return {&h,
+            0,
+            *h.position,
+            dot(*h.position, normal),
+            {h.temporal_position.value_or(unordered), h.trigger_time.value_or(unordered),
+             h.instance_number.value_or(unordered)}};
+}
 
 /// Decoded pixel data of one file, as stored (before rescaling).
 struct Pixels {
@@ -563,10 +706,6 @@ std::vector<SliceHeader> choose_series(const std::string& prefix, std::vector<Sl
     return headers;
 }
 
-double dot(const std::array<double, 3>& a, const double* b) {
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
 /// Of a series whose positions each hold several slices (a time series: cardiac phases, perfusion),
 /// the slices of volume `frame`; `volumes` gets how many there are (1 when no position repeats).
 /// The slices at one position are ordered by TemporalPositionIdentifier, then TriggerTime, then
@@ -597,12 +736,7 @@ std::vector<Slice> slices_of_volume(const std::string& prefix, const std::vector
                              "a series of " + std::to_string(volumes) + " volumes (each position " +
                                  std::to_string(volumes) + " times)");
     if (volumes == 1) return slices;
-    constexpr double none = std::numeric_limits<double>::infinity();
-    auto key = [&](const Slice& a) {
-        const SliceHeader& h = *a.header;
-        return std::make_tuple(h.temporal_position.value_or(none), h.trigger_time.value_or(none),
-                               h.instance_number.value_or(none), std::string_view(h.path));
-    };
+    auto key = [&](const Slice& a) { return std::make_tuple(a.order, std::string_view(a.header->path)); };
     std::vector<Slice> run, out;
     for (std::size_t r = 0; r + 1 < run_start.size(); ++r) {
         run.assign(slices.begin() + std::ptrdiff_t(run_start[r]),
@@ -678,7 +812,15 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     }
 
     std::vector<Slice> slices;
-    if (first.frames > 1) {
+    if (!first.frame_positions.empty()) {
+        // An enhanced image: each frame placed by its own ImagePositionPatient.
+        for (std::size_t f = 0; f < first.frames; ++f)
+            slices.push_back({&first,
+                              f,
+                              first.frame_positions[f],
+                              dot(first.frame_positions[f], normal),
+                              {first.frame_temporal[f], unordered, double(f)}});
+    } else if (first.frames > 1) {
         std::vector<double> offsets = first.frame_offsets;
         if (offsets.empty() && first.spacing_between_slices) {
             for (std::size_t f = 0; f < first.frames; ++f)
@@ -695,10 +837,10 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
         for (std::size_t f = 0; f < first.frames; ++f) {
             std::array<double, 3> p = *first.position;
             for (int a = 0; a < 3; ++a) p[a] += (offsets[f] - base) * normal[a];
-            slices.push_back({&first, f, p, dot(p, normal)});
+            slices.push_back({&first, f, p, dot(p, normal), {unordered, unordered, double(f)}});
         }
     } else {
-        for (const SliceHeader& h : files) slices.push_back({&h, 0, *h.position, dot(*h.position, normal)});
+        for (const SliceHeader& h : files) slices.push_back(file_slice(h, normal));
     }
     if (slices.size() < 2) throw_input_error(prefix, "a single slice is not a volume");
     std::stable_sort(slices.begin(), slices.end(),
@@ -706,9 +848,9 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     // A time series keeps the slices of the volume asked for, and decodes only their files.
     std::size_t volumes = 1;
     std::vector<SliceHeader> kept;
-    if (first.frames == 1) {
+    if (first.frames == 1 || !first.frame_positions.empty()) {
         slices = slices_of_volume(prefix, slices, frame, volumes);
-        if (volumes > 1) {
+        if (volumes > 1 && first.frames == 1) {
             kept.reserve(slices.size());
             for (Slice& s : slices) {
                 kept.push_back(*s.header);
@@ -718,7 +860,7 @@ Volume assemble(const std::string& prefix, const std::vector<SliceHeader>& files
     } else {
         detail::chosen_frame(prefix, 1, frame, "");
     }
-    const std::vector<SliceHeader>& used = volumes > 1 ? kept : files;
+    const std::vector<SliceHeader>& used = kept.empty() ? files : kept;
     const double step = (slices.back().distance - slices.front().distance) / double(slices.size() - 1);
     const double tolerance = std::max(1e-3, 0.01 * step);
     for (std::size_t k = 0; k + 1 < slices.size(); ++k) {

@@ -6,7 +6,9 @@ Cases: axial slices stored as uint16 and int16 (RescaleIntercept -1024), an axia
 in-plane axes reversed (negative spacings), a coronal series (volume axes permuted onto the
 patient axes) and an oblique one (turned in space, read with its own axis directions). Files are written in shuffled order under random names. Also checks the folder with two
 series (an error without --series, the right one with it), a single .dcm path, and a time series
-(each position three times: --frame N meshes phase N).
+(each position three times: --frame N meshes phase N), and enhanced multi-frame images (frames
+placed by their functional groups; one file of the axial series, one of three phases, and three
+damaged ones).
 
 Usage: dicom_roundtrip.py WARPCUBES WORKDIR. Exit 77 (skipped) without pydicom or numpy."""
 import os
@@ -85,6 +87,58 @@ def write_series(folder, hu, stored_dtype, orientation, positions, series_uid, p
         for name, value in (tags or {}).items():
             setattr(ds, name, value)
         ds.save_as(os.path.join(folder, f"img{rng.randrange(10**8):08d}.dcm"), write_like_original=False)
+
+
+def write_enhanced(path, phases, orientation, positions, temporal=True):
+    """One enhanced multi-frame CT image (per-frame functional groups, PS3.3 C.7.6.16) holding every
+    slice of every phase, the frames in shuffled order: each frame's ImagePositionPatient in its
+    PlanePositionSequence, its phase (from 1) as TemporalPositionIndex when `temporal`, orientation,
+    pixel spacing and rescale shared."""
+    frames = [(p, k) for p in range(len(phases)) for k in range(len(positions))]
+    rng.shuffle(frames)
+    meta = FileMetaDataset()
+    meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.2.1"  # Enhanced CT Image Storage
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.is_little_endian, ds.is_implicit_VR = True, False
+    ds.SOPClassUID = meta.MediaStorageSOPClassUID
+    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+    ds.Modality = "CT"
+    ds.SeriesInstanceUID = generate_uid()
+    ds.StudyInstanceUID = "1.2.826.0.1.3680043.8.498.1"
+    ds.InstanceNumber = 1
+    ds.NumberOfFrames = len(frames)
+    ds.Rows, ds.Columns = phases[0].shape[1], phases[0].shape[2]
+    ds.SamplesPerPixel = 1
+    ds.PhotometricInterpretation = "MONOCHROME2"
+    ds.BitsAllocated = ds.BitsStored = 16
+    ds.HighBit = 15
+    ds.PixelRepresentation = 1
+    measures, plane, rescale = Dataset(), Dataset(), Dataset()
+    measures.PixelSpacing = [f"{PIXEL_SPACING[0]:g}", f"{PIXEL_SPACING[1]:g}"]
+    measures.SliceThickness = f"{STEP:g}"
+    plane.ImageOrientationPatient = [f"{c:g}" for c in orientation]
+    rescale.RescaleIntercept, rescale.RescaleSlope, rescale.RescaleType = "-1024", "1", "HU"
+    shared = Dataset()
+    shared.PixelMeasuresSequence = [measures]
+    shared.PlaneOrientationSequence = [plane]
+    shared.PixelValueTransformationSequence = [rescale]
+    ds.SharedFunctionalGroupsSequence = [shared]
+    per_frame = []
+    for p, k in frames:
+        position, item = Dataset(), Dataset()
+        position.ImagePositionPatient = [f"{c:.6f}" for c in positions[k]]
+        item.PlanePositionSequence = [position]
+        if temporal:
+            content = Dataset()
+            content.TemporalPositionIndex = p + 1
+            item.FrameContentSequence = [content]
+        per_frame.append(item)
+    ds.PerFrameFunctionalGroupsSequence = per_frame
+    ds.PixelData = b"".join((phases[p][k] + 1024).astype(np.int16).tobytes() for p, k in frames)
+    ds.save_as(path, write_like_original=False)
 
 
 def write_nrrd(path, array_zyx, directions, origin):
@@ -254,6 +308,47 @@ for case, tags, backward in (("TemporalPositionIdentifier", lambda p: {"Temporal
     r = subprocess.run([cli, "info", folder, "--json"], capture_output=True, text=True)
     if r.returncode != 0 or '"volumes": 3' not in r.stdout:
         failures.append(f"info of the time series: exit {r.returncode}, {r.stdout.strip()[:200]} {r.stderr.strip()}")
+# Enhanced multi-frame images: one file of all the slices, frames shuffled, each placed by its own
+# position: the axial series' mesh; and one of the three phases, --frame p giving phase p's.
+write_enhanced(f"{work}/enhanced.dcm", [hu], (1, 0, 0, 0, 1, 0), axial, temporal=False)
+check("enhanced multi-frame image", reference, extract(f"{work}/enhanced.dcm", f"{work}/enhanced.off"))
+write_enhanced(f"{work}/enhanced_phases.dcm", phases, (1, 0, 0, 0, 1, 0), axial)
+for p in range(3):
+    check(f"enhanced multi-frame phases, --frame {p}", alone[p],
+          extract(f"{work}/enhanced_phases.dcm", f"{work}/enhanced_{p}.off", "--frame", str(p)))
+# Damaged enhanced images: one line naming what is wrong, exit 2, no mesh.
+def refused(name, change, fragment):
+    ds = pydicom.dcmread(f"{work}/enhanced.dcm")
+    change(ds)
+    path = f"{work}/{name}.dcm"
+    ds.save_as(path, write_like_original=False)
+    r = subprocess.run([cli, "extract", path, "-o", f"{work}/{name}.off", "--quiet"], capture_output=True, text=True)
+    if r.returncode != 2 or fragment not in r.stderr or r.stderr.count("\n") != 1 or os.path.exists(f"{work}/{name}.off"):
+        failures.append(f"{name}: exit {r.returncode}, stderr {r.stderr.strip()}")
+    else:
+        print(f"ok   {name} refused: {r.stderr.strip()}")
+
+
+def turn_frame(ds):
+    plane = Dataset()
+    plane.ImageOrientationPatient = ["0", "1", "0", "1", "0", "0"]
+    ds.PerFrameFunctionalGroupsSequence[3].PlaneOrientationSequence = [plane]
+
+
+def drop_position(ds):
+    del ds.PerFrameFunctionalGroupsSequence[5].PlanePositionSequence
+
+
+def rescale_frame(ds):
+    rescale = Dataset()
+    rescale.RescaleIntercept, rescale.RescaleSlope = "0", "2"
+    ds.PerFrameFunctionalGroupsSequence[2].PixelValueTransformationSequence = [rescale]
+
+
+refused("enhanced_turned_frame", turn_frame, "frames have different orientations")
+refused("enhanced_unplaced_frame", drop_position, "frame 6 has no ImagePositionPatient")
+refused("enhanced_rescaled_frame", rescale_frame, "different RescaleSlope or RescaleIntercept")
+
 r = subprocess.run([cli, "extract", f"{work}/i16", "-o", f"{work}/past.off", "--frame", "1", "--quiet"],
                    capture_output=True, text=True)
 if r.returncode != 2 or "--frame 1 is past the last volume" not in r.stderr:
