@@ -297,7 +297,7 @@ Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame)
     const std::size_t frame_bytes = checked_volume_bytes(path, dims, sample_size);
     if (frames > 1 && frame_bytes > std::numeric_limits<std::size_t>::max() / 2 / frames)
         throw_input_error(path, "volume is too large");
-    // All the file's samples; one volume of them is kept.
+    // All the file's samples (one volume of them is read).
     const std::size_t bytes = frame_bytes * frames;
     const bool big_endian = parse_bool(path, "BinaryDataByteOrderMSB", h.msb);
     const bool compressed = parse_bool(path, "CompressedData", h.compressed);
@@ -393,30 +393,36 @@ Volume read_metaimage(const std::string& path, std::optional<std::size_t> frame)
         locate(file, piece.local ? h.local_offset : 0, header_size, compressed, compressed_size, piece_bytes);
     }
     Volume volume(type, dims);
-    // Several volumes are read whole, then the one asked for is gathered.
-    std::unique_ptr<unsigned char[]> all;
-    if (frames > 1) all.reset(new unsigned char[bytes]);
-    unsigned char* out = frames > 1 ? all.get() : static_cast<unsigned char*>(volume.mutable_data());
-    for (const Piece& piece : pieces) {
+    // Only the step of the fourth axis that holds the volume asked for is read: bytes [first, end) of
+    // the samples the files hold one after another. Of several channels, that step is read into a
+    // buffer and the channel gathered from it; of one, it is the volume.
+    const std::size_t step_bytes = frame_bytes * channels, step = frame_index / channels;
+    const std::size_t first = step * step_bytes, end = first + step_bytes;
+    std::unique_ptr<unsigned char[]> block;
+    if (channels > 1) block.reset(new unsigned char[step_bytes]);
+    unsigned char* out = channels > 1 ? block.get() : static_cast<unsigned char*>(volume.mutable_data());
+    for (std::size_t i = 0; i < pieces.size(); ++i) {
+        const std::size_t piece_first = i * piece_bytes, piece_end = piece_first + piece_bytes;
+        const std::size_t lo = std::max(first, piece_first), hi = std::min(end, piece_end);
+        if (lo >= hi) continue;
         std::unique_ptr<InputFile> holder;
-        const InputFile& file = open_piece(piece, holder);
-        const Location loc = locate(file, piece.local ? h.local_offset : 0, header_size, compressed,
+        const InputFile& file = open_piece(pieces[i], holder);
+        const Location loc = locate(file, pieces[i].local ? h.local_offset : 0, header_size, compressed,
                                     compressed_size, piece_bytes);
         if (compressed) {
             if (loc.length > (std::numeric_limits<std::size_t>::max() >> 2)) file.fail("file is too large");
             const FileBytes packed = read_range(file, loc.start, static_cast<std::size_t>(loc.length));
-            inflate_exact(file.error_prefix(), packed.data.get(), packed.size, 0, out, piece_bytes);
+            // A stream read whole must end there; one read part way may go on.
+            inflate_exact(file.error_prefix(), packed.data.get(), packed.size, lo - piece_first,
+                          out + (lo - first), hi - lo, hi < piece_end);
         } else {
-            file.read_exact(loc.start, out, piece_bytes);
+            file.read_exact(loc.start + (lo - piece_first), out + (lo - first), hi - lo);
         }
-        out += piece_bytes;
     }
-    if (frames > 1) {
-        // Step t of the fourth axis is one block of samples; channel c every channels-th sample in it.
-        const std::size_t t = frame_index / channels, c = frame_index % channels;
-        gather_runs(all.get() + (t * channels * volume.sample_count() + c) * sample_size, sample_size,
-                    channels * sample_size, volume.sample_count(),
-                    static_cast<unsigned char*>(volume.mutable_data()));
+    if (channels > 1) {
+        // Channel c is every channels-th sample of the step.
+        gather_runs(block.get() + (frame_index % channels) * sample_size, sample_size, channels * sample_size,
+                    volume.sample_count(), static_cast<unsigned char*>(volume.mutable_data()));
     }
     if (sample_size > 1 && big_endian == host_is_little_endian()) {
         swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);

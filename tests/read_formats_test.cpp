@@ -631,6 +631,49 @@ TEST_F(MetaImageReader, FrameReadsOneChannelOfOneStep) {
         EXPECT_EQ(v.spacing, (std::array<double, 3>{0.5, 1, 2}));
         EXPECT_EQ(v.origin, (std::array<double, 3>{1, 2, 3}));
     }
+    // The same samples in other layouts: one step per data file (a LIST), raw or zlib-compressed; the
+    // whole stream compressed in the header's file; and one channel (a time series), where a step is
+    // the volume. Only the step asked for is read, so each layout is checked frame by frame.
+    const std::string raw = encode(file, false);
+    const std::size_t step_bytes = raw.size() / steps;
+    const std::string geometry = "ElementType = MET_SHORT\nElementSpacing = 0.5 1 2 7\n";
+    for (bool packed : {false, true}) {
+        std::string list = "ObjectType = Image\nNDims = 4\nDimSize = 3 4 5 3\nElementNumberOfChannels = 2\n" +
+                           geometry + (packed ? "CompressedData = True\n" : "") + "ElementDataFile = LIST\n";
+        for (std::size_t t = 0; t < steps; ++t) {
+            const std::string name = "step" + std::to_string(t) + (packed ? ".zraw" : ".raw");
+            const std::string part = raw.substr(t * step_bytes, step_bytes);
+            write_file(dir.file(name), packed ? zlib_bytes(part) : part);
+            list += name + "\n";
+        }
+        const std::string mhd = dir.file(packed ? "list_packed.mhd" : "list.mhd");
+        write_file(mhd, list);
+        const std::string local = dir.file(packed ? "packed.mha" : "plain.mha");
+        write_file(local, "ObjectType = Image\nNDims = 4\nDimSize = 3 4 5 3\nElementNumberOfChannels = 2\n" +
+                              geometry + (packed ? "CompressedData = True\n" : "") +
+                              "ElementDataFile = LOCAL\n" + (packed ? zlib_bytes(raw) : raw));
+        for (const std::string& path : {mhd, local})
+            for (std::size_t f = 0; f < channels * steps; ++f) {
+                const Volume v = warpcubes::read_metaimage(path, f);
+                for (std::size_t n = 0; n < n_samples; ++n)
+                    ASSERT_EQ(v.value(n), double(1000 * (f / channels) + 100 * (f % channels) + n))
+                        << path << " frame " << f;
+            }
+    }
+    std::vector<std::int16_t> series;
+    for (std::size_t t = 0; t < steps; ++t)
+        for (std::size_t n = 0; n < n_samples; ++n) series.push_back(static_cast<std::int16_t>(1000 * t + n));
+    for (bool packed : {false, true}) {
+        const std::string mha = dir.file(packed ? "series_packed.mha" : "series.mha");
+        write_file(mha, "NDims = 4\nDimSize = 3 4 5 3\n" + geometry +
+                            (packed ? "CompressedData = True\n" : "") + "ElementDataFile = LOCAL\n" +
+                            (packed ? zlib_bytes(encode(series, false)) : encode(series, false)));
+        for (std::size_t t = 0; t < steps; ++t) {
+            const Volume v = warpcubes::read_metaimage(mha, t);
+            for (std::size_t n = 0; n < n_samples; ++n)
+                ASSERT_EQ(v.value(n), double(1000 * t + n)) << mha << " step " << t;
+        }
+    }
     // Geometry of space alone in a 4D file is read too; a matrix of the wrong size is not.
     write_file(mha,
                "NDims = 4\nDimSize = 3 4 5 3\nElementNumberOfChannels = 2\nElementType = MET_SHORT\n"
