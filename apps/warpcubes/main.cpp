@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -897,9 +898,12 @@ int run_info(const std::vector<std::string>& args) {
     auto triple = [](const std::array<double, 3>& v) {
         return number_text(v[0]) + ", " + number_text(v[1]) + ", " + number_text(v[2]);
     };
-    if (volume.file_volumes > 1)
-        std::cout << "a file of " << volume.file_volumes << " volumes: this is volume " << frame
+    if (volume.file_volumes > 1) {
+        std::error_code ec;
+        std::cout << (std::filesystem::is_directory(input, ec) ? "a series of " : "a file of ")
+                  << volume.file_volumes << " volumes: this is volume " << frame
                   << " (--frame N for another)\n";
+    }
     std::cout << "spacing " << triple(volume.spacing) << "; origin " << triple(volume.origin) << "\n";
     if (volume.axes == identity_axes) {
         std::cout << "axes along x, y, z (axis-aligned)\n";
