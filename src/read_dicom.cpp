@@ -144,15 +144,25 @@ private:
 /// Items of nested sequences, kept alive while they are read (GDCM may build a sequence on request).
 class NestedItems {
 public:
-    /// Item `index` (from 0) of the sequence (group, element) in `ds`, or null when there is none.
-    const gdcm::DataSet* item(const gdcm::DataSet* ds, std::uint16_t group, std::uint16_t element,
-                              std::size_t index = 0) {
+    /// The sequence (group, element) in `ds`, or null when there is none.
+    const gdcm::SequenceOfItems* sequence(const gdcm::DataSet* ds, std::uint16_t group,
+                                          std::uint16_t element) {
         const gdcm::Tag tag(group, element);
         if (ds == nullptr || !ds->FindDataElement(tag)) return nullptr;
         gdcm::SmartPointer<gdcm::SequenceOfItems> sq = ds->GetDataElement(tag).GetValueAsSQ();
-        if (!sq || sq->GetNumberOfItems() <= index) return nullptr;
+        if (!sq) return nullptr;
         kept_.push_back(sq);
+        return sq.GetPointer();
+    }
+    /// Item `index` (from 0) of a sequence, or null when there is none.
+    static const gdcm::DataSet* item(const gdcm::SequenceOfItems* sq, std::size_t index = 0) {
+        if (sq == nullptr || sq->GetNumberOfItems() <= index) return nullptr;
         return &sq->GetItem(index + 1).GetNestedDataSet();
+    }
+    /// Item `index` of the sequence (group, element) in `ds`, or null.
+    const gdcm::DataSet* item(const gdcm::DataSet* ds, std::uint16_t group, std::uint16_t element,
+                              std::size_t index = 0) {
+        return item(sequence(ds, group, element), index);
     }
 
 private:
@@ -199,8 +209,9 @@ void read_functional_groups(const gdcm::DataSet& top, bool little_endian, SliceH
             v = nested_numbers(items.item(shared, sq_group, sq_element), group, element, name, count, h.path);
         return v;
     };
+    const gdcm::SequenceOfItems* per_frame = items.sequence(&top, 0x5200, 0x9230);
     for (std::size_t f = 0; f < h.frames; ++f) {
-        const gdcm::DataSet* frame = items.item(&top, 0x5200, 0x9230, f);
+        const gdcm::DataSet* frame = NestedItems::item(per_frame, f);
         if (frame == nullptr && f == 0) return; // not an enhanced image
         if (frame == nullptr)
             throw_input_error(h.path, "PerFrameFunctionalGroupsSequence has fewer items than the " +
