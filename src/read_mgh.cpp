@@ -158,31 +158,8 @@ Volume read_mgh(const std::string& path, std::optional<std::size_t> frame) {
     check_signed_geometry(path, grid.spacing, origin);
 
     const bool swap = host_is_little_endian() && sample_size > 1;
-    Volume volume;
-    if (gzip) {
-        const std::uint64_t expected = offset + bytes;
-        if (expected / max_deflate_ratio > compressed.size + 64) {
-            file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, but " +
-                      std::to_string(compressed.size) + " bytes of gzip data cannot hold them");
-        }
-        volume = Volume(type, dims);
-        inflate_exact(path, compressed.data.get(), compressed.size, offset, volume.mutable_data(), bytes,
-                      true);
-    } else {
-        const std::uint64_t available = file.size() > offset ? file.size() - offset : 0;
-        if (available < bytes)
-            file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, found " +
-                      std::to_string(available));
-        const void* mapped = nullptr;
-        std::shared_ptr<const void> mapping;
-        if (worth_mapping(offset, bytes, sample_size, swap)) mapping = file.map(offset, bytes, mapped);
-        if (mapping) {
-            volume = Volume::view(type, dims, mapped, std::move(mapping), true);
-        } else {
-            volume = Volume(type, dims);
-            file.read_exact(offset, volume.mutable_data(), bytes);
-        }
-    }
+    // Mapped only when no byte swap is needed (u8).
+    Volume volume = read_samples(file, gzip, compressed, offset, type, dims, true, !swap);
     if (swap) swap_bytes(volume.mutable_data(), volume.sample_count(), sample_size);
     volume.spacing = grid.spacing;
     volume.origin = origin;

@@ -359,25 +359,7 @@ Volume read_nifti(const std::string& path, std::optional<std::size_t> frame) {
     // Converting metres or microns can overflow a finite value or flush a tiny one to zero.
     detail::check_signed_geometry(path, spacing, origin);
 
-    Volume volume;
-    if (gzip) {
-        const std::uint64_t expected = offset + bytes;
-        if (expected / max_deflate_ratio > compressed.size + 64) {
-            file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, but " +
-                      std::to_string(compressed.size) + " bytes of gzip data cannot hold them");
-        }
-        volume = Volume(type, dims);
-        inflate_exact(file.path(), compressed.data.get(), compressed.size, offset, volume.mutable_data(),
-                      bytes, frame_index + 1 < frames);
-    } else {
-        const std::uint64_t available = file.size() > offset ? file.size() - offset : 0;
-        if (available < bytes) {
-            file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, found " +
-                      std::to_string(available));
-        }
-        volume = Volume(type, dims);
-        file.read_exact(offset, volume.mutable_data(), bytes);
-    }
+    Volume volume = read_samples(file, gzip, compressed, offset, type, dims, frame_index + 1 < frames, false);
     if (h.swap && scalar_size(type) > 1)
         swap_bytes(volume.mutable_data(), volume.sample_count(), scalar_size(type));
     volume.spacing = spacing;

@@ -115,6 +115,33 @@ std::string resolve_beside(const std::string& header_path, std::string_view name
     return (std::filesystem::path(header_path).parent_path() / p).string();
 }
 
+Volume read_samples(const InputFile& file, bool gzip, const FileBytes& compressed, std::uint64_t offset,
+                    ScalarType type, const std::array<std::size_t, 3>& dims, bool more_follows,
+                    bool may_map) {
+    const std::size_t bytes = dims[0] * dims[1] * dims[2] * scalar_size(type);
+    if (gzip) {
+        if ((offset + bytes) / max_deflate_ratio > compressed.size + 64)
+            file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, but " +
+                      std::to_string(compressed.size) + " bytes of gzip data cannot hold them");
+        Volume volume(type, dims);
+        inflate_exact(file.path(), compressed.data.get(), compressed.size, offset, volume.mutable_data(),
+                      bytes, more_follows);
+        return volume;
+    }
+    const std::uint64_t available = file.size() > offset ? file.size() - offset : 0;
+    if (available < bytes)
+        file.fail("truncated: expected " + std::to_string(bytes) + " bytes of data, found " +
+                  std::to_string(available));
+    const void* mapped = nullptr;
+    std::shared_ptr<const void> mapping;
+    if (may_map && worth_mapping(offset, bytes, scalar_size(type), false))
+        mapping = file.map(offset, bytes, mapped);
+    if (mapping) return Volume::view(type, dims, mapped, std::move(mapping), true);
+    Volume volume(type, dims);
+    file.read_exact(offset, volume.mutable_data(), bytes);
+    return volume;
+}
+
 Volume scaled_to_float(const Volume& volume, double slope, double intercept) {
     Volume out(ScalarType::f32, volume.dims());
     float* dst = static_cast<float*>(out.mutable_data());

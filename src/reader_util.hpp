@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "file_util.hpp"
 #include "warpcubes/volume.hpp"
 
 namespace warpcubes::detail {
@@ -58,6 +59,13 @@ struct GridAxes {
 /// non-finite entry or a singular map (a zero column of an oblique map, axes in one plane); a zero
 /// column of an axis-aligned map gives a zero spacing, for check_signed_geometry to refuse.
 GridAxes grid_axes(const std::string& prefix, const double (&columns)[3][3]);
+
+/// One volume's samples as stored: `bytes` of them at `offset` of `file`, or of the gzip stream
+/// `compressed` holds (the whole file, read) when `gzip`. InputError "truncated" when they are not all
+/// there; `more_follows` as for inflate_exact. Mapped in place when `may_map` and worth_mapping allows
+/// (samples of `sample_size` bytes needing no swap); otherwise read into a new volume.
+Volume read_samples(const InputFile& file, bool gzip, const FileBytes& compressed, std::uint64_t offset,
+                    ScalarType type, const std::array<std::size_t, 3>& dims, bool more_follows, bool may_map);
 
 /// A new owning f32 volume holding slope * value + intercept for every sample of `volume`.
 Volume scaled_to_float(const Volume& volume, double slope, double intercept);
